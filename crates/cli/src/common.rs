@@ -1,0 +1,51 @@
+//! Pieces the subcommands share: loading a scenario, progress bars, the machine's name.
+
+use std::io::IsTerminal;
+use std::path::Path;
+
+use actuate_tasks::Scenario;
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// The scenario for `task`: the file's, or the paper default.
+pub fn load_scenario(task: &str, file: Option<&Path>) -> anyhow::Result<Scenario> {
+    match file {
+        None => Ok(Scenario::default_for(task)?),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading scenario {}", path.display()))?;
+            Scenario::from_toml(task, &text).with_context(|| format!("scenario {}", path.display()))
+        }
+    }
+}
+
+/// A progress bar on stderr when stdout is a terminal; hidden otherwise.
+pub fn progress(len: u64, what: &str) -> ProgressBar {
+    if !std::io::stdout().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {per_sec} eta {eta} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(what.to_string());
+    bar
+}
+
+/// CPU model and core count, for benchmark records.
+pub fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    format!("{model}, {cores} cores")
+}

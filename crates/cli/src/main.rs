@@ -1,0 +1,44 @@
+//! `actuate`: the command-line entry point. Each subcommand lives in its own module; this file
+//! only parses flags and dispatches.
+
+mod bench;
+mod common;
+mod rollout;
+mod tasks;
+
+use clap::{Parser, Subcommand};
+
+/// Actuate: simulate, benchmark, train and serve RL control policies for conveyors.
+#[derive(Parser)]
+#[command(name = "actuate", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the tasks with their observation and action spaces.
+    Tasks(tasks::TasksArgs),
+    /// Run a baseline controller for some episodes and report the task metrics.
+    Rollout(rollout::RolloutArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Tasks(a) => tasks::run(a),
+        Command::Rollout(a) => rollout::run(a),
+        Command::Bench(b) => bench::run(b),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,205 @@
+//! `actuate rollout`: a baseline controller for N episodes, with task metrics, an optional
+//! per-step JSONL trace and PNG frames.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+
+use actuate_tasks::controllers::make_controller;
+use actuate_tasks::conveyor::EpisodeMetrics;
+use actuate_tasks::render::{Appearance, Renderer};
+use actuate_tasks::vec_env::episode_seed;
+use actuate_tasks::{Env, Step};
+use anyhow::Context;
+use clap::Args;
+use serde_json::json;
+
+use crate::common::{load_scenario, progress};
+
+/// Flags of `actuate rollout`.
+#[derive(Args)]
+pub struct RolloutArgs {
+    /// Task: singulation or sorting.
+    #[arg(long)]
+    task: String,
+    /// Scenario TOML (default: the paper's setting).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Controller: greedy (singulation), heuristic (sorting), random, zero.
+    #[arg(long)]
+    controller: String,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 10)]
+    episodes: u64,
+    /// Seed: episode e runs from a seed derived from (seed, e).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object with the metrics.
+    #[arg(long)]
+    json: bool,
+    /// Write one JSON line per step to this file.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Write a PNG frame per step into this directory.
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// Frame size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x240")]
+    frame_size: String,
+    /// Randomise the frames' appearance per episode.
+    #[arg(long)]
+    random_appearance: bool,
+}
+
+fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once('x')
+        .context("--frame-size: expected WIDTHxHEIGHT, e.g. 640x240")?;
+    let (w, h): (u32, u32) = (
+        w.parse().context("--frame-size: width")?,
+        h.parse().context("--frame-size: height")?,
+    );
+    anyhow::ensure!(
+        (16..=4096).contains(&w) && (16..=4096).contains(&h),
+        "--frame-size: each side must be in 16..=4096"
+    );
+    Ok((w, h))
+}
+
+pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.episodes >= 1, "--episodes: need at least 1");
+    let scenario = load_scenario(&args.task, args.scenario.as_deref())?;
+    let mut env = scenario.build(args.seed)?;
+    let spec = env.spec().clone();
+    let mut controller = make_controller(&args.controller, &scenario, &spec, args.seed)?;
+    let (w, h) = parse_size(&args.frame_size)?;
+    let mut renderer = Renderer::new(w, h);
+    if let Some(dir) = &args.frames {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let mut trace = match &args.trace {
+        Some(p) => Some(BufWriter::new(
+            File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => None,
+    };
+
+    let mut metrics = EpisodeMetrics::new(spec.dt_s);
+    let mut action = vec![0.0f32; spec.action.dim()];
+    let mut step = Step::empty();
+    let bar = progress(args.episodes, "rollout");
+    for episode in 0..args.episodes {
+        let mut obs = env.reset(episode_seed(args.seed, 0, episode));
+        if args.random_appearance {
+            renderer.appearance = Appearance::randomized(episode_seed(args.seed, 1, episode));
+        }
+        let mut t = 0u32;
+        if let Some(dir) = &args.frames {
+            save_frame(env.as_mut(), &renderer, dir, episode, t)?;
+        }
+        loop {
+            controller.act(&obs, &mut action);
+            env.step_into(&action, &mut step)?;
+            t += 1;
+            metrics.record(step.reward, step.done(), &step.info);
+            if let Some(out) = &mut trace {
+                write_trace(out, env.as_ref(), episode, t, &action, step.reward)?;
+            }
+            if let Some(dir) = &args.frames {
+                save_frame(env.as_mut(), &renderer, dir, episode, t)?;
+            }
+            if step.done() {
+                break;
+            }
+            std::mem::swap(&mut obs, &mut step.obs);
+        }
+        bar.inc(1);
+        bar.set_message(format!("pass {:.3}", metrics.pass_rate()));
+    }
+    bar.finish_and_clear();
+    if let Some(mut out) = trace {
+        out.flush()?;
+    }
+
+    let s = metrics.summary();
+    let rate_key = if args.task == "sorting" {
+        "accuracy"
+    } else {
+        "pass_rate"
+    };
+    if args.json {
+        let mut v = json!({
+            "task": args.task,
+            "fidelity": spec.fidelity,
+            "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
+            "controller": args.controller,
+            "seed": args.seed,
+            "episodes": s.episodes,
+            "steps": s.steps,
+            "parcels_out": s.parcels_out,
+            "passed": s.passed,
+            "pph": s.pph,
+            "efficiency_pph": s.efficiency_pph,
+            "mean_gap_m": s.mean_gap_m,
+            "jams": s.jams,
+            "mean_return": s.mean_return,
+            "gap_histogram": s.gap_histogram,
+        });
+        v[rate_key] = json!(s.pass_rate);
+        println!("{v}");
+    } else {
+        println!("task         {} ({})", args.task, spec.fidelity);
+        println!("controller   {}", args.controller);
+        println!(
+            "episodes     {} ({} steps, {} jams)",
+            s.episodes, s.steps, s.jams
+        );
+        println!("parcels out  {} ({} passed)", s.parcels_out, s.passed);
+        println!("{rate_key:<12} {:.4}", s.pass_rate);
+        println!(
+            "pph          {:.0} (efficiency {:.0} pph)",
+            s.pph, s.efficiency_pph
+        );
+        match s.mean_gap_m {
+            Some(g) => println!("mean gap     {g:.3} m"),
+            None => println!("mean gap     -"),
+        }
+        println!("mean return  {:.2}", s.mean_return);
+    }
+    Ok(())
+}
+
+fn write_trace(
+    out: &mut impl Write,
+    env: &dyn Env,
+    episode: u64,
+    step: u32,
+    action: &[f32],
+    reward: f32,
+) -> anyhow::Result<()> {
+    let parcels: Vec<_> = env
+        .parcels()
+        .iter()
+        .map(|p| {
+            json!({"id": p.id, "x": p.x_m, "y": p.y_m, "w": p.size_x_m, "l": p.size_y_m,
+                   "angle": p.angle_rad, "vx": p.vx_mps, "vy": p.vy_mps})
+        })
+        .collect();
+    let line = json!({"episode": episode, "step": step, "parcels": parcels, "actions": action, "reward": reward});
+    writeln!(out, "{line}")?;
+    Ok(())
+}
+
+fn save_frame(
+    env: &mut dyn Env,
+    renderer: &Renderer,
+    dir: &std::path::Path,
+    episode: u64,
+    step: u32,
+) -> anyhow::Result<()> {
+    let img = renderer.render(&env.scene());
+    let path = dir.join(format!("ep{episode:04}_step{step:05}.png"));
+    img.save(&path)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,180 @@
+//! The `actuate` binary's output shapes, which other tools read.
+
+use std::process::Command;
+
+fn actuate(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_actuate"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn json(s: &str) -> serde_json::Value {
+    serde_json::from_str(s.trim()).unwrap_or_else(|e| panic!("not JSON ({e}): {s}"))
+}
+
+#[test]
+fn tasks_lists_both_tasks_with_spaces() {
+    let (code, out, _) = actuate(&["tasks", "--json"]);
+    assert_eq!(code, 0);
+    let v = json(&out);
+    let tasks: Vec<_> = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["task"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(tasks, ["singulation", "sorting"]);
+    assert_eq!(v[0]["spec"]["action"]["low"].as_array().unwrap().len(), 25);
+    assert_eq!(v[0]["spec"]["observation"]["kind"], "set");
+    assert_eq!(v[1]["spec"]["observation"]["shape"][0], 100);
+    let (code, out, _) = actuate(&["tasks"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("singulation") && out.contains("controllers"));
+}
+
+#[test]
+fn rollout_json_trace_and_frames() {
+    let dir = std::env::temp_dir().join(format!("actuate-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let trace = dir.join("trace.jsonl");
+    let frames = dir.join("frames");
+    let (code, out, err) = actuate(&[
+        "rollout",
+        "--task",
+        "sorting",
+        "--controller",
+        "heuristic",
+        "--episodes",
+        "1",
+        "--seed",
+        "2",
+        "--json",
+        "--trace",
+        trace.to_str().unwrap(),
+        "--frames",
+        frames.to_str().unwrap(),
+        "--frame-size",
+        "64x96",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out);
+    for key in [
+        "task",
+        "controller",
+        "episodes",
+        "parcels_out",
+        "accuracy",
+        "pph",
+        "mean_gap_m",
+        "jams",
+        "mean_return",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["parcels_out"], 20);
+    let lines: Vec<_> = std::fs::read_to_string(&trace)
+        .unwrap()
+        .lines()
+        .map(json)
+        .collect();
+    assert_eq!(lines.len() as u64, v["steps"].as_u64().unwrap());
+    let first = &lines[0];
+    for key in ["episode", "step", "parcels", "actions", "reward"] {
+        assert!(first.get(key).is_some(), "trace line lacks {key}");
+    }
+    assert_eq!(first["actions"].as_array().unwrap().len(), 50);
+    let p = &first["parcels"][0];
+    for key in ["id", "x", "y", "w", "l", "angle", "vx", "vy"] {
+        assert!(p.get(key).is_some(), "trace parcel lacks {key}");
+    }
+    let pngs = std::fs::read_dir(&frames).unwrap().count() as u64;
+    assert_eq!(
+        pngs,
+        lines.len() as u64 + 1,
+        "one frame per step plus the reset"
+    );
+
+    let (code, out, _) = actuate(&[
+        "rollout",
+        "--task",
+        "singulation",
+        "--controller",
+        "greedy",
+        "--episodes",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0);
+    assert!(json(&out)["pass_rate"].as_f64().unwrap() > 0.5);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_input_is_refused_with_the_field_named() {
+    let (code, _, err) = actuate(&[
+        "rollout",
+        "--task",
+        "sorting",
+        "--controller",
+        "greedy",
+        "--episodes",
+        "1",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("controller") && err.contains("heuristic"),
+        "{err}"
+    );
+    let (code, _, err) = actuate(&["rollout", "--task", "welding", "--controller", "zero"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("task"), "{err}");
+    let bad = std::env::temp_dir().join(format!("actuate-bad-{}.toml", std::process::id()));
+    std::fs::write(
+        &bad,
+        "task = \"sorting\"\nfidelity = \"kinematic\"\n[module]\nrows = -1\n",
+    )
+    .unwrap();
+    let (code, _, err) = actuate(&[
+        "rollout",
+        "--task",
+        "sorting",
+        "--scenario",
+        bad.to_str().unwrap(),
+        "--controller",
+        "zero",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("module.rows"), "{err}");
+    std::fs::remove_file(bad).unwrap();
+}
+
+#[test]
+fn bench_sim_prints_rates() {
+    let (code, out, err) = actuate(&[
+        "bench",
+        "sim",
+        "--task",
+        "sorting",
+        "--parcels",
+        "10",
+        "--steps",
+        "2000",
+        "--envs",
+        "2",
+        "--threads",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out);
+    assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert!(v["parcel_steps_per_s"].as_f64().unwrap() > v["env_steps_per_s"].as_f64().unwrap());
+    assert_eq!(v["steps"], 2000);
+}

@@ -1,0 +1,219 @@
+//! Baseline controllers, no learning: the floor learners must beat and the proof that the
+//! tasks are solvable. Each acts on the observation alone (plus the scenario's geometry), so it
+//! can run against a real line fed by the vision service.
+//!
+//! - singulation `greedy`: after Kim (seed 000 §1, §3, ref. [4]): "adjusting the velocity of
+//!   conveyors according to the distance between the aligned area and the parcel with the
+//!   highest priority". Our formalisation: parcels are ranked by distance to the alignment
+//!   area (the observation's order); the first runs at U_max; each next one runs at
+//!   `U_max · clamp(g / (PI·(1 + margin)), 0, 1)`, g being its gap to the nearest
+//!   higher-ranked parcel along x, and never faster than that parcel while the gap is short;
+//!   every belt takes the speed of the highest-ranked parcel on it; empty belts run at U_max.
+//! - sorting `heuristic`: a speed gradient along the travel direction (cells further along
+//!   run faster, so parcels accelerate in the order they must leave and gaps stretch), with a
+//!   parcel whose gap to the parcel ahead is short slowed in proportion; all cells point
+//!   straight ahead.
+//! - `random`: uniform in the action box (seeded); `zero`: all zeros.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::env::{EnvSpec, Observation};
+use crate::error::TaskError;
+use crate::singulation::{BeltArray, SingulationConfig};
+use crate::sorting::{AmsLayout, SortingConfig};
+use crate::task::Scenario;
+
+/// A policy without learning.
+pub trait Controller: Send {
+    /// Writes the action for `obs` into `out` (length = action dim).
+    fn act(&mut self, obs: &Observation, out: &mut [f32]);
+}
+
+/// Names of the controllers that exist for `task`.
+pub fn controller_names(task: &str) -> &'static [&'static str] {
+    match task {
+        "singulation" => &["greedy", "random", "zero"],
+        "sorting" => &["heuristic", "random", "zero"],
+        _ => &[],
+    }
+}
+
+/// Builds the controller `name` for a scenario.
+pub fn make_controller(
+    name: &str,
+    scenario: &Scenario,
+    spec: &EnvSpec,
+    seed: u64,
+) -> Result<Box<dyn Controller>, TaskError> {
+    Ok(match (name, scenario) {
+        ("zero", _) => Box::new(Zero),
+        ("random", _) => Box::new(Random {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            low: spec.action.low.clone(),
+            high: spec.action.high.clone(),
+        }),
+        ("greedy", Scenario::Singulation(cfg)) => Box::new(Greedy::new(cfg)),
+        ("heuristic", Scenario::Sorting(cfg)) => Box::new(Heuristic::new(cfg)),
+        _ => {
+            return Err(TaskError::UnknownName {
+                field: "controller".into(),
+                value: name.into(),
+                expected: controller_names(scenario.task()).join(", "),
+            });
+        }
+    })
+}
+
+/// All zeros.
+pub struct Zero;
+
+impl Controller for Zero {
+    fn act(&mut self, _: &Observation, out: &mut [f32]) {
+        out.fill(0.0);
+    }
+}
+
+/// Uniform random actions.
+pub struct Random {
+    rng: ChaCha8Rng,
+    low: Vec<f32>,
+    high: Vec<f32>,
+}
+
+impl Controller for Random {
+    fn act(&mut self, _: &Observation, out: &mut [f32]) {
+        for ((o, &lo), &hi) in out.iter_mut().zip(&self.low).zip(&self.high) {
+            *o = lo + (hi - lo) * self.rng.random::<f32>();
+        }
+    }
+}
+
+/// Kim's greedy singulation controller (see the module docs).
+pub struct Greedy {
+    rects: Vec<(f32, f32, f32, f32)>,
+    u_max: f32,
+    target_gap_m: f32,
+    scale: (f32, f32, f32),
+    speeds: Vec<f32>,
+    boxes: Vec<(f32, f32, f32, f32)>,
+}
+
+impl Greedy {
+    /// Extra gap asked for over PI before a parcel is released at full speed (our choice).
+    pub const MARGIN: f32 = 0.1;
+
+    /// The greedy controller for a singulation scenario.
+    pub fn new(cfg: &SingulationConfig) -> Self {
+        let array = BeltArray::new(&cfg.array);
+        let o = &cfg.observation;
+        Self {
+            rects: array.action_rects(),
+            u_max: cfg.array.u_max_mps,
+            target_gap_m: cfg.reward.pass_interval_m * (1.0 + Self::MARGIN),
+            scale: (o.x_scale_m, o.y_scale_m, o.v_scale_mps),
+            speeds: Vec::new(),
+            boxes: Vec::new(),
+        }
+    }
+}
+
+impl Controller for Greedy {
+    fn act(&mut self, obs: &Observation, out: &mut [f32]) {
+        let (xs, ys, _) = self.scale;
+        self.boxes.clear();
+        self.boxes.extend(
+            obs.values()
+                .chunks_exact(5)
+                .map(|p| (p[0] * xs, p[1] * xs, p[2] * ys, p[3] * ys)),
+        );
+        self.speeds.clear();
+        for i in 0..self.boxes.len() {
+            let (_, x_max, _, _) = self.boxes[i];
+            // Nearest higher-ranked parcel along x.
+            let ahead = (0..i)
+                .min_by(|&a, &b| (self.boxes[a].0 - x_max).total_cmp(&(self.boxes[b].0 - x_max)));
+            let speed = match ahead {
+                None => self.u_max,
+                Some(j) => {
+                    let gap = self.boxes[j].0 - x_max;
+                    let ramp = self.u_max * (gap / self.target_gap_m).clamp(0.0, 1.0);
+                    if gap < self.target_gap_m {
+                        ramp.min(self.speeds[j])
+                    } else {
+                        ramp
+                    }
+                }
+            };
+            self.speeds.push(speed);
+        }
+        for (o, &(x0, y0, x1, y1)) in out.iter_mut().zip(&self.rects) {
+            *o = self
+                .boxes
+                .iter()
+                .zip(&self.speeds)
+                .find(|((a0, a1, b0, b1), _)| *a0 < x1 && x0 < *a1 && *b0 < y1 && y0 < *b1)
+                .map_or(self.u_max, |(_, &s)| s);
+        }
+    }
+}
+
+/// The sorting heuristic (see the module docs).
+pub struct Heuristic {
+    layout: AmsLayout,
+    v_min: f32,
+    v_max: f32,
+    target_gap_m: f32,
+    parcels: Vec<(f32, f32, f32, f32)>,
+}
+
+impl Heuristic {
+    /// Gap ahead below which a parcel is slowed (our choice: 0.15 m).
+    pub const TARGET_GAP_M: f32 = 0.15;
+
+    /// The heuristic for a sorting scenario.
+    pub fn new(cfg: &SortingConfig) -> Self {
+        Self {
+            layout: AmsLayout::new(cfg),
+            v_min: cfg.module.feed_speed_mps,
+            v_max: cfg.module.speed_max_mps,
+            target_gap_m: Self::TARGET_GAP_M,
+            parcels: Vec::new(),
+        }
+    }
+}
+
+impl Controller for Heuristic {
+    fn act(&mut self, obs: &Observation, out: &mut [f32]) {
+        let l = &self.layout;
+        let rows_total = (l.rows * l.modules) as f32;
+        let straight = std::f32::consts::FRAC_PI_2;
+        for cell in 0..l.cells() {
+            let gi = (cell / l.columns) as f32;
+            let s = 2 * l.slot(cell);
+            out[s] = straight;
+            out[s + 1] = self.v_min + (self.v_max - self.v_min) * (gi + 1.0) / rows_total;
+        }
+        self.parcels.clear();
+        self.parcels.extend(
+            obs.values()
+                .chunks_exact(4)
+                .filter(|c| c[2] > 0.0)
+                .map(|c| (c[0], c[1], c[2], c[3])),
+        );
+        for &(x, y, _, len) in &self.parcels {
+            let gap = self
+                .parcels
+                .iter()
+                .filter(|q| q.1 > y)
+                .map(|q| (q.1 - 0.5 * q.3) - (y + 0.5 * len))
+                .reduce(f32::min);
+            if let (Some(gap), Some(cell)) = (gap, l.cell_at(x, y))
+                && gap < self.target_gap_m
+            {
+                let s = 2 * l.slot(cell) + 1;
+                out[s] *= (gap / self.target_gap_m).clamp(0.0, 1.0);
+            }
+        }
+    }
+}

@@ -1,0 +1,253 @@
+//! The environment API, in the Gymnasium shape: `reset(seed)`, `step(&action)`, `spec()`.
+//!
+//! Observations that are sets of parcels are first-class ([`Observation::Set`]): the env
+//! emits the parcels present now, in a documented order, and fixed-size encodings are left to
+//! the learner. For those encodings (S3 padding of seed 000) every set env also exposes
+//! [`Env::sample_set_items`]: items as the env's own parcel generator would produce them.
+
+use rand::RngCore;
+use serde::Serialize;
+
+use crate::conveyor::Parcel;
+use crate::error::TaskError;
+use crate::render::Scene;
+
+/// A box in ℝⁿ with named, unit-carrying dimensions.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BoxSpace {
+    /// Shape of the tensor (flat vectors have one entry).
+    pub shape: Vec<usize>,
+    /// Lower bound per dimension.
+    pub low: Vec<f32>,
+    /// Upper bound per dimension.
+    pub high: Vec<f32>,
+    /// Name of each dimension, e.g. `cell[3].speed_mps`.
+    pub names: Vec<String>,
+    /// Unit of each dimension (`m`, `m/s`, `rad`, `1` for normalised values).
+    pub units: Vec<String>,
+}
+
+impl BoxSpace {
+    /// Number of scalar values.
+    pub fn dim(&self) -> usize {
+        self.low.len()
+    }
+
+    /// Checks length and finiteness; returns the first problem, naming the index.
+    pub fn validate(&self, values: &[f32]) -> Result<(), TaskError> {
+        if values.len() != self.dim() {
+            return Err(TaskError::ActionLength {
+                expected: self.dim(),
+                got: values.len(),
+            });
+        }
+        if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(TaskError::ActionNotFinite {
+                index,
+                name: self.names[index].clone(),
+                value,
+            });
+        }
+        Ok(())
+    }
+
+    /// Clamps `value` of dimension `i` into the box.
+    #[inline]
+    pub fn clip(&self, i: usize, value: f32) -> f32 {
+        value.clamp(self.low[i], self.high[i])
+    }
+
+    /// Checks `values` like [`validate`](Self::validate) and writes them, clipped into the
+    /// box, to `out` (one pass; `out` is scratch and may be partly written on error).
+    pub fn validate_clip_into(&self, values: &[f32], out: &mut Vec<f32>) -> Result<(), TaskError> {
+        if values.len() != self.dim() {
+            return Err(TaskError::ActionLength {
+                expected: self.dim(),
+                got: values.len(),
+            });
+        }
+        out.clear();
+        let mut finite = true;
+        out.extend(
+            values
+                .iter()
+                .zip(self.low.iter().zip(&self.high))
+                .map(|(&v, (&lo, &hi))| {
+                    finite &= v.is_finite();
+                    v.clamp(lo, hi)
+                }),
+        );
+        if finite {
+            Ok(())
+        } else {
+            self.validate(values)
+        }
+    }
+}
+
+/// The observation space of a task.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ObservationSpace {
+    /// A fixed-size vector.
+    Box(BoxSpace),
+    /// A variable-length set of items, each a point of `item`; at most `max_items` at once.
+    Set {
+        /// The space of one item.
+        item: BoxSpace,
+        /// The most items that can be present (the scenario's cap).
+        max_items: usize,
+    },
+}
+
+/// What an env promises about its inputs and outputs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnvSpec {
+    /// Task family (`singulation`, `sorting`).
+    pub task: String,
+    /// Model fidelity (`paper-code`, `rigid`, `kinematic`, `dynamic`).
+    pub fidelity: String,
+    /// Observation space.
+    pub observation: ObservationSpace,
+    /// Action space; actions outside the box are clipped, non-finite ones refused.
+    pub action: BoxSpace,
+    /// Simulated seconds per `step`.
+    pub dt_s: f32,
+    /// Steps after which an episode is truncated.
+    pub max_episode_steps: u32,
+}
+
+/// One observation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Observation {
+    /// A fixed-size vector.
+    Vector(Vec<f32>),
+    /// `items.len() / item_dim` items of `item_dim` values each, row-major, in the order the
+    /// task documents (singulation: nearest the goal first).
+    Set {
+        /// Values per item.
+        item_dim: usize,
+        /// The items, flattened.
+        items: Vec<f32>,
+    },
+}
+
+impl Observation {
+    /// The flat values (vector or all items).
+    pub fn values(&self) -> &[f32] {
+        match self {
+            Self::Vector(v) => v,
+            Self::Set { items, .. } => items,
+        }
+    }
+
+    /// Number of items of a set observation (1 for a vector).
+    pub fn len_items(&self) -> usize {
+        match self {
+            Self::Vector(_) => 1,
+            Self::Set { item_dim, items } => items.len() / item_dim,
+        }
+    }
+}
+
+/// A parcel crossing the goal line this step, with the gap measured there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Crossing {
+    /// Parcel id.
+    pub parcel_id: u64,
+    /// Gap to the neighbour the task measures against, metres; `None` when there is none.
+    pub gap_m: Option<f32>,
+    /// Whether the gap meets the task's requirement.
+    pub passed: bool,
+}
+
+/// Side information of a step (metrics inputs; not for the policy).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct StepInfo {
+    /// Steps taken in this episode, including this one.
+    pub step: u32,
+    /// Parcels generated so far in this episode.
+    pub parcels_in: u32,
+    /// Parcels that left the simulated area so far.
+    pub parcels_removed: u32,
+    /// Parcels present now.
+    pub parcels_present: u32,
+    /// Goal-line crossings during this step.
+    pub crossings: Vec<Crossing>,
+    /// The episode ended because the parcels stopped moving.
+    pub jammed: bool,
+}
+
+/// The result of one step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Step {
+    /// Observation after the step.
+    pub obs: Observation,
+    /// Reward for the step.
+    pub reward: f32,
+    /// The episode reached a terminal state (jam, all parcels through).
+    pub terminated: bool,
+    /// The episode was cut at the time limit.
+    pub truncated: bool,
+    /// Metrics inputs.
+    pub info: StepInfo,
+}
+
+impl Step {
+    /// An empty step to be filled by [`Env::step_into`].
+    pub fn empty() -> Self {
+        Self {
+            obs: Observation::Vector(Vec::new()),
+            reward: 0.0,
+            terminated: false,
+            truncated: false,
+            info: StepInfo::default(),
+        }
+    }
+
+    /// Terminated or truncated.
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// A simulated task. One seed gives one trajectory, bit for bit.
+pub trait Env: Send {
+    /// Spaces, units and limits.
+    fn spec(&self) -> &EnvSpec;
+
+    /// Starts a new episode from `seed` and returns its first observation.
+    fn reset(&mut self, seed: u64) -> Observation;
+
+    /// Advances one step, writing into `out` (buffers are reused: no allocation once warm).
+    /// On error nothing in the env has changed.
+    fn step_into(&mut self, action: &[f32], out: &mut Step) -> Result<(), TaskError>;
+
+    /// Advances one step.
+    fn step(&mut self, action: &[f32]) -> Result<Step, TaskError> {
+        let mut out = Step::empty();
+        self.step_into(action, &mut out)?;
+        Ok(out)
+    }
+
+    /// The current observation (as the last `reset`/`step` returned it).
+    fn observe_into(&self, out: &mut Observation);
+
+    /// The parcels present, in world coordinates.
+    fn parcels(&self) -> &[Parcel];
+
+    /// Everything a renderer needs: surfaces with their current speeds, parcels, goal lines
+    /// (built on demand, so stepping never pays for it).
+    fn scene(&mut self) -> Scene<'_>;
+
+    /// Appends `count` set items drawn as the env's parcel generator would produce them at the
+    /// infeed, encoded like observation items (the S3 padding of seed 000, §2.2). Fails for
+    /// tasks whose observation is not a set.
+    fn sample_set_items(
+        &self,
+        rng: &mut dyn RngCore,
+        count: usize,
+        out: &mut Vec<f32>,
+    ) -> Result<(), TaskError>;
+}

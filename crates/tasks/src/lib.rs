@@ -1,0 +1,35 @@
+//! Actuate's environments: belt-conveyor singulation (seed 000) and AMS sorting (seed 001),
+//! in the Gymnasium shape, deterministic from a seed.
+//!
+//! # Layout
+//! - [`env`]: the [`Env`] trait, spaces ([`EnvSpec`]), [`Observation`] (vectors and parcel
+//!   sets), [`Step`];
+//! - [`vec_env`]: [`VecEnv`], many envs with auto-reset on one or more threads;
+//! - [`conveyor`]: the shared parcel world — [`Parcel`](conveyor::Parcel),
+//!   [`ParcelGenerator`](conveyor::ParcelGenerator), collision tests (parry), the rapier2d
+//!   rigid model, gap and throughput metrics;
+//! - [`singulation`]: the belt-actuator array, `paper-code` and `rigid` fidelities;
+//! - [`sorting`]: the AMS matrix, `kinematic` (Algorithm 1) and `dynamic` fidelities,
+//!   reward Algorithm 2;
+//! - [`controllers`]: baselines without learning (`greedy`, `heuristic`, `random`, `zero`);
+//! - [`render`]: top-down RGB frames with randomisable appearance;
+//! - [`scenario`]: TOML scenario parsing with key-named errors; [`task`]: the task registry.
+//!
+//! Units are SI throughout (metres, seconds, m/s, radians, kilograms).
+#![warn(missing_docs)]
+
+pub mod controllers;
+pub mod conveyor;
+pub mod env;
+pub mod error;
+pub mod render;
+pub mod scenario;
+pub mod singulation;
+pub mod sorting;
+pub mod task;
+pub mod vec_env;
+
+pub use env::{BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepInfo};
+pub use error::TaskError;
+pub use task::{Scenario, TASKS};
+pub use vec_env::VecEnv;

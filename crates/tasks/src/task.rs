@@ -1,0 +1,62 @@
+//! The task registry: names, scenario files, env construction.
+
+use crate::env::Env;
+use crate::error::TaskError;
+use crate::singulation::{SingulationConfig, SingulationEnv};
+use crate::sorting::{SortingConfig, SortingEnv};
+
+/// The tasks this crate simulates.
+pub const TASKS: [&str; 2] = ["singulation", "sorting"];
+
+/// A task with its scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Scenario {
+    /// Seed 000.
+    Singulation(SingulationConfig),
+    /// Seed 001.
+    Sorting(SortingConfig),
+}
+
+impl Scenario {
+    /// The paper-default scenario of `task`.
+    pub fn default_for(task: &str) -> Result<Self, TaskError> {
+        match task {
+            "singulation" => Ok(Self::Singulation(SingulationConfig::default())),
+            "sorting" => Ok(Self::Sorting(SortingConfig::default())),
+            other => Err(unknown_task(other)),
+        }
+    }
+
+    /// Parses a scenario file for `task`; the file's `task` key must agree.
+    pub fn from_toml(task: &str, text: &str) -> Result<Self, TaskError> {
+        match task {
+            "singulation" => SingulationConfig::from_toml(text).map(Self::Singulation),
+            "sorting" => SortingConfig::from_toml(text).map(Self::Sorting),
+            other => Err(unknown_task(other)),
+        }
+    }
+
+    /// The task name.
+    pub fn task(&self) -> &'static str {
+        match self {
+            Self::Singulation(_) => "singulation",
+            Self::Sorting(_) => "sorting",
+        }
+    }
+
+    /// A new env, reset with `seed`.
+    pub fn build(&self, seed: u64) -> Result<Box<dyn Env>, TaskError> {
+        Ok(match self {
+            Self::Singulation(c) => Box::new(SingulationEnv::new(c.clone(), seed)?),
+            Self::Sorting(c) => Box::new(SortingEnv::new(c.clone(), seed)?),
+        })
+    }
+}
+
+fn unknown_task(name: &str) -> TaskError {
+    TaskError::UnknownName {
+        field: "task".into(),
+        value: name.into(),
+        expected: TASKS.join(", "),
+    }
+}

@@ -1,0 +1,149 @@
+//! The baselines prove the tasks solvable and order as expected; the rigid model keeps
+//! parcels apart; the S3 sampler draws parcels as the generator places them.
+
+use actuate_tasks::Scenario;
+use actuate_tasks::controllers::make_controller;
+use actuate_tasks::conveyor::{EpisodeMetrics, Parcel, parcels_intersect};
+use actuate_tasks::singulation::SingulationFidelity;
+use rand::SeedableRng;
+
+fn rollout(scenario: &Scenario, controller: &str, episodes: u64, seed: u64) -> EpisodeMetrics {
+    let mut env = scenario.build(seed).unwrap();
+    let spec = env.spec().clone();
+    let mut ctl = make_controller(controller, scenario, &spec, seed).unwrap();
+    let mut m = EpisodeMetrics::new(spec.dt_s);
+    let mut a = vec![0.0; spec.action.dim()];
+    for e in 0..episodes {
+        let mut obs = env.reset(seed * 100 + e);
+        loop {
+            ctl.act(&obs, &mut a);
+            let s = env.step(&a).unwrap();
+            m.record(s.reward, s.done(), &s.info);
+            if s.done() {
+                break;
+            }
+            obs = s.obs;
+        }
+    }
+    m
+}
+
+#[test]
+fn greedy_singulates_better_than_random() {
+    let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+        unreachable!()
+    };
+    c.max_episode_steps = 400;
+    let s = Scenario::Singulation(c);
+    let greedy = rollout(&s, "greedy", 1, 1);
+    let random = rollout(&s, "random", 1, 1);
+    assert!(
+        greedy.parcels_out > 50,
+        "greedy moved only {} parcels",
+        greedy.parcels_out
+    );
+    assert!(
+        greedy.pass_rate() > 0.8,
+        "greedy pass rate {}",
+        greedy.pass_rate()
+    );
+    assert!(
+        greedy.pass_rate() > random.pass_rate() + 0.3,
+        "{} vs {}",
+        greedy.pass_rate(),
+        random.pass_rate()
+    );
+    assert_eq!(rollout(&s, "zero", 1, 1).jams, 1);
+}
+
+#[test]
+fn heuristic_sorts_better_than_random() {
+    let s = Scenario::default_for("sorting").unwrap();
+    let heuristic = rollout(&s, "heuristic", 2, 1);
+    let random = rollout(&s, "random", 2, 1);
+    assert_eq!(
+        heuristic.parcels_out, 40,
+        "every parcel of both episodes leaves"
+    );
+    assert!(
+        heuristic.pass_rate() > random.pass_rate(),
+        "{} vs {}",
+        heuristic.pass_rate(),
+        random.pass_rate()
+    );
+    assert!(heuristic.summary().mean_return > random.summary().mean_return);
+}
+
+fn shrunk(p: &Parcel, by: f32) -> Parcel {
+    Parcel {
+        size_x_m: p.size_x_m - 2.0 * by,
+        size_y_m: p.size_y_m - 2.0 * by,
+        ..*p
+    }
+}
+
+#[test]
+fn rigid_parcels_collide_instead_of_passing_through() {
+    let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+        unreachable!()
+    };
+    c.fidelity = SingulationFidelity::Rigid;
+    let s = Scenario::Singulation(c);
+    let mut env = s.build(4).unwrap();
+    let spec = env.spec().clone();
+    let mut ctl = make_controller("random", &s, &spec, 4).unwrap();
+    let mut obs = env.reset(4);
+    let mut a = vec![0.0; spec.action.dim()];
+    let mut rotated = false;
+    for _ in 0..300 {
+        ctl.act(&obs, &mut a);
+        let st = env.step(&a).unwrap();
+        let ps = env.parcels();
+        for (i, p) in ps.iter().enumerate() {
+            rotated |= p.angle_rad.abs() > 0.05;
+            for q in &ps[i + 1..] {
+                // Contacts may sink in by the solver's slop, never by 2 cm.
+                assert!(
+                    !parcels_intersect(&shrunk(p, 0.02), &shrunk(q, 0.02)),
+                    "{p:?} inside {q:?}"
+                );
+            }
+        }
+        if st.done() {
+            break;
+        }
+        obs = st.obs;
+    }
+    assert!(
+        rotated,
+        "differential belt speeds should rotate some parcel"
+    );
+}
+
+#[test]
+fn s3_sampler_draws_infeed_parcels() {
+    let s = Scenario::default_for("singulation").unwrap();
+    let env = s.build(0).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut items = Vec::new();
+    env.sample_set_items(&mut rng, 500, &mut items).unwrap();
+    assert_eq!(items.len(), 500 * 5);
+    let Scenario::Singulation(c) = &s else {
+        unreachable!()
+    };
+    for it in items.chunks(5) {
+        // At the infeed's upstream end, at rest, inside the array's height.
+        assert_eq!(it[0], 0.0);
+        assert_eq!(it[4], 0.0);
+        assert!(it[1] > 0.0 && it[1] * c.observation.x_scale_m <= 1.11);
+        assert!(it[2] >= 0.0 && it[3] * c.observation.y_scale_m <= 1.25 + 1e-5 && it[3] > it[2]);
+    }
+    // The common 80×60-unit parcel (0.405 m long after the code's +1 unit) is about half.
+    let common = items
+        .chunks(5)
+        .filter(|it| (it[1] * c.observation.x_scale_m - 0.405).abs() < 1e-4)
+        .count();
+    assert!((200..300).contains(&common), "{common}");
+    let sorting = Scenario::default_for("sorting").unwrap().build(0).unwrap();
+    assert!(sorting.sample_set_items(&mut rng, 1, &mut items).is_err());
+}
