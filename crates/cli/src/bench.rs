@@ -18,6 +18,79 @@ use crate::common::{load_scenario, machine, progress};
 pub enum BenchCommand {
     /// Simulator throughput.
     Sim(SimArgs),
+    /// Frames rendered per second (the frame of every step of a random rollout).
+    Render(RenderArgs),
+}
+
+/// Flags of `actuate bench render`.
+#[derive(Args)]
+pub struct RenderArgs {
+    /// Task: singulation or sorting.
+    #[arg(long)]
+    task: String,
+    /// Scenario TOML (default: the paper's setting).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Frames to render.
+    #[arg(long, default_value_t = 500)]
+    frames: u64,
+    /// Frame width, pixels.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// Frame height, pixels.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Randomised appearance (lighting, noise, blur) instead of the plain look.
+    #[arg(long)]
+    random_appearance: bool,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn render(args: RenderArgs) -> anyhow::Result<()> {
+    use actuate_tasks::controllers::make_controller;
+    use actuate_tasks::render::{Appearance, Renderer};
+    anyhow::ensure!(args.frames >= 1, "--frames: need at least 1");
+    anyhow::ensure!(
+        (16..=8192).contains(&args.width) && (16..=8192).contains(&args.height),
+        "--width/--height: 16..=8192"
+    );
+    let scenario = load_scenario(&args.task, args.scenario.as_deref())?;
+    let mut env = scenario.build(0)?;
+    let spec = env.spec().clone();
+    let mut ctl = make_controller("random", &scenario, &spec, 0)?;
+    let mut renderer = Renderer::new(args.width, args.height);
+    if args.random_appearance {
+        renderer.appearance = Appearance::randomized(1);
+    }
+    let mut img = image::RgbImage::new(args.width, args.height);
+    let mut obs = env.reset(0);
+    let mut action = vec![0.0; spec.action.dim()];
+    let mut busy = std::time::Duration::ZERO;
+    for _ in 0..args.frames {
+        ctl.act(&obs, &mut action);
+        let step = env.step(&action)?;
+        obs = if step.done() { env.reset(1) } else { step.obs };
+        let t = Instant::now();
+        renderer.render_into(&env.scene(), &mut img);
+        busy += t.elapsed();
+    }
+    let fps = args.frames as f64 / busy.as_secs_f64();
+    let v = json!({"task": args.task, "width": args.width, "height": args.height, "frames": args.frames,
+                   "random_appearance": args.random_appearance, "frames_per_s": fps, "ms_per_frame": 1000.0 / fps, "machine": machine()});
+    if args.json {
+        println!("{v}");
+    } else {
+        println!(
+            "{} {}x{}: {fps:.0} frames/s ({:.2} ms a frame)",
+            args.task,
+            args.width,
+            args.height,
+            1000.0 / fps
+        );
+    }
+    Ok(())
 }
 
 /// Flags of `actuate bench sim`.
@@ -57,6 +130,7 @@ pub struct SimArgs {
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Sim(a) => sim(a),
+        BenchCommand::Render(a) => render(a),
     }
 }
 

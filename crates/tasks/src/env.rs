@@ -179,6 +179,21 @@ pub struct StepInfo {
     pub jammed: bool,
 }
 
+/// The counters of [`StepInfo`], for [`Step::fill`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepCounts {
+    /// Steps taken in the episode.
+    pub step: u32,
+    /// Parcels generated so far.
+    pub parcels_in: u32,
+    /// Parcels that left so far.
+    pub parcels_removed: u32,
+    /// Parcels present now.
+    pub parcels_present: u32,
+    /// The episode ended in a jam.
+    pub jammed: bool,
+}
+
 /// The result of one step.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Step {
@@ -204,6 +219,26 @@ impl Step {
             truncated: false,
             info: StepInfo::default(),
         }
+    }
+
+    /// Writes a finished step's results (every task fills its steps this way).
+    pub fn fill(
+        &mut self,
+        obs: &Observation,
+        reward: f32,
+        terminated: bool,
+        truncated: bool,
+        counts: StepCounts,
+    ) {
+        self.obs.clone_from(obs);
+        self.reward = reward;
+        self.terminated = terminated;
+        self.truncated = truncated;
+        self.info.step = counts.step;
+        self.info.parcels_in = counts.parcels_in;
+        self.info.parcels_removed = counts.parcels_removed;
+        self.info.parcels_present = counts.parcels_present;
+        self.info.jammed = counts.jammed;
     }
 
     /// Terminated or truncated.

@@ -29,7 +29,9 @@ pub mod sorting;
 pub mod task;
 pub mod vec_env;
 
-pub use env::{BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepInfo};
+pub use env::{
+    BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepCounts, StepInfo,
+};
 pub use error::TaskError;
 pub use task::{Scenario, TASKS};
 pub use vec_env::VecEnv;

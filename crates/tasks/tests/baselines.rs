@@ -147,3 +147,32 @@ fn s3_sampler_draws_infeed_parcels() {
     let sorting = Scenario::default_for("sorting").unwrap().build(0).unwrap();
     assert!(sorting.sample_set_items(&mut rng, 1, &mut items).is_err());
 }
+
+#[test]
+fn singulation_arrival_rate_caps_the_inflow() {
+    let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+        unreachable!()
+    };
+    c.generator.arrival_pph = Some(1800.0);
+    c.max_episode_steps = 1000; // 200 s: 100 parcels at 1,800 pph
+    let s = Scenario::Singulation(c.clone());
+    let mut env = s.build(2).unwrap();
+    let spec = env.spec().clone();
+    let mut ctl = make_controller("greedy", &s, &spec, 2).unwrap();
+    let mut obs = env.reset(2);
+    let mut a = vec![0.0; spec.action.dim()];
+    let info = loop {
+        ctl.act(&obs, &mut a);
+        let st = env.step(&a).unwrap();
+        if st.done() {
+            break st.info;
+        }
+        obs = st.obs;
+    };
+    let initial = c.initial_parcels() as u32;
+    let arrived = info.parcels_in - initial;
+    assert!(
+        (95..=100).contains(&arrived),
+        "{arrived} parcels arrived at 1,800 pph in 200 s"
+    );
+}

@@ -2,6 +2,8 @@
 
 use serde::Serialize;
 
+use super::generator::ParcelDraw;
+
 /// What a parcel is made of; envelopes are thin, light and grip the surface less.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -43,6 +45,29 @@ pub struct Parcel {
 }
 
 impl Parcel {
+    /// A parcel of `draw`'s mass and grip with extents (x, y) at barycentre (x, y), at rest.
+    pub fn at_rest(
+        id: u64,
+        draw: &ParcelDraw,
+        (size_x_m, size_y_m): (f32, f32),
+        (x_m, y_m): (f32, f32),
+    ) -> Self {
+        Self {
+            id,
+            kind: draw.kind,
+            size_x_m,
+            size_y_m,
+            mass_kg: draw.mass_kg,
+            friction: draw.friction,
+            x_m,
+            y_m,
+            angle_rad: 0.0,
+            vx_mps: 0.0,
+            vy_mps: 0.0,
+            omega_radps: 0.0,
+        }
+    }
+
     /// Half extents of the axis-aligned bounding box (rotation taken into account).
     #[inline]
     pub fn half_extents(&self) -> (f32, f32) {

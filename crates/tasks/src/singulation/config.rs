@@ -188,6 +188,10 @@ pub struct GeneratorConfig {
     pub sizes: SizeDistribution,
     /// [min, max] spacing between parcels stacked across y (reference: 1–2 units).
     pub stack_spacing_m: [f32; 2],
+    /// Mean arrivals per hour at the infeed. Unset (the reference): parcels are stacked
+    /// whenever the infeed has room and fewer than `max_parcels` are present. Set: the same
+    /// stacking, but no more parcels than this rate has delivered so far.
+    pub arrival_pph: Option<f32>,
 }
 
 impl Default for GeneratorConfig {
@@ -197,6 +201,7 @@ impl Default for GeneratorConfig {
                 name: "singulation-table".into(),
             },
             stack_spacing_m: [1.0 * U, 2.0 * U],
+            arrival_pph: None,
         }
     }
 }
@@ -367,6 +372,9 @@ impl SingulationConfig {
                 "generator.stack_spacing_m",
                 "need 0 <= min <= max < 1",
             ));
+        }
+        if let Some(pph) = g.arrival_pph {
+            check_range("generator.arrival_pph", pph as f64, 1.0, 1e6)?;
         }
         let sizes = g.sizes.resolve("generator.sizes")?;
         let height = a.rows as f32 * a.belt_width_m + (a.rows as f32 - 1.0) * a.gap_y_m;

@@ -20,7 +20,8 @@
 //!
 //! **Generation** (reference code): parcels are stacked across y at the infeed's upstream end
 //! (x = 0) with random 1–2 unit spacings while the height has room and fewer than
-//! `max_parcels` are present; a slot still occupied by a parcel is skipped.
+//! `max_parcels` are present; a slot still occupied by a parcel is skipped. With
+//! `generator.arrival_pph` set, no more parcels come than that rate has delivered.
 
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -31,7 +32,9 @@ use crate::conveyor::{
     Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams, gap_to_nearest_behind,
     parcels_intersect,
 };
-use crate::env::{BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step};
+use crate::env::{
+    BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepCounts,
+};
 use crate::error::TaskError;
 use crate::render::{GoalLine, Scene, Surface};
 
@@ -51,6 +54,7 @@ pub struct SingulationEnv {
     steps: u32,
     parcels_in: u32,
     removed: u32,
+    arrival_credit: f32,
     done: bool,
     // Scratch buffers, reused every step.
     clipped: Vec<f32>,
@@ -102,6 +106,7 @@ impl SingulationEnv {
             steps: 0,
             parcels_in: 0,
             removed: 0,
+            arrival_credit: 0.0,
             done: false,
             clipped: Vec::new(),
             order: Vec::new(),
@@ -130,30 +135,22 @@ impl SingulationEnv {
 
     /// Stacks a column of parcels across y with its trailing edge at `x_min`; returns how
     /// many were placed.
-    fn spawn_column(&mut self, x_min: f32) -> usize {
+    fn spawn_column(&mut self, x_min: f32, limit: usize) -> usize {
         let height = self.array.height();
         let [s0, s1] = self.cfg.generator.stack_spacing_m;
         let mut y = s0 + (s1 - s0) * self.rng.random::<f32>();
         let mut placed = 0;
-        while self.parcels.len() < self.cfg.max_parcels {
+        while self.parcels.len() < self.cfg.max_parcels && placed < limit {
             let d = self.generator.draw(&mut self.rng);
             if y + d.width_m > height {
                 break;
             }
-            let p = Parcel {
-                id: self.next_id,
-                kind: d.kind,
-                size_x_m: d.length_m,
-                size_y_m: d.width_m,
-                mass_kg: d.mass_kg,
-                friction: d.friction,
-                x_m: x_min + 0.5 * d.length_m,
-                y_m: y + 0.5 * d.width_m,
-                angle_rad: 0.0,
-                vx_mps: 0.0,
-                vy_mps: 0.0,
-                omega_radps: 0.0,
-            };
+            let p = Parcel::at_rest(
+                self.next_id,
+                &d,
+                (d.length_m, d.width_m),
+                (x_min + 0.5 * d.length_m, y + 0.5 * d.width_m),
+            );
             y += d.width_m + s0 + (s1 - s0) * self.rng.random::<f32>();
             let blocked = self.parcels.iter().any(|q| {
                 q.x_min() < p.x_max()
@@ -330,6 +327,7 @@ impl Env for SingulationEnv {
         self.steps = 0;
         self.parcels_in = 0;
         self.removed = 0;
+        self.arrival_credit = 0.0;
         self.done = false;
         self.array.set_actions(&vec![0.0; self.array.action_dim()]);
         // Fill the infeed and the first belts with columns, back to front (our reading of
@@ -339,7 +337,7 @@ impl Env for SingulationEnv {
         let mut x = 0.0;
         while self.parcels.len() < target {
             let before = self.parcels.len();
-            if self.spawn_column(x) == 0 {
+            if self.spawn_column(x, usize::MAX) == 0 {
                 break;
             }
             x = self.parcels[before..]
@@ -437,7 +435,16 @@ impl Env for SingulationEnv {
         if jammed {
             reward += self.cfg.reward.jam_reward;
         } else if self.parcels.len() < self.cfg.max_parcels {
-            self.spawn_column(0.0);
+            let limit = match self.cfg.generator.arrival_pph {
+                None => usize::MAX,
+                Some(pph) => {
+                    self.arrival_credit = (self.arrival_credit + pph * self.cfg.dt_s / 3600.0)
+                        .min(self.cfg.max_parcels as f32);
+                    self.arrival_credit as usize
+                }
+            };
+            let placed = self.spawn_column(0.0, limit);
+            self.arrival_credit -= placed as f32;
         }
         reward -= self.cfg.reward.step_cost_per_parcel * self.parcels.len() as f32;
 
@@ -445,15 +452,14 @@ impl Env for SingulationEnv {
         let truncated = !jammed && self.steps >= self.cfg.max_episode_steps;
         self.done = jammed || truncated;
         self.write_obs();
-        out.obs.clone_from(&self.obs);
-        out.reward = reward;
-        out.terminated = jammed;
-        out.truncated = truncated;
-        out.info.step = self.steps;
-        out.info.parcels_in = self.parcels_in;
-        out.info.parcels_removed = self.removed;
-        out.info.parcels_present = self.parcels.len() as u32;
-        out.info.jammed = jammed;
+        let counts = StepCounts {
+            step: self.steps,
+            parcels_in: self.parcels_in,
+            parcels_removed: self.removed,
+            parcels_present: self.parcels.len() as u32,
+            jammed,
+        };
+        out.fill(&self.obs, reward, jammed, truncated, counts);
         Ok(())
     }
 

@@ -26,7 +26,9 @@ use crate::conveyor::{
     Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams, SurfaceField,
     gap_to_nearest_ahead,
 };
-use crate::env::{BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step};
+use crate::env::{
+    BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepCounts,
+};
 use crate::error::TaskError;
 use crate::render::{GoalLine, Scene, Surface};
 
@@ -183,20 +185,8 @@ impl SortingEnv {
             .filter(|q| q.x_min() < x + hx && x - hx < q.x_max())
             .map(|q| q.y_min() - spacing)
             .fold(-spacing, f32::min);
-        let p = Parcel {
-            id: self.next_id,
-            kind: d.kind,
-            size_x_m: sx,
-            size_y_m: sy,
-            mass_kg: d.mass_kg,
-            friction: d.friction,
-            x_m: x,
-            y_m: y_max - 0.5 * sy,
-            angle_rad: 0.0,
-            vx_mps: 0.0,
-            vy_mps: self.layout.feed_speed_mps,
-            omega_radps: 0.0,
-        };
+        let mut p = Parcel::at_rest(self.next_id, &d, (sx, sy), (x, y_max - 0.5 * sy));
+        p.vy_mps = self.layout.feed_speed_mps;
         self.insert(p);
     }
 
@@ -254,20 +244,7 @@ impl SortingEnv {
         if !free {
             return false;
         }
-        let p = Parcel {
-            id: self.next_id,
-            kind: d.kind,
-            size_x_m: sx,
-            size_y_m: sy,
-            mass_kg: d.mass_kg,
-            friction: d.friction,
-            x_m: x,
-            y_m: y,
-            angle_rad: 0.0,
-            vx_mps: 0.0,
-            vy_mps: 0.0,
-            omega_radps: 0.0,
-        };
+        let p = Parcel::at_rest(self.next_id, &d, (sx, sy), (x, y));
         self.insert(p);
         true
     }
@@ -556,15 +533,14 @@ impl Env for SortingEnv {
         let truncated = !terminated && self.steps >= self.cfg.max_episode_steps;
         self.done = terminated || truncated;
         self.write_obs();
-        out.obs.clone_from(&self.obs);
-        out.reward = reward;
-        out.terminated = terminated;
-        out.truncated = truncated;
-        out.info.step = self.steps;
-        out.info.parcels_in = self.parcels_in;
-        out.info.parcels_removed = self.removed;
-        out.info.parcels_present = self.parcels.len() as u32;
-        out.info.jammed = jammed;
+        let counts = StepCounts {
+            step: self.steps,
+            parcels_in: self.parcels_in,
+            parcels_removed: self.removed,
+            parcels_present: self.parcels.len() as u32,
+            jammed,
+        };
+        out.fill(&self.obs, reward, terminated, truncated, counts);
         Ok(())
     }
 
