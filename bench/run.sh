@@ -17,6 +17,11 @@ for i in 1 2 3; do $A bench sim --task singulation --scenario configs/singulatio
 $A bench sim --task singulation --scenario configs/singulation-s12-paper-code.toml --parcels 12 --steps "$(s 1000000 100000)" --json
 $A bench sim --task sorting --scenario configs/sorting-dynamic.toml --parcels 20 --steps "$(s 20000 2000)" --json
 
+echo "# rendering"
+$A bench render --task singulation --width 640 --height 240 --json
+$A bench render --task singulation --width 640 --height 240 --random-appearance --json
+$A bench render --task sorting --width 240 --height 400 --random-appearance --json
+
 echo "# vecenv scaling"
 for t in 1 2; do $A bench sim --task sorting --parcels 20 --steps "$(s 3000000 300000)" --envs 64 --threads $t --json; done
 for t in 1 2; do $A bench sim --task singulation --scenario configs/singulation-s12-rigid.toml --parcels 12 --steps "$(s 200000 20000)" --envs 16 --threads $t --json; done
