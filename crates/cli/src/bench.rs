@@ -190,24 +190,26 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
     let (mut on_module, mut samples) = (0u64, 0u64);
     let exit = module_exit(&scenario);
     let start = Instant::now();
-    for r in 0..rounds {
-        vec.step(&pool[r as usize % pool.len()])?;
-        for s in vec.steps() {
-            parcel_steps += s.info.parcels_present as u64;
-        }
-        if r % 16 == 0 {
-            samples += 1;
-            for i in 0..vec.len() {
-                on_module += vec
-                    .env(i)
-                    .parcels()
-                    .iter()
-                    .filter(|p| p.y_m >= 0.0 && p.y_m < exit)
-                    .count() as u64;
+    {
+        for r in 0..rounds {
+            vec.step(&pool[r as usize % pool.len()])?;
+            for s in vec.steps() {
+                parcel_steps += s.info.parcels_present as u64;
             }
-        }
-        if r % 1024 == 0 {
-            bar.set_position(r);
+            if r % 16 == 0 {
+                samples += 1;
+                for i in 0..vec.len() {
+                    on_module += vec
+                        .env(i)
+                        .parcels()
+                        .iter()
+                        .filter(|p| p.y_m >= 0.0 && p.y_m < exit)
+                        .count() as u64;
+                }
+            }
+            if r % 1024 == 0 {
+                bar.set_position(r);
+            }
         }
     }
     let wall = start.elapsed().as_secs_f64();

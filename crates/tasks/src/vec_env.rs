@@ -5,11 +5,24 @@
 //! episode ends the env is reset at once: the returned step carries the new episode's first
 //! observation and the last observation of the finished one is kept in
 //! [`VecEnv::final_observations`] (Stable-Baselines3's `terminal_observation`).
+//!
+//! **Threads.** With T threads the envs are split into T contiguous blocks; the calling thread
+//! steps the first block and T − 1 persistent workers the others. A block travels to its
+//! worker and back by value over a channel (no shared mutable state, no `unsafe`). Workers
+//! and the caller spin briefly ([`SPIN`]) before they block on the channel, so a training or
+//! benchmark loop that steps again within that time never pays for waking a parked thread —
+//! on 2 cores that hand-off, not the stepping, is what limited a work-stealing pool to
+//! 1.2–1.6× (BENCHMARKS.md).
 
-use rayon::prelude::*;
+use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use crate::env::{Env, Observation, Step};
 use crate::error::TaskError;
+
+/// How long a waiting thread spins before it blocks.
+pub const SPIN: Duration = Duration::from_micros(200);
 
 /// Seed of episode `episode` of env `index` in a `VecEnv` seeded with `seed` (SplitMix64 of
 /// the three, so neighbouring envs get unrelated streams).
@@ -29,17 +42,104 @@ struct Slot {
     episode: u64,
 }
 
+/// Steps one env (its action already validated) and auto-resets it.
+fn step_slot(index: usize, slot: &mut Slot, action: &[f32], seed: u64) {
+    let Slot {
+        env,
+        step,
+        final_obs,
+        episode,
+    } = slot;
+    env.step_into(action, step).expect("actions were validated");
+    if step.done() {
+        *episode += 1;
+        *final_obs = Some(std::mem::replace(
+            &mut step.obs,
+            env.reset(episode_seed(seed, index, *episode)),
+        ));
+    } else {
+        *final_obs = None;
+    }
+}
+
+/// A block of envs on its way to a worker: the envs, their actions, the index of the first.
+struct Job {
+    slots: Vec<Slot>,
+    actions: Vec<f32>,
+    first: usize,
+    seed: u64,
+    dim: usize,
+}
+
+/// Receives, spinning for up to [`SPIN`] before blocking; `None` when the sender is gone.
+fn spin_recv<T>(rx: &Receiver<T>) -> Option<T> {
+    let start = Instant::now();
+    loop {
+        match rx.try_recv() {
+            Ok(v) => return Some(v),
+            Err(TryRecvError::Disconnected) => return None,
+            Err(TryRecvError::Empty) if start.elapsed() < SPIN => std::hint::spin_loop(),
+            Err(TryRecvError::Empty) => return rx.recv().ok(),
+        }
+    }
+}
+
+struct Worker {
+    to: Option<Sender<Job>>,
+    from: Receiver<Job>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl Worker {
+    fn spawn() -> Self {
+        let (to, rx) = mpsc::channel::<Job>();
+        let (tx, from) = mpsc::channel::<Job>();
+        let handle = std::thread::spawn(move || {
+            while let Some(mut job) = spin_recv(&rx) {
+                for (i, (slot, a)) in job
+                    .slots
+                    .iter_mut()
+                    .zip(job.actions.chunks(job.dim))
+                    .enumerate()
+                {
+                    step_slot(job.first + i, slot, a, job.seed);
+                }
+                if tx.send(job).is_err() {
+                    return;
+                }
+            }
+        });
+        Self {
+            to: Some(to),
+            from,
+            handle: Some(handle),
+        }
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.to.take();
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
 /// A vector of envs of one spec.
 pub struct VecEnv {
-    slots: Vec<Slot>,
+    /// Block b holds envs b·per .. (b + 1)·per; block 0 is stepped by the caller.
+    blocks: Vec<Vec<Slot>>,
+    per: usize,
+    workers: Vec<Worker>,
+    buffers: Vec<Vec<f32>>,
     seed: u64,
-    pool: Option<rayon::ThreadPool>,
     act_dim: usize,
 }
 
 impl VecEnv {
     /// Wraps `envs` (all of the same spec) and steps them on `threads` threads (1: the
-    /// calling thread only).
+    /// calling thread only; more threads than envs are not started).
     pub fn new(envs: Vec<Box<dyn Env>>, threads: usize) -> Result<Self, TaskError> {
         let first = envs
             .first()
@@ -54,46 +154,64 @@ impl VecEnv {
         if threads == 0 {
             return Err(TaskError::invalid("threads", "need at least one thread"));
         }
-        let pool = (threads > 1)
-            .then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build())
-            .transpose()
-            .map_err(|e| TaskError::invalid("threads", e.to_string()))?;
+        let per = envs.len().div_ceil(threads.min(envs.len()));
+        let mut blocks: Vec<Vec<Slot>> = Vec::new();
+        for env in envs {
+            if blocks.last().is_none_or(|b| b.len() == per) {
+                blocks.push(Vec::with_capacity(per));
+            }
+            blocks.last_mut().expect("just pushed").push(Slot {
+                env,
+                step: Step::empty(),
+                final_obs: None,
+                episode: 0,
+            });
+        }
+        let workers = (1..blocks.len()).map(|_| Worker::spawn()).collect();
         Ok(Self {
-            act_dim: spec.action.dim(),
-            slots: envs
-                .into_iter()
-                .map(|env| Slot {
-                    env,
-                    step: Step::empty(),
-                    final_obs: None,
-                    episode: 0,
-                })
-                .collect(),
+            buffers: vec![Vec::new(); blocks.len()],
+            blocks,
+            per,
+            workers,
             seed: 0,
-            pool,
+            act_dim: spec.action.dim(),
         })
+    }
+
+    fn slots(&self) -> impl Iterator<Item = &Slot> {
+        self.blocks.iter().flatten()
+    }
+
+    fn slot(&self, i: usize) -> &Slot {
+        &self.blocks[i / self.per][i % self.per]
     }
 
     /// Number of envs.
     pub fn len(&self) -> usize {
-        self.slots.len()
+        self.blocks.iter().map(Vec::len).sum()
     }
 
     /// Always false: a `VecEnv` holds at least one env.
     pub fn is_empty(&self) -> bool {
-        self.slots.is_empty()
+        self.len() == 0
+    }
+
+    /// Threads stepping the envs (the caller included).
+    pub fn threads(&self) -> usize {
+        self.blocks.len()
     }
 
     /// The envs' shared spec.
     pub fn spec(&self) -> &crate::env::EnvSpec {
-        self.slots[0].env.spec()
+        self.blocks[0][0].env.spec()
     }
 
     /// Resets every env: env `i` from `episode_seed(seed, i, 0)`.
     pub fn reset(&mut self, seed: u64) -> Vec<Observation> {
         self.seed = seed;
-        self.slots
+        self.blocks
             .iter_mut()
+            .flatten()
             .enumerate()
             .map(|(i, s)| {
                 s.episode = 0;
@@ -107,79 +225,70 @@ impl VecEnv {
     /// Every slice is checked before any env moves, so a bad action changes nothing.
     pub fn step(&mut self, actions: &[f32]) -> Result<(), TaskError> {
         let dim = self.act_dim;
-        if actions.len() != dim * self.slots.len() {
+        if actions.len() != dim * self.len() {
             return Err(TaskError::ActionLength {
-                expected: dim * self.slots.len(),
+                expected: dim * self.len(),
                 got: actions.len(),
             });
         }
-        for (s, a) in self.slots.iter().zip(actions.chunks(dim)) {
+        for (s, a) in self.slots().zip(actions.chunks(dim)) {
             s.env.spec().action.validate(a)?;
         }
-        let seed = self.seed;
-        let run = |(i, (s, a)): (usize, (&mut Slot, &[f32]))| {
-            let Slot {
-                env,
-                step,
-                final_obs,
-                episode,
-            } = s;
-            env.step_into(a, step).expect("actions were validated");
-            if step.done() {
-                *episode += 1;
-                *final_obs = Some(std::mem::replace(
-                    &mut step.obs,
-                    env.reset(episode_seed(seed, i, *episode)),
-                ));
-            } else {
-                *final_obs = None;
-            }
-        };
-        match &self.pool {
-            None => self
-                .slots
-                .iter_mut()
-                .zip(actions.chunks(dim))
-                .enumerate()
-                .for_each(run),
-            Some(pool) => {
-                // One contiguous block of envs per thread: no stealing, no shared cache lines
-                // except at the block edges.
-                let per = self.slots.len().div_ceil(pool.current_num_threads());
-                pool.install(|| {
-                    self.slots
-                        .par_chunks_mut(per)
-                        .zip(actions.par_chunks(per * dim))
-                        .enumerate()
-                        .for_each(|(c, (slots, acts))| {
-                            for (i, sa) in slots.iter_mut().zip(acts.chunks(dim)).enumerate() {
-                                run((c * per + i, sa));
-                            }
-                        })
-                })
-            }
+        let (seed, per) = (self.seed, self.per);
+        // Send the other blocks off, step the first here, then take them back.
+        for (w, worker) in self.workers.iter().enumerate() {
+            let b = w + 1;
+            let mut buf = std::mem::take(&mut self.buffers[b]);
+            buf.clear();
+            let start = b * per * dim;
+            buf.extend_from_slice(&actions[start..start + self.blocks[b].len() * dim]);
+            let job = Job {
+                slots: std::mem::take(&mut self.blocks[b]),
+                actions: buf,
+                first: b * per,
+                seed,
+                dim,
+            };
+            worker
+                .to
+                .as_ref()
+                .expect("workers live as long as the VecEnv")
+                .send(job)
+                .expect("VecEnv worker stopped");
+        }
+        for (i, (slot, a)) in self.blocks[0]
+            .iter_mut()
+            .zip(actions.chunks(dim))
+            .enumerate()
+        {
+            step_slot(i, slot, a, seed);
+        }
+        for (w, worker) in self.workers.iter().enumerate() {
+            let job = spin_recv(&worker.from).expect("VecEnv worker panicked");
+            self.blocks[w + 1] = job.slots;
+            self.buffers[w + 1] = job.actions;
         }
         Ok(())
     }
 
     /// The last step of env `i`.
     pub fn last_step(&self, i: usize) -> &Step {
-        &self.slots[i].step
+        &self.slot(i).step
     }
 
     /// The last step of each env (after auto-reset, `obs` is the new episode's first).
     pub fn steps(&self) -> impl Iterator<Item = &Step> {
-        self.slots.iter().map(|s| &s.step)
+        self.slots().map(|s| &s.step)
     }
 
     /// For each env whose episode ended on the last step, that episode's final observation.
     pub fn final_observations(&self) -> impl Iterator<Item = Option<&Observation>> {
-        self.slots.iter().map(|s| s.final_obs.as_ref())
+        self.slots().map(|s| s.final_obs.as_ref())
     }
 
     /// Env `i`.
     pub fn env(&self, i: usize) -> &dyn Env {
-        self.slots[i].env.as_ref()
+        self.slot(i).env.as_ref()
     }
 }
 

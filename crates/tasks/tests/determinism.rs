@@ -102,7 +102,7 @@ fn vec_env_of_n_equals_n_envs_alone_on_any_thread_count() {
                 }
             }
         }
-        for threads in [1, 2] {
+        for threads in [1, 2, 3, 5] {
             let envs: Vec<Box<dyn Env>> = (0..n).map(|_| s.build(0).unwrap()).collect();
             let mut v = VecEnv::new(envs, threads).unwrap();
             v.reset(9);

@@ -165,10 +165,22 @@ impl SortingEnv {
 
     /// Parcels on the module now (barycentre on a cell).
     pub fn parcels_on_module(&self) -> usize {
+        if self.rigid.is_none() {
+            // Kinematic parcels are sorted by y, leading first.
+            return self.module_range().len();
+        }
         self.parcels
             .iter()
             .filter(|p| (0.0..self.layout.exit_y_m).contains(&p.y_m))
             .count()
+    }
+
+    /// Kinematic only (parcels sorted by y, leading first): the index range of the parcels on
+    /// the module; those before it are past the exit, those after it on the feed.
+    fn module_range(&self) -> std::ops::Range<usize> {
+        let exit = self.layout.exit_y_m;
+        self.parcels.partition_point(|p| p.y_m >= exit)
+            ..self.parcels.partition_point(|p| p.y_m >= 0.0)
     }
 
     /// Places one new parcel on the feed at a random lateral position, behind every parcel it
@@ -238,9 +250,18 @@ impl SortingEnv {
         let (hx, hy) = (0.5 * sx, 0.5 * sy);
         let x = hx + (self.layout.width_m - sx).max(0.0) * self.rng.random::<f32>();
         let y = hy + (self.layout.exit_y_m - sy).max(0.0) * self.rng.random::<f32>();
-        let free = self.parcels.iter().all(|q| {
+        let apart = |q: &Parcel| {
             (q.x_m - x).abs() >= 0.5 * q.size_x_m + hx || (q.y_m - y).abs() >= 0.5 * q.size_y_m + hy
-        });
+        };
+        let free = if self.rigid.is_none() {
+            // Sorted by y: only parcels within half the longest side of y can touch.
+            let reach = hy + 0.5 * self.generator.max_side_m();
+            let lo = self.parcels.partition_point(|q| q.y_m >= y + reach);
+            let hi = self.parcels.partition_point(|q| q.y_m > y - reach);
+            self.parcels[lo..hi].iter().all(apart)
+        } else {
+            self.parcels.iter().all(apart)
+        };
         if !free {
             return false;
         }
@@ -263,6 +284,11 @@ impl SortingEnv {
     }
 
     fn write_obs(&mut self) {
+        let range = if self.rigid.is_none() {
+            self.module_range()
+        } else {
+            0..self.parcels.len()
+        };
         let Observation::Vector(v) = &mut self.obs else {
             unreachable!("sorting observations are vectors")
         };
@@ -284,7 +310,7 @@ impl SortingEnv {
             idx.sort_by(|&a, &b| self.parcels[b].y_m.total_cmp(&self.parcels[a].y_m));
             idx.iter().for_each(|&i| write(&self.parcels[i]));
         } else {
-            self.parcels.iter().for_each(write);
+            self.parcels[range].iter().for_each(write);
         }
     }
 

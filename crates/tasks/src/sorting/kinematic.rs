@@ -136,9 +136,18 @@ const BISECTIONS: usize = 8;
 /// Whether a box at (x, y) with half extents (hx, hy) overlaps any stored box laterally.
 /// Branch-free over all boxes so the compiler vectorises it; a box whose x is NaN is skipped.
 #[inline]
-fn blocked(x: f32, y: f32, hx: f32, hy: f32, s: &KinematicScratch) -> bool {
+fn blocked(
+    x: f32,
+    y: f32,
+    hx: f32,
+    hy: f32,
+    s: &KinematicScratch,
+    window: std::ops::Range<usize>,
+) -> bool {
     let mut hit = false;
-    for (((&qx, &qy), &qhx), &qhy) in s.xs.iter().zip(&s.ys).zip(&s.hxs).zip(&s.hys) {
+    let (xs, ys) = (&s.xs[window.clone()], &s.ys[window.clone()]);
+    let (hxs, hys) = (&s.hxs[window.clone()], &s.hys[window]);
+    for (((&qx, &qy), &qhx), &qhy) in xs.iter().zip(ys).zip(hxs).zip(hys) {
         let pen_x = hx + qhx - (x - qx).abs();
         let pen_y = hy + qhy - (y - qy).abs();
         hit |= (pen_x > TOUCH_M) & (pen_y > TOUCH_M) & (pen_x <= pen_y);
@@ -258,32 +267,24 @@ pub fn kinematic_step(
         let y1 = y0 + dt * vy;
         // Exclude the parcel itself from the test.
         scratch.xs[k] = f32::NAN;
-        let (x, y) = if !blocked(x1, y1, hx, hy, scratch) {
+        // Only parcels whose start-of-step y is within reach can touch this one: `prev_y` is
+        // sorted (leading first) and nobody has moved more than `max_disp` since.
+        let key = scratch.prev_y[k];
+        let reach = hy + max_hy + 2.0 * max_disp;
+        let lo = scratch.prev_y.partition_point(|&v| v - key >= reach);
+        let hi = scratch.prev_y.partition_point(|&v| key - v < reach);
+        let (x, y) = if !blocked(x1, y1, hx, hy, scratch, lo..hi) {
             (x1, y1)
         } else {
-            // Only boxes within reach of the move can block it. Parcels are sorted by their
-            // y at the start of the step (`prev_y`, leading first) and none has moved more
-            // than `max_disp` since, so scan outwards from k until out of reach.
+            // Of those, only boxes within reach of this move can block it.
             let (rx, ry) = (hx + (x1 - x0).abs(), hy + (y1 - y0).abs());
-            let reach_y = ry + max_hy + max_disp;
             scratch.near.clear();
-            let key = scratch.prev_y[k];
-            let consider = |j: usize, s: &mut KinematicScratch| {
-                if (s.xs[j] - x0).abs() < rx + s.hxs[j] && (s.ys[j] - y0).abs() < ry + s.hys[j] {
-                    s.near.push(j as u32);
+            for j in lo..hi {
+                if (scratch.xs[j] - x0).abs() < rx + scratch.hxs[j]
+                    && (scratch.ys[j] - y0).abs() < ry + scratch.hys[j]
+                {
+                    scratch.near.push(j as u32);
                 }
-            };
-            for j in (0..k).rev() {
-                if scratch.prev_y[j] - key >= reach_y {
-                    break;
-                }
-                consider(j, scratch);
-            }
-            for j in k + 1..n {
-                if key - scratch.prev_y[j] >= reach_y {
-                    break;
-                }
-                consider(j, scratch);
             }
             shorten_move((x0, y0), (x1, y1), (hx, hy), scratch)
         };
