@@ -234,6 +234,8 @@ pub fn kinematic_step(
 
     let max_hy = scratch.hys.iter().copied().fold(0.0, f32::max);
     let max_disp = dt * layout.max_speed_mps;
+    let reach = 2.0 * max_hy + 2.0 * max_disp;
+    let (mut lo, mut hi) = (0usize, 0usize);
     #[allow(clippy::needless_range_loop)] // k indexes the parcels and the scratch arrays alike
     for k in 0..n {
         let p = parcels[k];
@@ -269,10 +271,15 @@ pub fn kinematic_step(
         scratch.xs[k] = f32::NAN;
         // Only parcels whose start-of-step y is within reach can touch this one: `prev_y` is
         // sorted (leading first) and nobody has moved more than `max_disp` since.
+        // With one reach for all, the window only slides forward: two pointers, O(n) a step.
         let key = scratch.prev_y[k];
-        let reach = hy + max_hy + 2.0 * max_disp;
-        let lo = scratch.prev_y.partition_point(|&v| v - key >= reach);
-        let hi = scratch.prev_y.partition_point(|&v| key - v < reach);
+        while scratch.prev_y[lo] - key >= reach {
+            lo += 1;
+        }
+        hi = hi.max(k + 1);
+        while hi < n && key - scratch.prev_y[hi] < reach {
+            hi += 1;
+        }
         let (x, y) = if !blocked(x1, y1, hx, hy, scratch, lo..hi) {
             (x1, y1)
         } else {
