@@ -158,8 +158,8 @@ impl SizeDistribution {
             types: TABLE
                 .iter()
                 .map(|&(l, w, p)| TableEntry {
-                    length_m: l * SINGULATION_UNIT_M,
-                    width_m: w * SINGULATION_UNIT_M,
+                    length_m: (l as f64 * 0.005) as f32,
+                    width_m: (w as f64 * 0.005) as f32,
                     weight: p,
                 })
                 .collect(),

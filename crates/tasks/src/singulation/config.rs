@@ -15,14 +15,20 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::conveyor::{SINGULATION_UNIT_M as U, SizeDistribution};
+use crate::conveyor::SizeDistribution;
 use crate::error::TaskError;
 
 /// Seconds per step of the default scenario (see the module docs).
 pub const DEFAULT_DT_S: f32 = 0.2;
+/// A length of `n` code units in metres (in f64 with the exact unit, so 40 units is 0.2 m).
+const fn units(n: f32) -> f32 {
+    (n as f64 * 0.005) as f32
+}
+
 /// A speed of `units` code units per step, in m/s at the default step.
 const fn per_step(units: f32) -> f32 {
-    units * U / DEFAULT_DT_S
+    // In f64 with the exact unit, so 60 units/step is 1.5 m/s, not 1.4999999.
+    (units as f64 * 0.005 / 0.2) as f32
 }
 use crate::scenario::check_range;
 
@@ -106,12 +112,12 @@ impl Default for ArrayConfig {
         Self {
             rows: 6,
             columns: 5,
-            belt_length_m: 100.0 * U,
-            belt_width_m: 40.0 * U,
-            gap_x_m: 5.0 * U,
-            gap_y_m: 2.0 * U,
-            infeed_length_m: 100.0 * U,
-            goal_offset_m: 100.0 * U,
+            belt_length_m: units(100.0),
+            belt_width_m: units(40.0),
+            gap_x_m: units(5.0),
+            gap_y_m: units(2.0),
+            infeed_length_m: units(100.0),
+            goal_offset_m: units(100.0),
             u_max_mps: per_step(60.0),
         }
     }
@@ -136,8 +142,8 @@ impl Default for FrictionConfig {
     fn default() -> Self {
         Self {
             slip_scale_mps: per_step(20.0),
-            saturated_accel_mps2: per_step(20.0) / DEFAULT_DT_S,
-            sample_spacing_m: 8.0 * U,
+            saturated_accel_mps2: (20.0 * 0.005 / (0.2 * 0.2)) as f32,
+            sample_spacing_m: units(8.0),
         }
     }
 }
@@ -168,10 +174,10 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
-            pass_interval_m: 150.0 * U,
+            pass_interval_m: units(150.0),
             step_cost_per_parcel: 0.01,
             pass_reward_at_zero: 15.0,
-            pass_reward_per_m: 1.0 / (30.0 * U),
+            pass_reward_per_m: (1.0 / (30.0 * 0.005)) as f32,
             pass_reward_floor: 0.0,
             fail_penalty: 20.0,
             jam_speed_sum_mps: per_step(5.0),
@@ -200,7 +206,7 @@ impl Default for GeneratorConfig {
             sizes: SizeDistribution::Preset {
                 name: "singulation-table".into(),
             },
-            stack_spacing_m: [1.0 * U, 2.0 * U],
+            stack_spacing_m: [units(1.0), units(2.0)],
             arrival_pph: None,
         }
     }
@@ -222,8 +228,8 @@ pub struct ObservationConfig {
 impl Default for ObservationConfig {
     fn default() -> Self {
         Self {
-            x_scale_m: 600.0 * U,
-            y_scale_m: 250.0 * U,
+            x_scale_m: units(600.0),
+            y_scale_m: units(250.0),
             v_scale_mps: per_step(60.0),
         }
     }
@@ -255,7 +261,7 @@ impl Default for RigidConfig {
             substeps: 3,
             friction_scale: 1.0,
             contact_friction: 0.3,
-            sample_spacing_m: 20.0 * U,
+            sample_spacing_m: units(20.0),
             solver_iterations: 1,
         }
     }
@@ -423,5 +429,31 @@ impl SingulationConfig {
     pub fn initial_parcels(&self) -> usize {
         self.initial_parcels
             .unwrap_or(self.max_parcels.saturating_sub(1).max(1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_reference_numbers_in_si() {
+        let c = SingulationConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.array.u_max_mps, 1.5); // 60 units/step
+        assert_eq!(c.friction.slip_scale_mps, 0.5); // Dv = 20 units/step
+        assert_eq!(c.friction.saturated_accel_mps2, 2.5); // one Dv per step
+        assert_eq!(c.reward.jam_speed_sum_mps, 0.125); // 5 units/step
+        assert_eq!(c.reward.pass_interval_m, 0.75); // 150 units
+        assert_eq!(c.initial_parcels(), 11); // "10–11 at reset" of 12
+        // The scenario file spells out the same defaults.
+        let file = include_str!("../../../../configs/singulation-s12-paper-code.toml");
+        assert_eq!(
+            SingulationConfig::from_toml(file).unwrap(),
+            SingulationConfig {
+                initial_parcels: Some(11),
+                ..c
+            }
+        );
     }
 }
