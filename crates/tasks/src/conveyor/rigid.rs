@@ -155,29 +155,30 @@ fn friction_update<F: SurfaceField>(
     let (mut sx_mean, mut sy_mean, mut slip_rot, mut r2_sum) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let mut linear_points = 0.0f32;
     let mut linear_r2 = 0.0f32;
+    let (du, dvv) = (p.size_x_m / nx as f32, p.size_y_m / ny as f32);
+    let dv_slip = params.slip_scale_mps;
     for i in 0..nx {
-        let u = ((i as f32 + 0.5) / nx as f32 - 0.5) * p.size_x_m;
+        let u = (i as f32 + 0.5) * du - 0.5 * p.size_x_m;
         for j in 0..ny {
-            let v = ((j as f32 + 0.5) / ny as f32 - 0.5) * p.size_y_m;
+            let v = (j as f32 + 0.5) * dvv - 0.5 * p.size_y_m;
             let (rx, ry) = (c * u - s * v, s * u + c * v);
             let (ux, uy) = field.surface_velocity(x + rx, y + ry);
             // Slip of the surface relative to the parcel's material point: v + ω × r.
             let (slx, sly) = (ux - (vx - w * ry), uy - (vy + w * rx));
-            let mag2 = slx * slx + sly * sly;
-            let k = if mag2 * inv_dv * inv_dv < 1.0 {
-                linear_points += 1.0;
-                linear_r2 += rx * rx + ry * ry;
-                a_sat * inv_dv
-            } else {
-                a_sat / mag2.sqrt()
-            };
+            let mag = (slx * slx + sly * sly).sqrt();
+            // Linear below the slip scale, saturated above; branch-free.
+            let linear = (mag < dv_slip) as u32 as f32;
+            let k = a_sat / mag.max(dv_slip);
+            let r2 = rx * rx + ry * ry;
+            linear_points += linear;
+            linear_r2 += linear * r2;
             fx += k * slx;
             fy += k * sly;
             torque += k * (rx * sly - ry * slx);
             sx_mean += slx;
             sy_mean += sly;
             slip_rot += rx * sly - ry * slx;
-            r2_sum += rx * rx + ry * ry;
+            r2_sum += r2;
         }
     }
     let n = (nx * ny) as f32;

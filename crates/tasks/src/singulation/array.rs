@@ -7,16 +7,27 @@ use super::config::ArrayConfig;
 use crate::conveyor::SurfaceField;
 use crate::render::Surface;
 
+/// Resolution of the lookup tables of [`BeltArray::speed_at`]: 1 mm, exact for layouts whose
+/// edges lie on whole millimetres (the reference's 5 mm units do).
+const LUT_M: f32 = 0.001;
+
 /// Geometry of the array and the current speed of every belt.
 #[derive(Debug, Clone)]
 pub struct BeltArray {
     cfg: ArrayConfig,
-    /// Speed per belt: [infeed, belt (r, c) at 1 + r·columns + c ..., outfeed], m/s.
+    /// Speed per belt: [infeed, belt (r, c) at 1 + r·columns + c ..., outfeed, 0 (no
+    /// surface)], m/s.
     speeds: Vec<f32>,
+    /// Column code per millimetre of x from `lut_x0`: 0 none, 1 infeed, 2 outfeed, 3 + c.
+    x_code: Vec<u8>,
+    /// Row code per millimetre of y from 0: 0 gap between rows, 1 + r row r; one past the
+    /// height and below 0 is outside.
+    y_code: Vec<u8>,
+    /// Belt index (into `speeds`) per (column code, row code + 1), row code 0 = outside.
+    lut: Vec<u16>,
+    lut_x0: f32,
     pitch_x: f32,
     pitch_y: f32,
-    inv_pitch_x: f32,
-    inv_pitch_y: f32,
     array_x0: f32,
     array_x1: f32,
     outfeed_x0: f32,
@@ -30,17 +41,72 @@ impl BeltArray {
         let pitch_y = cfg.belt_width_m + cfg.gap_y_m;
         let array_x0 = cfg.infeed_length_m + cfg.gap_x_m;
         let array_x1 = array_x0 + cfg.columns as f32 * pitch_x - cfg.gap_x_m;
+        let height = cfg.rows as f32 * pitch_y - cfg.gap_y_m;
+        let outfeed_x0 = array_x1 + cfg.gap_x_m;
+        let goal = array_x1 + cfg.goal_offset_m;
+        let lut_x0 = -1.0f32;
+        let nx = ((goal + 2.0 - lut_x0) / LUT_M).ceil() as usize;
+        let x_code: Vec<u8> = (0..nx)
+            .map(|i| {
+                let x = lut_x0 + (i as f32 + 0.5) * LUT_M;
+                if x < 0.0 {
+                    0
+                } else if x <= cfg.infeed_length_m {
+                    1
+                } else if x >= outfeed_x0 {
+                    2
+                } else if x < array_x0 || x > array_x1 {
+                    0
+                } else {
+                    let c = ((x - array_x0) / pitch_x) as usize;
+                    if x - array_x0 - c as f32 * pitch_x > cfg.belt_length_m {
+                        0
+                    } else {
+                        3 + c.min(cfg.columns - 1) as u8
+                    }
+                }
+            })
+            .collect();
+        let ny = (height / LUT_M).ceil() as usize;
+        let y_code: Vec<u8> = (0..ny)
+            .map(|j| {
+                let y = (j as f32 + 0.5) * LUT_M;
+                let r = (y / pitch_y) as usize;
+                if y - r as f32 * pitch_y > cfg.belt_width_m {
+                    0
+                } else {
+                    1 + r.min(cfg.rows - 1) as u8
+                }
+            })
+            .collect();
+        let (n_xc, n_yc) = (3 + cfg.columns, 2 + cfg.rows);
+        let none = (2 + cfg.rows * cfg.columns) as u16;
+        let mut lut = vec![none; n_xc * n_yc];
+        for xc in 0..n_xc {
+            for yc in 1..n_yc {
+                // yc = 1: inside the height but between rows; yc ≥ 2: row yc − 2.
+                lut[xc * n_yc + yc] = match xc {
+                    0 => none,
+                    1 => 0,
+                    2 => (1 + cfg.rows * cfg.columns) as u16,
+                    _ if yc == 1 => none,
+                    _ => (1 + (yc - 2) * cfg.columns + (xc - 3)) as u16,
+                };
+            }
+        }
         let mut a = Self {
             cfg: cfg.clone(),
-            speeds: vec![0.0; 2 + cfg.rows * cfg.columns],
+            speeds: vec![0.0; 3 + cfg.rows * cfg.columns],
+            x_code,
+            y_code,
+            lut,
+            lut_x0,
             pitch_x,
             pitch_y,
-            inv_pitch_x: 1.0 / pitch_x,
-            inv_pitch_y: 1.0 / pitch_y,
             array_x0,
             array_x1,
-            outfeed_x0: array_x1 + cfg.gap_x_m,
-            height: cfg.rows as f32 * pitch_y - cfg.gap_y_m,
+            outfeed_x0,
+            height,
         };
         a.set_actions(&vec![0.0; a.action_dim()]);
         a
@@ -66,36 +132,22 @@ impl BeltArray {
                 };
             }
         }
-        let last = self.speeds.len() - 1;
-        self.speeds[last] = self.cfg.u_max_mps;
+        let outfeed = self.speeds.len() - 2;
+        self.speeds[outfeed] = self.cfg.u_max_mps;
     }
 
-    /// Speed of the surface at (x, y): a belt's speed, or 0 over gaps and outside.
+    /// Speed of the surface at (x, y): a belt's speed, or 0 over gaps and outside. Two table
+    /// lookups at 1 mm resolution and no branches (it runs for every footprint sample of every
+    /// parcel in every substep).
     #[inline]
     pub fn speed_at(&self, x: f32, y: f32) -> f32 {
-        if !(0.0..=self.height).contains(&y) || x < 0.0 {
-            return 0.0;
-        }
-        if x <= self.cfg.infeed_length_m {
-            return self.speeds[0];
-        }
-        if x >= self.outfeed_x0 {
-            return self.speeds[self.speeds.len() - 1];
-        }
-        if x < self.array_x0 || x > self.array_x1 {
-            return 0.0;
-        }
-        let (rx, ry) = (x - self.array_x0, y);
-        let (c, r) = (
-            (rx * self.inv_pitch_x) as usize,
-            (ry * self.inv_pitch_y) as usize,
-        );
-        if rx - c as f32 * self.pitch_x > self.cfg.belt_length_m
-            || ry - r as f32 * self.pitch_y > self.cfg.belt_width_m
-        {
-            return 0.0;
-        }
-        self.speeds[1 + r.min(self.cfg.rows - 1) * self.cfg.columns + c.min(self.cfg.columns - 1)]
+        let xi = (((x - self.lut_x0) * (1.0 / LUT_M)) as usize).min(self.x_code.len() - 1);
+        let inside = (0.0..=self.height).contains(&y);
+        let yi = ((y.max(0.0) * (1.0 / LUT_M)) as usize).min(self.y_code.len() - 1);
+        // Row code + 1 inside the height, 0 outside.
+        let yc = (self.y_code[yi] as usize + 1) * inside as usize;
+        let n_yc = 2 + self.cfg.rows;
+        self.speeds[self.lut[self.x_code[xi] as usize * n_yc + yc] as usize]
     }
 
     /// x of the goal line (reference: 725 units = 3.625 m).
@@ -203,6 +255,51 @@ mod tests {
         assert!((a.speed_at(2.8, 0.1) - 1.5).abs() < 1e-6);
         // A gap between columns (205..210 units) is still.
         assert_eq!(a.speed_at(1.035, 0.1), 0.0);
+    }
+
+    /// The geometric definition the lookup tables encode.
+    fn speed_by_geometry(a: &BeltArray, x: f32, y: f32) -> f32 {
+        let c = a.config();
+        if !(0.0..=a.height()).contains(&y) || x < 0.0 {
+            return 0.0;
+        }
+        if x <= c.infeed_length_m {
+            return a.speeds[0];
+        }
+        if x >= a.outfeed_x0 {
+            return c.u_max_mps;
+        }
+        let (x0, x1) = a.array_x();
+        if x < x0 || x > x1 {
+            return 0.0;
+        }
+        let (px, py) = (c.belt_length_m + c.gap_x_m, c.belt_width_m + c.gap_y_m);
+        let (col, row) = (((x - x0) / px) as usize, (y / py) as usize);
+        if x - x0 - col as f32 * px > c.belt_length_m || y - row as f32 * py > c.belt_width_m {
+            return 0.0;
+        }
+        a.speeds[1 + row.min(c.rows - 1) * c.columns + col.min(c.columns - 1)]
+    }
+
+    #[test]
+    fn lookup_tables_match_the_geometry() {
+        let mut a = BeltArray::new(&ArrayConfig::default());
+        let act: Vec<f32> = (0..25).map(|i| 0.05 * i as f32).collect();
+        a.set_actions(&act);
+        let mut mismatches = 0;
+        let mut total = 0;
+        // A grid that avoids the millimetre edges themselves (a measure-zero difference).
+        for i in 0..2000 {
+            for j in 0..700 {
+                let (x, y) = (
+                    -0.3 + i as f32 * 0.0023 + 0.0003,
+                    -0.1 + j as f32 * 0.0021 + 0.0004,
+                );
+                total += 1;
+                mismatches += (a.speed_at(x, y) != speed_by_geometry(&a, x, y)) as usize;
+            }
+        }
+        assert_eq!(mismatches, 0, "{mismatches} of {total} points differ");
     }
 
     #[test]
