@@ -89,30 +89,32 @@ fn rigid_parcels_collide_instead_of_passing_through() {
     };
     c.fidelity = SingulationFidelity::Rigid;
     let s = Scenario::Singulation(c);
-    let mut env = s.build(4).unwrap();
-    let spec = env.spec().clone();
-    let mut ctl = make_controller("random", &s, &spec, 4).unwrap();
-    let mut obs = env.reset(4);
-    let mut a = vec![0.0; spec.action.dim()];
     let mut rotated = false;
-    for _ in 0..300 {
-        ctl.act(&obs, &mut a);
-        let st = env.step(&a).unwrap();
-        let ps = env.parcels();
-        for (i, p) in ps.iter().enumerate() {
-            rotated |= p.angle_rad.abs() > 0.05;
-            for q in &ps[i + 1..] {
-                // Contacts may sink in by the solver's slop, never by 2 cm.
-                assert!(
-                    !parcels_intersect(&shrunk(p, 0.02), &shrunk(q, 0.02)),
-                    "{p:?} inside {q:?}"
-                );
+    for seed in [4, 5, 6, 7] {
+        let mut env = s.build(seed).unwrap();
+        let spec = env.spec().clone();
+        let mut ctl = make_controller("random", &s, &spec, seed).unwrap();
+        let mut obs = env.reset(seed);
+        let mut a = vec![0.0; spec.action.dim()];
+        for _ in 0..300 {
+            ctl.act(&obs, &mut a);
+            let st = env.step(&a).unwrap();
+            let ps = env.parcels();
+            for (i, p) in ps.iter().enumerate() {
+                rotated |= p.angle_rad.abs() > 0.05;
+                for q in &ps[i + 1..] {
+                    // Contacts may sink in by the solver's slop, never by 2 cm.
+                    assert!(
+                        !parcels_intersect(&shrunk(p, 0.02), &shrunk(q, 0.02)),
+                        "seed {seed}: {p:?} inside {q:?}"
+                    );
+                }
             }
+            if st.done() {
+                break;
+            }
+            obs = st.obs;
         }
-        if st.done() {
-            break;
-        }
-        obs = st.obs;
     }
     assert!(
         rotated,
