@@ -12,6 +12,7 @@ s() { if [ "$Q" = quick ]; then echo "$2"; else echo "$1"; fi; }
 echo "# throughput"
 for i in 1 2 3; do $A bench sim --task sorting --parcels 20 --steps "$(s 3000000 300000)" --json; done
 $A bench sim --task sorting --parcels 20 --steps "$(s 3000000 300000)" --actions forward --json
+$A bench sim --task sorting --scenario configs/sorting-stream-6000pph.toml --steps "$(s 2000000 200000)" --json
 python3 bench/peers/kinematic_sorting.py --parcels 20 --steps "$(s 200000 20000)" --seed 0 --json
 for i in 1 2 3; do $A bench sim --task singulation --scenario configs/singulation-s12-rigid.toml --parcels 12 --steps "$(s 200000 20000)" --json; done
 $A bench sim --task singulation --scenario configs/singulation-s12-paper-code.toml --parcels 12 --steps "$(s 1000000 100000)" --json

@@ -306,6 +306,39 @@ mod tests {
     }
 
     #[test]
+    fn auto_reset_keeps_the_final_observation() {
+        // Episodes of two steps: the second step of each ends it and resets the env at once.
+        use crate::singulation::{SingulationConfig, SingulationEnv};
+        let cfg = SingulationConfig {
+            max_episode_steps: 2,
+            ..SingulationConfig::default()
+        };
+        let envs: Vec<Box<dyn Env>> = (0..3)
+            .map(|_| Box::new(SingulationEnv::new(cfg.clone(), 0).unwrap()) as Box<dyn Env>)
+            .collect();
+        let mut v = VecEnv::new(envs, 2).unwrap();
+        v.reset(3);
+        let dim = v.spec().action.dim();
+        let ahead: Vec<f32> = (0..3 * dim)
+            .map(|i| if i % 2 == 0 { 1.5 } else { 1.0 })
+            .collect();
+        v.step(&ahead).unwrap();
+        assert!(v.final_observations().all(|f| f.is_none()));
+        v.step(&ahead).unwrap();
+        for (i, (step, fin)) in v.steps().zip(v.final_observations()).enumerate() {
+            assert!(step.truncated, "env {i}");
+            let fin = fin.expect("the finished episode's last observation is kept");
+            // The returned observation is the new episode's first, from episode seed 1.
+            let mut fresh = SingulationEnv::new(cfg.clone(), 0).unwrap();
+            assert_eq!(step.obs, fresh.reset(episode_seed(3, i, 1)), "env {i}");
+            assert_ne!(&step.obs, fin, "env {i}");
+        }
+        // A step that ends nothing clears them.
+        v.step(&ahead).unwrap();
+        assert!(v.final_observations().all(|f| f.is_none()));
+    }
+
+    #[test]
     fn a_bad_action_moves_no_env() {
         let envs: Vec<Box<dyn Env>> = (0..2)
             .map(|_| {
