@@ -116,7 +116,6 @@ pub struct KinematicScratch {
     cell_v: Vec<(f32, f32)>,
     cell_stamp: Vec<u32>,
     stamp: u32,
-    near: Vec<u32>,
 }
 
 impl KinematicScratch {
@@ -155,27 +154,17 @@ fn blocked(
     hit
 }
 
-/// [`blocked`] over the boxes listed in `near` only.
-#[inline]
-fn blocked_near(x: f32, y: f32, hx: f32, hy: f32, s: &KinematicScratch) -> bool {
-    s.near.iter().any(|&j| {
-        let j = j as usize;
-        let pen_x = hx + s.hxs[j] - (x - s.xs[j]).abs();
-        let pen_y = hy + s.hys[j] - (y - s.ys[j]).abs();
-        (pen_x > TOUCH_M) & (pen_y > TOUCH_M) & (pen_x <= pen_y)
-    })
-}
-
 /// The longest collision-free part of the move (x0, y0) → (x1, y1) against the boxes in
-/// `near`: first shorten only the lateral component, then, if the forward motion itself is
+/// `window`: first shorten only the lateral component, then, if the forward motion itself is
 /// blocked, the whole move. (x0, y0) is free by the invariant.
 fn shorten_move(
     (x0, y0): (f32, f32),
     (x1, y1): (f32, f32),
     (hx, hy): (f32, f32),
     s: &KinematicScratch,
+    window: std::ops::Range<usize>,
 ) -> (f32, f32) {
-    let free = |x: f32, y: f32| !blocked_near(x, y, hx, hy, s);
+    let free = |x: f32, y: f32| !blocked(x, y, hx, hy, s, window.clone());
     let (mut lo, mut hi) = (0.0f32, 1.0f32);
     if free(x0, y1) {
         for _ in 0..BISECTIONS {
@@ -283,17 +272,7 @@ pub fn kinematic_step(
         let (x, y) = if !blocked(x1, y1, hx, hy, scratch, lo..hi) {
             (x1, y1)
         } else {
-            // Of those, only boxes within reach of this move can block it.
-            let (rx, ry) = (hx + (x1 - x0).abs(), hy + (y1 - y0).abs());
-            scratch.near.clear();
-            for j in lo..hi {
-                if (scratch.xs[j] - x0).abs() < rx + scratch.hxs[j]
-                    && (scratch.ys[j] - y0).abs() < ry + scratch.hys[j]
-                {
-                    scratch.near.push(j as u32);
-                }
-            }
-            shorten_move((x0, y0), (x1, y1), (hx, hy), scratch)
+            shorten_move((x0, y0), (x1, y1), (hx, hy), scratch, lo..hi)
         };
         scratch.xs[k] = x;
         scratch.ys[k] = y;
