@@ -310,7 +310,7 @@ impl SizeDistribution {
         }
     }
 
-    fn draw(&self, rng: &mut dyn RngCore) -> ParcelDraw {
+    fn draw<R: RngCore + ?Sized>(&self, rng: &mut R) -> ParcelDraw {
         match self {
             Self::Preset { .. } => self
                 .resolve("")
@@ -373,7 +373,7 @@ fn check_friction(key: &str, friction: f32) -> Result<(), TaskError> {
 }
 
 #[inline]
-fn uniform(rng: &mut dyn RngCore, lo: f32, hi: f32) -> f32 {
+fn uniform<R: RngCore + ?Sized>(rng: &mut R, lo: f32, hi: f32) -> f32 {
     if hi <= lo {
         lo
     } else {
@@ -381,7 +381,10 @@ fn uniform(rng: &mut dyn RngCore, lo: f32, hi: f32) -> f32 {
     }
 }
 
-fn pick_weighted(rng: &mut dyn RngCore, weights: impl Iterator<Item = f32> + Clone) -> usize {
+fn pick_weighted<R: RngCore + ?Sized>(
+    rng: &mut R,
+    weights: impl Iterator<Item = f32> + Clone,
+) -> usize {
     let total: f32 = weights.clone().sum();
     let mut u = rng.random::<f32>() * total;
     let mut last = 0;
@@ -410,8 +413,9 @@ impl ParcelGenerator {
         })
     }
 
-    /// One parcel's size, mass and grip.
-    pub fn draw(&self, rng: &mut dyn RngCore) -> ParcelDraw {
+    /// One parcel's size, mass and grip (generic, so the env's own generator is inlined; a
+    /// `&mut dyn RngCore` works too).
+    pub fn draw<R: RngCore + ?Sized>(&self, rng: &mut R) -> ParcelDraw {
         self.distribution.draw(rng)
     }
 

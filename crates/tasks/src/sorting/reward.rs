@@ -4,7 +4,8 @@
 //! - step 1, pair-wise gap: d_k = y_min(p_{k+1}) − y_max(p_k) (negative when they overlap);
 //! - step 2, local score: ls_k = min(10·G·arctan(d_k) + G, cap) (cap 6; G = N in the
 //!   pseudocode, K in the text — see [`ScoreGain`](super::config::ScoreGain));
-//! - step 3, worst case: r_t = min_k ls_k;
+//! - step 3, worst case: r_t = min_k ls_k (= ls of the smallest gap, ls being increasing in d
+//!   for G > 0);
 //! - step 4, bonus: r_t += 20 if no d_k < 0 and K ≥ 3.
 //!
 //! With fewer than two parcels there is no pair and the reward is 0 (the paper is silent; our
@@ -23,31 +24,22 @@ pub fn gap_reward(
         return 0.0;
     }
     intervals.sort_by(|a, b| (a.0 + a.1).total_cmp(&(b.0 + b.1)));
-    // Gaps at or above d_cap score the cap: skip their arctan.
-    let d_cap = if gain > 0.0 {
-        let a = (cap - gain) / (10.0 * gain);
-        if a >= std::f32::consts::FRAC_PI_2 {
-            f32::INFINITY
-        } else if a <= -std::f32::consts::FRAC_PI_2 {
-            f32::NEG_INFINITY
-        } else {
-            a.tan()
-        }
-    } else {
-        f32::INFINITY
-    };
+    let score = |d: f32| (10.0 * gain * d.atan() + gain).min(cap);
+    let mut d_min = f32::INFINITY;
     let mut worst = f32::INFINITY;
-    let mut all_apart = true;
     for pair in intervals.windows(2) {
         let d = pair[1].0 - pair[0].1;
-        let score = if d >= d_cap {
-            cap
-        } else {
-            (10.0 * gain * d.atan() + gain).min(cap)
-        };
-        worst = worst.min(score);
-        all_apart &= d >= 0.0;
+        d_min = d_min.min(d);
+        if gain <= 0.0 {
+            worst = worst.min(score(d));
+        }
     }
+    // For G > 0 the local score is increasing in d, so the worst score is the score of the
+    // smallest gap: one arctan a step instead of one per pair, the same value bit for bit.
+    if gain > 0.0 {
+        worst = score(d_min);
+    }
+    let all_apart = d_min >= 0.0;
     if all_apart && intervals.len() >= bonus_min_parcels {
         worst += bonus;
     }
@@ -79,6 +71,11 @@ mod tests {
         // Two parcels apart: no bonus (K < 3).
         let mut v = vec![(0.0, 0.2), (0.3, 0.5)];
         assert!((gap_reward(&mut v, 25.0, 6.0, 20.0, 3) - 6.0).abs() < 1e-5);
+        // A negative fixed gain scores every pair (the shortcut needs G > 0): G = −1,
+        // d = 0.1 and 0.2: min(−10·atan(0.1) − 1, −10·atan(0.2) − 1) = −2.97396.
+        let mut v = vec![(0.0, 0.2), (0.3, 0.5), (0.7, 0.9)];
+        let r = gap_reward(&mut v, -1.0, 6.0, 0.0, 3);
+        assert!((r - (-2.973_96)).abs() < 1e-4, "{r}");
         // One parcel: nothing to score.
         assert_eq!(gap_reward(&mut [(0.0, 0.2)], 25.0, 6.0, 20.0, 3), 0.0);
     }
