@@ -445,8 +445,6 @@ impl Env for SortingEnv {
         let exit = self.layout.exit_y_m;
         let end = exit + self.cfg.module.reward_area_m;
 
-        self.before_y.clear();
-        self.before_y.extend(self.parcels.iter().map(|p| p.y_m));
         match &mut self.rigid {
             None => {
                 kinematic_step(
@@ -461,6 +459,9 @@ impl Env for SortingEnv {
                 self.before_y.extend_from_slice(self.scratch.previous_y());
             }
             Some(r) => {
+                // Rigid parcels keep their order: their previous y, index for index.
+                self.before_y.clear();
+                self.before_y.extend(self.parcels.iter().map(|p| p.y_m));
                 for cell in 0..self.layout.cells() {
                     let s = 2 * self.layout.slot(cell);
                     let (sin, cos) = self.clipped[s].sin_cos();
