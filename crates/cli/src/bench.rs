@@ -189,27 +189,26 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
     let mut parcel_steps = 0u64;
     let (mut on_module, mut samples) = (0u64, 0u64);
     let exit = module_exit(&scenario);
+    let sorting = args.task == "sorting";
     let start = Instant::now();
-    {
-        for r in 0..rounds {
-            vec.step(&pool[r as usize % pool.len()])?;
-            for s in vec.steps() {
-                parcel_steps += s.info.parcels_present as u64;
+    for r in 0..rounds {
+        vec.step(&pool[r as usize % pool.len()])?;
+        for s in vec.steps() {
+            parcel_steps += s.info.parcels_present as u64;
+        }
+        if sorting && r % 16 == 0 {
+            samples += 1;
+            for i in 0..vec.len() {
+                on_module += vec
+                    .env(i)
+                    .parcels()
+                    .iter()
+                    .filter(|p| p.y_m >= 0.0 && p.y_m < exit)
+                    .count() as u64;
             }
-            if r % 16 == 0 {
-                samples += 1;
-                for i in 0..vec.len() {
-                    on_module += vec
-                        .env(i)
-                        .parcels()
-                        .iter()
-                        .filter(|p| p.y_m >= 0.0 && p.y_m < exit)
-                        .count() as u64;
-                }
-            }
-            if r % 1024 == 0 {
-                bar.set_position(r);
-            }
+        }
+        if r % 1024 == 0 {
+            bar.set_position(r);
         }
     }
     let wall = start.elapsed().as_secs_f64();
@@ -226,7 +225,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
         "env_steps_per_s": env_steps as f64 / wall,
         "parcel_steps_per_s": parcel_steps as f64 / wall,
         "mean_parcels": parcel_steps as f64 / env_steps as f64,
-        "mean_parcels_on_module": if args.task == "sorting" { Some(on_module as f64 / (samples * vec.len() as u64) as f64) } else { None },
+        "mean_parcels_on_module": if sorting { Some(on_module as f64 / (samples * vec.len() as u64) as f64) } else { None },
         "machine": machine(),
     });
     if args.json {

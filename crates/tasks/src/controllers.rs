@@ -94,7 +94,8 @@ pub struct Greedy {
     rects: Vec<(f32, f32, f32, f32)>,
     u_max: f32,
     target_gap_m: f32,
-    scale: (f32, f32, f32),
+    /// Observation normalisation of x and y, metres.
+    scale: (f32, f32),
     speeds: Vec<f32>,
     boxes: Vec<(f32, f32, f32, f32)>,
 }
@@ -111,7 +112,7 @@ impl Greedy {
             rects: array.action_rects(),
             u_max: cfg.array.u_max_mps,
             target_gap_m: cfg.reward.pass_interval_m * (1.0 + Self::MARGIN),
-            scale: (o.x_scale_m, o.y_scale_m, o.v_scale_mps),
+            scale: (o.x_scale_m, o.y_scale_m),
             speeds: Vec::new(),
             boxes: Vec::new(),
         }
@@ -120,7 +121,7 @@ impl Greedy {
 
 impl Controller for Greedy {
     fn act(&mut self, obs: &Observation, out: &mut [f32]) {
-        let (xs, ys, _) = self.scale;
+        let (xs, ys) = self.scale;
         self.boxes.clear();
         self.boxes.extend(
             obs.values()

@@ -194,6 +194,30 @@ pub struct StepCounts {
     pub jammed: bool,
 }
 
+/// The episode counters every task keeps, turned into a step's [`StepCounts`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EpisodeCounters {
+    /// Steps taken in the episode.
+    pub steps: u32,
+    /// Parcels generated so far.
+    pub parcels_in: u32,
+    /// Parcels that left so far.
+    pub removed: u32,
+}
+
+impl EpisodeCounters {
+    /// The counts of a step that leaves `present` parcels and did or did not jam.
+    pub fn step_counts(&self, present: usize, jammed: bool) -> StepCounts {
+        StepCounts {
+            step: self.steps,
+            parcels_in: self.parcels_in,
+            parcels_removed: self.removed,
+            parcels_present: present as u32,
+            jammed,
+        }
+    }
+}
+
 /// The result of one step.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Step {

@@ -30,7 +30,8 @@ pub mod task;
 pub mod vec_env;
 
 pub use env::{
-    BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepCounts, StepInfo,
+    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
+    StepCounts, StepInfo,
 };
 pub use error::TaskError;
 pub use task::{Scenario, TASKS};

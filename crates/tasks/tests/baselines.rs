@@ -178,3 +178,39 @@ fn singulation_arrival_rate_caps_the_inflow() {
         "{arrived} parcels arrived at 1,800 pph in 200 s"
     );
 }
+
+#[test]
+fn dynamic_sorting_keeps_parcels_ordered_and_counted() {
+    let Scenario::Sorting(mut c) = Scenario::default_for("sorting").unwrap() else {
+        unreachable!()
+    };
+    c.fidelity = actuate_tasks::sorting::SortingFidelity::Dynamic;
+    c.arrivals = actuate_tasks::sorting::ArrivalConfig::Stream { pph: 12_000.0 };
+    c.max_episode_steps = 400;
+    let s = Scenario::Sorting(c);
+    let mut env = s.build(8).unwrap();
+    let spec = env.spec().clone();
+    let mut ctl = make_controller("heuristic", &s, &spec, 8).unwrap();
+    let mut obs = env.reset(8);
+    let mut a = vec![0.0; spec.action.dim()];
+    let mut out = 0;
+    loop {
+        ctl.act(&obs, &mut a);
+        let st = env.step(&a).unwrap();
+        out += st.info.crossings.len();
+        let ys: Vec<f32> = env.parcels().iter().map(|p| p.y_m).collect();
+        assert!(
+            ys.windows(2).all(|w| w[0] >= w[1]),
+            "not leading first: {ys:?}"
+        );
+        assert_eq!(
+            st.info.parcels_in,
+            st.info.parcels_removed + st.info.parcels_present
+        );
+        if st.done() {
+            break;
+        }
+        obs = st.obs;
+    }
+    assert!(out > 10, "only {out} parcels left the module");
+}

@@ -77,8 +77,13 @@ impl RigidConveyor {
         }
     }
 
-    /// Adds a body for `parcel`; keep calls in the same order as the parcel list.
+    /// Adds a body for `parcel` at the end of the parcel list.
     pub fn push(&mut self, parcel: &Parcel) {
+        self.insert(self.handles.len(), parcel);
+    }
+
+    /// Adds a body for `parcel` at `index` of the parcel list.
+    pub fn insert(&mut self, index: usize, parcel: &Parcel) {
         let body = RigidBodyBuilder::dynamic()
             .translation(Vector::new(parcel.x_m, parcel.y_m))
             .rotation(parcel.angle_rad)
@@ -90,7 +95,12 @@ impl RigidConveyor {
             .friction(self.params.contact_friction)
             .restitution(0.0);
         let (h, _) = self.world.insert(body, collider);
-        self.handles.push(h);
+        self.handles.insert(index, h);
+    }
+
+    /// Swaps the bodies at `a` and `b`, for callers that reorder their parcel list.
+    pub fn swap(&mut self, a: usize, b: usize) {
+        self.handles.swap(a, b);
     }
 
     /// Removes the body of the parcel at `index` of the parcel list.

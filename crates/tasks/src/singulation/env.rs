@@ -33,7 +33,7 @@ use crate::conveyor::{
     parcels_intersect,
 };
 use crate::env::{
-    BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepCounts,
+    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
 };
 use crate::error::TaskError;
 use crate::render::{GoalLine, Scene, Surface};
@@ -51,9 +51,7 @@ pub struct SingulationEnv {
     parcels: Vec<Parcel>,
     rigid: Option<RigidConveyor>,
     next_id: u64,
-    steps: u32,
-    parcels_in: u32,
-    removed: u32,
+    counters: EpisodeCounters,
     arrival_credit: f32,
     done: bool,
     // Scratch buffers, reused every step.
@@ -103,9 +101,7 @@ impl SingulationEnv {
             parcels: Vec::new(),
             rigid,
             next_id: 0,
-            steps: 0,
-            parcels_in: 0,
-            removed: 0,
+            counters: EpisodeCounters::default(),
             arrival_credit: 0.0,
             done: false,
             clipped: Vec::new(),
@@ -163,7 +159,7 @@ impl SingulationEnv {
                 continue;
             }
             self.next_id += 1;
-            self.parcels_in += 1;
+            self.counters.parcels_in += 1;
             if let Some(r) = &mut self.rigid {
                 r.push(&p);
             }
@@ -324,9 +320,7 @@ impl Env for SingulationEnv {
             r.clear();
         }
         self.next_id = 0;
-        self.steps = 0;
-        self.parcels_in = 0;
-        self.removed = 0;
+        self.counters = EpisodeCounters::default();
         self.arrival_credit = 0.0;
         self.done = false;
         self.array.set_actions(&vec![0.0; self.array.action_dim()]);
@@ -427,7 +421,7 @@ impl Env for SingulationEnv {
             if let Some(r) = &mut self.rigid {
                 r.remove(i);
             }
-            self.removed += 1;
+            self.counters.removed += 1;
         }
 
         let speed_sum: f32 = self.parcels.iter().map(|p| p.vx_mps).sum();
@@ -448,17 +442,11 @@ impl Env for SingulationEnv {
         }
         reward -= self.cfg.reward.step_cost_per_parcel * self.parcels.len() as f32;
 
-        self.steps += 1;
-        let truncated = !jammed && self.steps >= self.cfg.max_episode_steps;
+        self.counters.steps += 1;
+        let truncated = !jammed && self.counters.steps >= self.cfg.max_episode_steps;
         self.done = jammed || truncated;
         self.write_obs();
-        let counts = StepCounts {
-            step: self.steps,
-            parcels_in: self.parcels_in,
-            parcels_removed: self.removed,
-            parcels_present: self.parcels.len() as u32,
-            jammed,
-        };
+        let counts = self.counters.step_counts(self.parcels.len(), jammed);
         out.fill(&self.obs, reward, jammed, truncated, counts);
         Ok(())
     }

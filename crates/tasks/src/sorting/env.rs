@@ -27,7 +27,7 @@ use crate::conveyor::{
     gap_to_nearest_ahead,
 };
 use crate::env::{
-    BoxSpace, Crossing, Env, EnvSpec, Observation, ObservationSpace, Step, StepCounts,
+    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
 };
 use crate::error::TaskError;
 use crate::render::{GoalLine, Scene, Surface};
@@ -64,9 +64,7 @@ pub struct SortingEnv {
     parcels: Vec<Parcel>,
     rigid: Option<RigidConveyor>,
     next_id: u64,
-    steps: u32,
-    parcels_in: u32,
-    removed: u32,
+    counters: EpisodeCounters,
     next_release_step: u32,
     next_arrival_s: f64,
     time_s: f64,
@@ -132,9 +130,7 @@ impl SortingEnv {
             parcels: Vec::new(),
             rigid,
             next_id: 0,
-            steps: 0,
-            parcels_in: 0,
-            removed: 0,
+            counters: EpisodeCounters::default(),
             next_release_step: 0,
             next_arrival_s: 0.0,
             time_s: 0.0,
@@ -165,18 +161,12 @@ impl SortingEnv {
 
     /// Parcels on the module now (barycentre on a cell).
     pub fn parcels_on_module(&self) -> usize {
-        if self.rigid.is_none() {
-            // Kinematic parcels are sorted by y, leading first.
-            return self.module_range().len();
-        }
-        self.parcels
-            .iter()
-            .filter(|p| (0.0..self.layout.exit_y_m).contains(&p.y_m))
-            .count()
+        self.module_range().len()
     }
 
-    /// Kinematic only (parcels sorted by y, leading first): the index range of the parcels on
-    /// the module; those before it are past the exit, those after it on the feed.
+    /// The index range of the parcels on the module (parcels are kept sorted by y, leading
+    /// first, in both fidelities): those before it are past the exit, those after it on the
+    /// feed.
     fn module_range(&self) -> std::ops::Range<usize> {
         let exit = self.layout.exit_y_m;
         self.parcels.partition_point(|p| p.y_m >= exit)
@@ -209,16 +199,18 @@ impl SortingEnv {
                 interval_steps,
                 batch,
             } => {
-                if self.parcels_in < parcels && self.steps >= self.next_release_step {
+                if self.counters.parcels_in < parcels
+                    && self.counters.steps >= self.next_release_step
+                {
                     let b = self
                         .rng
                         .random_range(batch[0]..=batch[1])
-                        .min(parcels - self.parcels_in);
+                        .min(parcels - self.counters.parcels_in);
                     for _ in 0..b {
                         self.spawn_one();
                     }
-                    self.next_release_step =
-                        self.steps + self.rng.random_range(interval_steps[0]..=interval_steps[1]);
+                    self.next_release_step = self.counters.steps
+                        + self.rng.random_range(interval_steps[0]..=interval_steps[1]);
                 }
             }
             ArrivalConfig::Stream { pph } => {
@@ -250,18 +242,16 @@ impl SortingEnv {
         let (hx, hy) = (0.5 * sx, 0.5 * sy);
         let x = hx + (self.layout.width_m - sx).max(0.0) * self.rng.random::<f32>();
         let y = hy + (self.layout.exit_y_m - sy).max(0.0) * self.rng.random::<f32>();
+        // Apart from q's bounding box (rotation-aware, for the dynamic model).
         let apart = |q: &Parcel| {
-            (q.x_m - x).abs() >= 0.5 * q.size_x_m + hx || (q.y_m - y).abs() >= 0.5 * q.size_y_m + hy
+            let (qhx, qhy) = q.half_extents();
+            (q.x_m - x).abs() >= qhx + hx || (q.y_m - y).abs() >= qhy + hy
         };
-        let free = if self.rigid.is_none() {
-            // Sorted by y: only parcels within half the longest side of y can touch.
-            let reach = hy + 0.5 * self.generator.max_side_m();
-            let lo = self.parcels.partition_point(|q| q.y_m >= y + reach);
-            let hi = self.parcels.partition_point(|q| q.y_m > y - reach);
-            self.parcels[lo..hi].iter().all(apart)
-        } else {
-            self.parcels.iter().all(apart)
-        };
+        // Sorted by y: only parcels within half a diagonal of the longest side can touch.
+        let reach = hy + 0.5 * self.generator.max_side_m() * std::f32::consts::SQRT_2;
+        let lo = self.parcels.partition_point(|q| q.y_m >= y + reach);
+        let hi = self.parcels.partition_point(|q| q.y_m > y - reach);
+        let free = self.parcels[lo..hi].iter().all(apart);
         if !free {
             return false;
         }
@@ -270,25 +260,19 @@ impl SortingEnv {
         true
     }
 
+    /// Adds a parcel where it keeps the list sorted by y, leading first.
     fn insert(&mut self, p: Parcel) {
         self.next_id += 1;
-        self.parcels_in += 1;
+        self.counters.parcels_in += 1;
+        let at = self.parcels.partition_point(|q| q.y_m >= p.y_m);
         if let Some(r) = &mut self.rigid {
-            r.push(&p);
-            self.parcels.push(p);
-        } else {
-            // Keep the kinematic list sorted by y, leading first.
-            let at = self.parcels.partition_point(|q| q.y_m >= p.y_m);
-            self.parcels.insert(at, p);
+            r.insert(at, &p);
         }
+        self.parcels.insert(at, p);
     }
 
     fn write_obs(&mut self) {
-        let range = if self.rigid.is_none() {
-            self.module_range()
-        } else {
-            0..self.parcels.len()
-        };
+        let range = self.module_range();
         let Observation::Vector(v) = &mut self.obs else {
             unreachable!("sorting observations are vectors")
         };
@@ -296,7 +280,7 @@ impl SortingEnv {
         // Parcels nearer the exit are written last unless the cell is taken: iterate leading
         // first and keep the first writer.
         let layout = &self.layout;
-        let mut write = |p: &Parcel| {
+        let write = |p: &Parcel| {
             if let Some(cell) = layout.cell_at(p.x_m, p.y_m) {
                 let s = CELL_STATE_DIM * layout.slot(cell);
                 if v[s + 2] == 0.0 {
@@ -305,13 +289,7 @@ impl SortingEnv {
                 }
             }
         };
-        if self.rigid.is_some() {
-            let mut idx: Vec<usize> = (0..self.parcels.len()).collect();
-            idx.sort_by(|&a, &b| self.parcels[b].y_m.total_cmp(&self.parcels[a].y_m));
-            idx.iter().for_each(|&i| write(&self.parcels[i]));
-        } else {
-            self.parcels[range].iter().for_each(write);
-        }
+        self.parcels[range].iter().for_each(write);
     }
 
     fn gain(&self, k: usize) -> f32 {
@@ -419,9 +397,7 @@ impl Env for SortingEnv {
             r.clear();
         }
         self.next_id = 0;
-        self.steps = 0;
-        self.parcels_in = 0;
-        self.removed = 0;
+        self.counters = EpisodeCounters::default();
         self.next_release_step = 0;
         self.next_arrival_s = 0.0;
         self.time_s = 0.0;
@@ -472,6 +448,16 @@ impl Env for SortingEnv {
                     cell_v: &self.cell_v,
                 };
                 r.step(&mut self.parcels, &field);
+                // Keep the list sorted by y, leading first, as the kinematic step does.
+                for i in 1..self.parcels.len() {
+                    let mut j = i;
+                    while j > 0 && self.parcels[j - 1].y_m < self.parcels[j].y_m {
+                        self.parcels.swap(j - 1, j);
+                        self.before_y.swap(j - 1, j);
+                        r.swap(j - 1, j);
+                        j -= 1;
+                    }
+                }
             }
         }
 
@@ -526,7 +512,7 @@ impl Env for SortingEnv {
                 if let Some(rg) = &mut self.rigid {
                     rg.remove(i);
                 }
-                self.removed += 1;
+                self.counters.removed += 1;
             } else {
                 i += 1;
             }
@@ -549,24 +535,18 @@ impl Env for SortingEnv {
         let jammed = self.cfg.reward.jam_after_s > 0.0
             && self.still_steps as f32 * dt >= self.cfg.reward.jam_after_s;
 
-        self.steps += 1;
+        self.counters.steps += 1;
         self.time_s += dt as f64;
-        let all_through = matches!(self.cfg.arrivals, ArrivalConfig::Episode { parcels, .. } if self.parcels_in >= parcels)
+        let all_through = matches!(self.cfg.arrivals, ArrivalConfig::Episode { parcels, .. } if self.counters.parcels_in >= parcels)
             && self.parcels.is_empty();
         if !jammed && !all_through {
             self.arrivals();
         }
         let terminated = jammed || all_through;
-        let truncated = !terminated && self.steps >= self.cfg.max_episode_steps;
+        let truncated = !terminated && self.counters.steps >= self.cfg.max_episode_steps;
         self.done = terminated || truncated;
         self.write_obs();
-        let counts = StepCounts {
-            step: self.steps,
-            parcels_in: self.parcels_in,
-            parcels_removed: self.removed,
-            parcels_present: self.parcels.len() as u32,
-            jammed,
-        };
+        let counts = self.counters.step_counts(self.parcels.len(), jammed);
         out.fill(&self.obs, reward, terminated, truncated, counts);
         Ok(())
     }
