@@ -411,9 +411,34 @@ mod tests {
         let outside = img.get_pixel(20, 20).0;
         assert_ne!(inside, outside);
         assert_eq!(inside, r.appearance.parcel_colours[0]);
-        // Randomised looks differ but keep the frame size.
+        // Randomised looks keep the frame size, change the pixels, and repeat for a seed.
         let mut r2 = r.clone();
         r2.appearance = Appearance::randomized(3);
-        assert_eq!(r2.render(&scene).dimensions(), (200, 100));
+        let a = r2.render(&scene);
+        assert_eq!(a.dimensions(), (200, 100));
+        assert_ne!(a, img);
+        assert_eq!(a, r2.render(&scene));
+        r2.appearance = Appearance::randomized(4);
+        assert_ne!(a, r2.render(&scene));
+        // Noise and blur alone: the plain look plus σ = 8 noise differs from it by about σ.
+        let mut noisy = r.clone();
+        noisy.appearance.noise_sigma = 8.0;
+        let n = noisy.render(&scene);
+        let mean_abs: f64 = n
+            .as_raw()
+            .iter()
+            .zip(img.as_raw())
+            .map(|(&x, &y)| (x as f64 - y as f64).abs())
+            .sum::<f64>()
+            / n.as_raw().len() as f64;
+        assert!((4.0..9.0).contains(&mean_abs), "mean |noise| {mean_abs}");
+        let mut blurred = r.clone();
+        blurred.appearance.blur_radius = 1;
+        let b = blurred.render(&scene);
+        let (px, py) = r.world_to_pixel(&scene, 1.2, 0.5); // the parcel's right edge
+        assert_ne!(
+            b.get_pixel(px as u32, py as u32),
+            img.get_pixel(px as u32, py as u32)
+        );
     }
 }
