@@ -149,6 +149,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
                 c.initial_parcels = Some((k as usize).saturating_sub(1).max(1));
             }
             Scenario::Sorting(c) => c.arrivals = ArrivalConfig::KeepPresent { parcels: k },
+            Scenario::Pendulum(_) => anyhow::bail!("--parcels: pendulum has no parcels"),
         }
     }
     let envs: Vec<Box<dyn Env>> = (0..args.envs)
@@ -249,6 +250,6 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
 fn module_exit(s: &Scenario) -> f32 {
     match s {
         Scenario::Sorting(c) => (c.module.rows * c.module.modules) as f32 * c.module.cell_m,
-        Scenario::Singulation(_) => f32::MAX,
+        Scenario::Singulation(_) | Scenario::Pendulum(_) => f32::MAX,
     }
 }

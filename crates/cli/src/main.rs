@@ -5,6 +5,7 @@ mod bench;
 mod common;
 mod rollout;
 mod tasks;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -25,6 +26,10 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Train a policy from a config file (PPO or SAC).
+    Train(train::TrainArgs),
+    /// Evaluate a checkpoint: task metrics with 95 % confidence intervals.
+    Eval(train::EvalArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -33,6 +38,8 @@ fn main() -> std::process::ExitCode {
         Command::Tasks(a) => tasks::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Bench(b) => bench::run(b),
+        Command::Train(a) => train::train(a),
+        Command::Eval(a) => train::eval(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -19,7 +19,7 @@ fn json(s: &str) -> serde_json::Value {
 }
 
 #[test]
-fn tasks_lists_both_tasks_with_spaces() {
+fn tasks_lists_every_task_with_spaces() {
     let (code, out, _) = actuate(&["tasks", "--json"]);
     assert_eq!(code, 0);
     let v = json(&out);
@@ -29,10 +29,11 @@ fn tasks_lists_both_tasks_with_spaces() {
         .iter()
         .map(|t| t["task"].as_str().unwrap().to_string())
         .collect();
-    assert_eq!(tasks, ["singulation", "sorting"]);
+    assert_eq!(tasks, ["singulation", "sorting", "pendulum"]);
     assert_eq!(v[0]["spec"]["action"]["low"].as_array().unwrap().len(), 25);
     assert_eq!(v[0]["spec"]["observation"]["kind"], "set");
     assert_eq!(v[1]["spec"]["observation"]["shape"][0], 100);
+    assert_eq!(v[2]["spec"]["action"]["high"][0], 2.0);
     let (code, out, _) = actuate(&["tasks"]);
     assert_eq!(code, 0);
     assert!(out.contains("singulation") && out.contains("controllers"));

@@ -35,6 +35,7 @@ pub fn controller_names(task: &str) -> &'static [&'static str] {
     match task {
         "singulation" => &["greedy", "random", "zero"],
         "sorting" => &["heuristic", "random", "zero"],
+        "pendulum" => &["random", "zero"],
         _ => &[],
     }
 }

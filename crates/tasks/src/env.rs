@@ -6,14 +6,14 @@
 //! [`Env::sample_set_items`]: items as the env's own parcel generator would produce them.
 
 use rand::RngCore;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::conveyor::Parcel;
 use crate::error::TaskError;
 use crate::render::Scene;
 
 /// A box in ℝⁿ with named, unit-carrying dimensions.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BoxSpace {
     /// Shape of the tensor (flat vectors have one entry).
     pub shape: Vec<usize>,
@@ -86,7 +86,7 @@ impl BoxSpace {
 }
 
 /// The observation space of a task.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ObservationSpace {
     /// A fixed-size vector.

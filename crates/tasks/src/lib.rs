@@ -1,5 +1,5 @@
-//! Actuate's environments: belt-conveyor singulation (seed 000) and AMS sorting (seed 001),
-//! in the Gymnasium shape, deterministic from a seed.
+//! Actuate's environments: belt-conveyor singulation (seed 000), AMS sorting (seed 001) and
+//! the Pendulum-v1 yardstick, in the Gymnasium shape, deterministic from a seed.
 //!
 //! # Layout
 //! - [`env`]: the [`Env`] trait, spaces ([`EnvSpec`]), [`Observation`] (vectors and parcel
@@ -11,6 +11,7 @@
 //! - [`singulation`]: the belt-actuator array, `paper-code` and `rigid` fidelities;
 //! - [`sorting`]: the AMS matrix, `kinematic` (Algorithm 1) and `dynamic` fidelities,
 //!   reward Algorithm 2;
+//! - [`pendulum`]: Gymnasium's `Pendulum-v1`, the yardstick of the learners;
 //! - [`controllers`]: baselines without learning (`greedy`, `heuristic`, `random`, `zero`);
 //! - [`render`]: top-down RGB frames with randomisable appearance;
 //! - [`scenario`]: TOML scenario parsing with key-named errors; [`task`]: the task registry.
@@ -22,6 +23,7 @@ pub mod controllers;
 pub mod conveyor;
 pub mod env;
 pub mod error;
+pub mod pendulum;
 pub mod render;
 pub mod scenario;
 pub mod singulation;
@@ -35,4 +37,4 @@ pub use env::{
 };
 pub use error::TaskError;
 pub use task::{Scenario, TASKS};
-pub use vec_env::VecEnv;
+pub use vec_env::{VecEnv, VecEnvSnapshot};

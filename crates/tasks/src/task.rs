@@ -2,11 +2,12 @@
 
 use crate::env::Env;
 use crate::error::TaskError;
+use crate::pendulum::{PendulumConfig, PendulumEnv};
 use crate::singulation::{SingulationConfig, SingulationEnv};
 use crate::sorting::{SortingConfig, SortingEnv};
 
 /// The tasks this crate simulates.
-pub const TASKS: [&str; 2] = ["singulation", "sorting"];
+pub const TASKS: [&str; 3] = ["singulation", "sorting", "pendulum"];
 
 /// A task with its scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -15,6 +16,8 @@ pub enum Scenario {
     Singulation(SingulationConfig),
     /// Seed 001.
     Sorting(SortingConfig),
+    /// Gymnasium's Pendulum-v1.
+    Pendulum(PendulumConfig),
 }
 
 impl Scenario {
@@ -23,6 +26,7 @@ impl Scenario {
         match task {
             "singulation" => Ok(Self::Singulation(SingulationConfig::default())),
             "sorting" => Ok(Self::Sorting(SortingConfig::default())),
+            "pendulum" => Ok(Self::Pendulum(PendulumConfig::default())),
             other => Err(unknown_task(other)),
         }
     }
@@ -32,6 +36,7 @@ impl Scenario {
         match task {
             "singulation" => SingulationConfig::from_toml(text).map(Self::Singulation),
             "sorting" => SortingConfig::from_toml(text).map(Self::Sorting),
+            "pendulum" => PendulumConfig::from_toml(text).map(Self::Pendulum),
             other => Err(unknown_task(other)),
         }
     }
@@ -41,6 +46,7 @@ impl Scenario {
         match self {
             Self::Singulation(_) => "singulation",
             Self::Sorting(_) => "sorting",
+            Self::Pendulum(_) => "pendulum",
         }
     }
 
@@ -49,6 +55,7 @@ impl Scenario {
         Ok(match self {
             Self::Singulation(c) => Box::new(SingulationEnv::new(c.clone(), seed)?),
             Self::Sorting(c) => Box::new(SortingEnv::new(c.clone(), seed)?),
+            Self::Pendulum(c) => Box::new(PendulumEnv::new(c.clone(), seed)?),
         })
     }
 }

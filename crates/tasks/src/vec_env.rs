@@ -40,6 +40,8 @@ struct Slot {
     step: Step,
     final_obs: Option<Observation>,
     episode: u64,
+    /// The actions of the current episode, when recording.
+    history: Option<Vec<f32>>,
 }
 
 /// Steps one env (its action already validated) and auto-resets it.
@@ -49,10 +51,17 @@ fn step_slot(index: usize, slot: &mut Slot, action: &[f32], seed: u64) {
         step,
         final_obs,
         episode,
+        history,
     } = slot;
     env.step_into(action, step).expect("actions were validated");
+    if let Some(h) = history {
+        h.extend_from_slice(action);
+    }
     if step.done() {
         *episode += 1;
+        if let Some(h) = history {
+            h.clear();
+        }
         *final_obs = Some(std::mem::replace(
             &mut step.obs,
             env.reset(episode_seed(seed, index, *episode)),
@@ -165,6 +174,7 @@ impl VecEnv {
                 step: Step::empty(),
                 final_obs: None,
                 episode: 0,
+                history: None,
             });
         }
         let workers = (1..blocks.len()).map(|_| Worker::spawn()).collect();
@@ -216,6 +226,9 @@ impl VecEnv {
             .map(|(i, s)| {
                 s.episode = 0;
                 s.final_obs = None;
+                if let Some(h) = &mut s.history {
+                    h.clear();
+                }
                 s.env.reset(episode_seed(seed, i, 0))
             })
             .collect()
@@ -290,6 +303,79 @@ impl VecEnv {
     pub fn env(&self, i: usize) -> &dyn Env {
         self.slot(i).env.as_ref()
     }
+
+    /// Starts (or stops) keeping every env's actions since its episode began, so that
+    /// [`snapshot`](Self::snapshot) can describe the envs' state exactly.
+    pub fn record_episodes(&mut self, on: bool) {
+        for s in self.blocks.iter_mut().flatten() {
+            s.history = on.then(Vec::new);
+        }
+    }
+
+    /// Where every env stands: the seed, each env's episode index and the actions of its
+    /// current episode (empty unless [`record_episodes`](Self::record_episodes) is on).
+    pub fn snapshot(&self) -> VecEnvSnapshot {
+        VecEnvSnapshot {
+            seed: self.seed,
+            episodes: self.slots().map(|s| s.episode).collect(),
+            actions: self
+                .slots()
+                .map(|s| s.history.clone().unwrap_or_default())
+                .collect(),
+        }
+    }
+
+    /// Brings every env to the state `snap` describes: reset to its episode's seed, then its
+    /// recorded actions replayed (envs are deterministic, so this is the same state bit for
+    /// bit). Recording stays on.
+    pub fn restore(&mut self, snap: &VecEnvSnapshot) -> Result<(), TaskError> {
+        let n = self.len();
+        if snap.episodes.len() != n || snap.actions.len() != n {
+            return Err(TaskError::invalid(
+                "snapshot",
+                format!(
+                    "describes {} envs, this VecEnv has {n}",
+                    snap.episodes.len()
+                ),
+            ));
+        }
+        let dim = self.act_dim;
+        if let Some(i) = snap.actions.iter().position(|a| a.len() % dim != 0) {
+            return Err(TaskError::invalid(
+                format!("snapshot.actions[{i}]"),
+                format!("not a multiple of the action size {dim}"),
+            ));
+        }
+        self.seed = snap.seed;
+        let seed = snap.seed;
+        for (i, s) in self.blocks.iter_mut().flatten().enumerate() {
+            s.episode = snap.episodes[i];
+            s.final_obs = None;
+            s.env.reset(episode_seed(seed, i, s.episode));
+            for a in snap.actions[i].chunks(dim) {
+                s.env.step_into(a, &mut s.step)?;
+                if s.step.done() {
+                    return Err(TaskError::invalid(
+                        format!("snapshot.actions[{i}]"),
+                        "the recorded actions end the episode early",
+                    ));
+                }
+            }
+            s.history = Some(snap.actions[i].clone());
+        }
+        Ok(())
+    }
+}
+
+/// The state of a [`VecEnv`] as data: enough to rebuild it exactly ([`VecEnv::restore`]).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VecEnvSnapshot {
+    /// The seed episodes derive from.
+    pub seed: u64,
+    /// Each env's episode index.
+    pub episodes: Vec<u64>,
+    /// Each env's actions since its episode began (env-major, action after action).
+    pub actions: Vec<Vec<f32>>,
 }
 
 #[cfg(test)]

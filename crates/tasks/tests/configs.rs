@@ -1,4 +1,5 @@
-//! Every scenario file in configs/ parses, validates and builds.
+//! Every scenario file in configs/ parses, validates and builds (training configs, which have
+//! an `algorithm` line, are checked by the RL crate).
 
 #[test]
 fn every_config_builds() {
@@ -10,6 +11,9 @@ fn every_config_builds() {
             continue;
         }
         let text = std::fs::read_to_string(&path).unwrap();
+        if text.lines().any(|l| l.starts_with("algorithm = ")) {
+            continue;
+        }
         let task = text
             .lines()
             .find_map(|l| l.strip_prefix("task = \""))

@@ -1,0 +1,188 @@
+//! `actuate train` and `actuate eval`: learning from a config file, and evaluating a
+//! checkpoint.
+
+use std::path::{Path, PathBuf};
+
+use actuate_rl::train::load_scenario as scenario_of_config;
+use actuate_rl::{Policy, Progress, TrainConfig, Trainer};
+use anyhow::Context;
+use clap::Args;
+use serde_json::json;
+
+use crate::common::{load_scenario, machine, progress};
+
+/// Flags of `actuate train`.
+#[derive(Args)]
+pub struct TrainArgs {
+    /// Training config (TOML; see configs/).
+    #[arg(long, required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// Seed (overrides the config's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Env steps to train for (overrides the config's total_steps).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Directory for checkpoints (default runs/<config name>-seed<S>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run saved in this checkpoint directory.
+    #[arg(long, conflicts_with_all = ["config", "seed", "steps"])]
+    resume: Option<PathBuf>,
+    /// Stop (with a checkpoint) after this many progress points.
+    #[arg(long)]
+    stop_after: Option<u64>,
+    /// One JSON line per progress point, and a final line with the checkpoint.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Sets candle's CPU thread count for this process (candle reads `RAYON_NUM_THREADS` at each
+/// kernel call). Called before any thread exists.
+#[allow(unsafe_code)]
+fn set_candle_threads(n: usize) {
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // SAFETY: single-threaded here (flags parsed, no env, worker or pool started yet), so
+        // nothing reads the environment concurrently.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
+    }
+}
+
+pub fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let mut trainer = match &args.resume {
+        Some(dir) => {
+            let cfg = actuate_rl::checkpoint::load(dir)?.manifest.config;
+            set_candle_threads(cfg.candle_threads);
+            Trainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?
+        }
+        None => {
+            let path = args.config.as_ref().expect("clap requires --config");
+            let mut cfg = TrainConfig::from_file(path)
+                .with_context(|| format!("config {}", path.display()))?;
+            if let Some(s) = args.seed {
+                cfg.seed = s;
+            }
+            if let Some(n) = args.steps {
+                anyhow::ensure!(n >= 1, "--steps: need at least 1");
+                cfg.total_steps = n;
+            }
+            set_candle_threads(cfg.candle_threads);
+            let dir = path.parent().unwrap_or(Path::new("."));
+            let (scenario, text) = scenario_of_config(&cfg, dir)?;
+            let stem = cfg.name.clone().unwrap_or_else(|| {
+                path.file_stem()
+                    .map_or("run".into(), |s| s.to_string_lossy().into_owned())
+            });
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-seed{}", cfg.seed)));
+            Trainer::new(cfg, scenario, text, out)?
+        }
+    };
+    let total = trainer.config().total_steps;
+    let bar = progress(total, "train");
+    bar.set_position(trainer.step());
+    let json = args.json;
+    let final_dir = trainer.run(args.stop_after, |p: &Progress| {
+        if json {
+            let mut v = json!({
+                "step": p.step,
+                "episodes": p.episodes,
+                "mean_return": p.mean_return,
+                "steps_per_s": p.steps_per_s,
+                "updates": p.updates,
+            });
+            if let (Some(obj), Some(losses)) = (v.as_object_mut(), p.losses.as_object()) {
+                obj.extend(losses.clone());
+                if let Some(e) = &p.eval {
+                    obj.insert("eval_mean_return".into(), json!(e.mean_return.mean));
+                    obj.insert("eval_metrics".into(), json!(e.metrics));
+                }
+                if let Some(c) = &p.checkpoint {
+                    obj.insert("checkpoint_saved".into(), json!(c));
+                }
+            }
+            println!("{v}");
+        }
+        bar.set_position(p.step);
+        bar.set_message(format!(
+            "{:.0} steps/s, return {}",
+            p.steps_per_s,
+            p.mean_return.map_or("-".into(), |r| format!("{r:.1}"))
+        ));
+    })?;
+    bar.finish_and_clear();
+    if json {
+        println!(
+            "{}",
+            json!({"checkpoint": final_dir, "step": trainer.step(), "machine": machine()})
+        );
+    } else {
+        println!("checkpoint {}", final_dir.display());
+    }
+    Ok(())
+}
+
+/// Flags of `actuate eval`.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Checkpoint directory.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Scenario file (default: the one the policy was trained on).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Episodes.
+    #[arg(long, default_value_t = 10)]
+    episodes: u64,
+    /// Seed of the episodes.
+    #[arg(long, default_value_t = 1_000_000)]
+    seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Include every episode in the JSON.
+    #[arg(long)]
+    per_episode: bool,
+}
+
+pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.episodes >= 1, "--episodes: need at least 1");
+    let manifest = actuate_rl::checkpoint::load(&args.checkpoint)?.manifest;
+    set_candle_threads(manifest.config.candle_threads);
+    let mut policy = Policy::load(&args.checkpoint)?;
+    let scenario = match &args.scenario {
+        Some(p) => load_scenario(&policy.manifest.task, Some(p))?,
+        None => policy.scenario()?,
+    };
+    let mut report = policy.evaluate(&scenario, args.episodes, args.seed)?;
+    if !args.per_episode {
+        report.per_episode.clear();
+    }
+    if args.json {
+        let mut v = serde_json::to_value(&report)?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("checkpoint".into(), json!(args.checkpoint));
+            o.insert("algorithm".into(), json!(policy.manifest.algorithm));
+            o.insert("step".into(), json!(policy.manifest.step));
+            if !args.per_episode {
+                o.remove("per_episode");
+            }
+        }
+        println!("{v}");
+    } else {
+        println!(
+            "{} episodes of {} ({} at step {})",
+            report.episodes, report.task, policy.manifest.algorithm, policy.manifest.step
+        );
+        println!(
+            "return  {:.2} ± {:.2}",
+            report.mean_return.mean, report.mean_return.ci95
+        );
+        for (k, e) in &report.metrics {
+            println!("{k:<8}{:.4} ± {:.4}", e.mean, e.ci95);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,206 @@
+//! Checkpoints: a directory with `model.safetensors` (the networks), `train.safetensors` (the
+//! optimiser moments, replay buffer and current observation rows) and `manifest.json`, which
+//! makes the directory self-describing: task and scenario, the observation and action contract
+//! (shapes, bounds, units, normalisation statistics), algorithm and configuration, tensor
+//! structure, training step, seed, code version, and the exact state of the envs and the RNG,
+//! so resuming continues the same run.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use actuate_tasks::{BoxSpace, EnvSpec, ObservationSpace, VecEnvSnapshot};
+use serde::{Deserialize, Serialize};
+
+use crate::config::TrainConfig;
+use crate::error::{Result, RlError};
+use crate::learner::{Parts, TensorMap};
+use crate::normalize::RunningMeanStd;
+use crate::rollout::EpisodeTracker;
+use crate::state::StateConfig;
+
+/// The manifest's format tag.
+pub const FORMAT: &str = "actuate-checkpoint/1";
+
+/// `manifest.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`FORMAT`].
+    pub format: String,
+    /// Run name.
+    pub name: Option<String>,
+    /// Task.
+    pub task: String,
+    /// Env fidelity (`kinematic`, `rigid`, …).
+    pub fidelity: String,
+    /// The scenario file's text ("" for the task's default).
+    pub scenario_toml: String,
+    /// `ppo` or `sac`.
+    pub algorithm: String,
+    /// The full training configuration.
+    pub config: TrainConfig,
+    /// What the policy reads.
+    pub observation: ObservationSpace,
+    /// What the policy writes.
+    pub action: BoxSpace,
+    /// How observations become network rows.
+    pub state: StateConfig,
+    /// Values per network row.
+    pub encoded_dim: usize,
+    /// Observation normalisation statistics (when normalising).
+    pub normalization: Option<RunningMeanStd>,
+    /// Every model tensor's shape, by name.
+    pub structure: BTreeMap<String, Vec<usize>>,
+    /// Env steps trained.
+    pub step: u64,
+    /// Updates (PPO iterations or SAC gradient steps' reporting periods) done.
+    pub updates: u64,
+    /// The run's seed.
+    pub seed: u64,
+    /// `actuate-rl` version and git commit.
+    pub code_version: String,
+    /// Seconds of training so far.
+    pub wall_s: f64,
+    /// The envs, exactly (for resuming).
+    pub envs: VecEnvSnapshot,
+    /// Episode bookkeeping (for resuming).
+    pub episodes: EpisodeTracker,
+    /// The learner's own counters, statistics and RNG.
+    pub learner: serde_json::Value,
+}
+
+/// The version string written into manifests.
+pub fn code_version() -> String {
+    format!(
+        "actuate-rl {} ({})",
+        env!("CARGO_PKG_VERSION"),
+        option_env!("ACTUATE_GIT_COMMIT").unwrap_or("unknown commit")
+    )
+}
+
+/// Writes a checkpoint to `dir` (created; an existing checkpoint there is replaced only once
+/// the new one is complete: files are written to a temporary directory and renamed).
+pub fn save(dir: &Path, manifest: &Manifest, parts: &Parts) -> Result<()> {
+    let parent = dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| RlError::io(parent, e))?;
+    let tmp = dir.with_extension("partial");
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| RlError::io(&tmp, e))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| RlError::io(&tmp, e))?;
+    let model: std::collections::HashMap<_, _> = parts.model.iter().cloned().collect();
+    candle_core::safetensors::save(&model, tmp.join("model.safetensors"))?;
+    let train: std::collections::HashMap<_, _> = parts.train.iter().cloned().collect();
+    candle_core::safetensors::save(&train, tmp.join("train.safetensors"))?;
+    let json = serde_json::to_string_pretty(manifest).expect("manifests serialise");
+    let mpath = tmp.join("manifest.json");
+    std::fs::write(&mpath, json).map_err(|e| RlError::io(&mpath, e))?;
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(|e| RlError::io(dir, e))?;
+    }
+    std::fs::rename(&tmp, dir).map_err(|e| RlError::io(dir, e))?;
+    Ok(())
+}
+
+/// A checkpoint read back.
+pub struct Loaded {
+    /// The directory.
+    pub dir: PathBuf,
+    /// `manifest.json`.
+    pub manifest: Manifest,
+    /// `model.safetensors`.
+    pub model: TensorMap,
+}
+
+/// Reads the manifest and the model tensors of `dir`, checking the format and that every
+/// tensor the manifest lists is there with its shape.
+pub fn load(dir: &Path) -> Result<Loaded> {
+    let mpath = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&mpath).map_err(|e| RlError::io(&mpath, e))?;
+    let manifest: Manifest = serde_json::from_str(&text)
+        .map_err(|e| RlError::checkpoint(dir, format!("manifest.json: {e}")))?;
+    if manifest.format != FORMAT {
+        return Err(RlError::checkpoint(
+            dir,
+            format!("format {:?}, expected {FORMAT:?}", manifest.format),
+        ));
+    }
+    let model =
+        candle_core::safetensors::load(dir.join("model.safetensors"), &candle_core::Device::Cpu)
+            .map_err(|e| RlError::checkpoint(dir, format!("model.safetensors: {e}")))?;
+    for (name, shape) in &manifest.structure {
+        match model.get(name) {
+            Some(t) if t.dims() == shape.as_slice() => {}
+            Some(t) => {
+                return Err(RlError::checkpoint(
+                    dir,
+                    format!(
+                        "tensor {name}: shape {:?}, manifest says {shape:?}",
+                        t.dims()
+                    ),
+                ));
+            }
+            None => return Err(RlError::checkpoint(dir, format!("tensor {name} missing"))),
+        }
+    }
+    Ok(Loaded {
+        dir: dir.to_path_buf(),
+        manifest,
+        model,
+    })
+}
+
+/// The training tensors of `dir`.
+pub fn load_train(dir: &Path) -> Result<TensorMap> {
+    candle_core::safetensors::load(dir.join("train.safetensors"), &candle_core::Device::Cpu)
+        .map_err(|e| RlError::checkpoint(dir, format!("train.safetensors: {e}")))
+}
+
+/// Refuses an env whose spaces differ from the checkpoint's contract, saying what differs.
+pub fn check_contract(dir: &Path, manifest: &Manifest, spec: &EnvSpec) -> Result<()> {
+    let shape = |o: &ObservationSpace| match o {
+        ObservationSpace::Box(b) => format!("vector {:?}", b.shape),
+        ObservationSpace::Set { item, max_items } => {
+            format!("set of ≤{max_items} × {:?}", item.shape)
+        }
+    };
+    if spec.task != manifest.task {
+        return Err(RlError::checkpoint(
+            dir,
+            format!(
+                "trained on task {}, the env is {}",
+                manifest.task, spec.task
+            ),
+        ));
+    }
+    let (want, got) = (&manifest.action, &spec.action);
+    if want.shape != got.shape || want.low != got.low || want.high != got.high {
+        return Err(RlError::checkpoint(
+            dir,
+            format!(
+                "action space: the policy writes {:?} in [{:?}, {:?}], the env takes {:?} in [{:?}, {:?}]",
+                want.shape, want.low, want.high, got.shape, got.low, got.high
+            ),
+        ));
+    }
+    let compatible = match (&manifest.observation, &spec.observation) {
+        (ObservationSpace::Box(a), ObservationSpace::Box(b)) => a.shape == b.shape,
+        (ObservationSpace::Set { item: a, .. }, ObservationSpace::Set { item: b, .. }) => {
+            a.shape == b.shape
+        }
+        _ => false,
+    };
+    if !compatible {
+        return Err(RlError::checkpoint(
+            dir,
+            format!(
+                "observation space: the policy reads {}, the env gives {}",
+                shape(&manifest.observation),
+                shape(&spec.observation)
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,221 @@
+//! Training configuration files (TOML): which task and scenario, which algorithm with which
+//! hyperparameters, how states are encoded, when to evaluate and checkpoint. Unknown keys,
+//! wrong types and out-of-range values are refused with the key named.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, RlError};
+use crate::ppo::PpoConfig;
+use crate::sac::SacConfig;
+use crate::state::StateConfig;
+
+/// The learning algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algorithm {
+    /// Proximal policy optimisation.
+    Ppo,
+    /// Soft actor-critic.
+    Sac,
+}
+
+/// The envs to train on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Task name (`pendulum`, `singulation`, `sorting`).
+    pub task: String,
+    /// Scenario file, relative to this config file; the task's default when absent.
+    #[serde(default)]
+    pub scenario: Option<PathBuf>,
+    /// Envs stepped together (1).
+    #[serde(default = "one")]
+    pub num_envs: usize,
+    /// Threads stepping them (1).
+    #[serde(default = "one")]
+    pub threads: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn thousand() -> u64 {
+    1000
+}
+
+/// Evaluation during and after training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Episodes per evaluation (10).
+    pub episodes: u64,
+    /// Seed of the evaluation episodes (1,000,000: apart from training seeds).
+    pub seed: u64,
+    /// Evaluate every this many env steps; 0: only at the end.
+    pub every_steps: u64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self {
+            episodes: 10,
+            seed: 1_000_000,
+            every_steps: 0,
+        }
+    }
+}
+
+/// A training run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Run name (reports, checkpoint manifests).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// `ppo` or `sac`.
+    pub algorithm: Algorithm,
+    /// Env steps to train for (all envs together).
+    pub total_steps: u64,
+    /// Seed of the networks, the sampling and the envs (0); `--seed` overrides it.
+    #[serde(default)]
+    pub seed: u64,
+    /// Threads of candle's CPU kernels (1: measured fastest for these small networks on
+    /// 2 cores).
+    #[serde(default = "one")]
+    pub candle_threads: usize,
+    /// Save a checkpoint every this many env steps (0: only at the end).
+    #[serde(default)]
+    pub checkpoint_every_steps: u64,
+    /// SAC: a progress point every this many env steps (1,000); PPO reports every iteration.
+    #[serde(default = "thousand")]
+    pub report_every_steps: u64,
+    /// The envs.
+    pub env: EnvConfig,
+    /// State encoding (`flat` for vector observations).
+    #[serde(default = "flat")]
+    pub state: StateConfig,
+    /// PPO hyperparameters (used when `algorithm = "ppo"`).
+    #[serde(default)]
+    pub ppo: PpoConfig,
+    /// SAC hyperparameters (used when `algorithm = "sac"`).
+    #[serde(default)]
+    pub sac: SacConfig,
+    /// Evaluation.
+    #[serde(default)]
+    pub eval: EvalConfig,
+}
+
+fn flat() -> StateConfig {
+    StateConfig::Flat
+}
+
+impl TrainConfig {
+    /// Parses and checks `text`.
+    pub fn from_toml(text: &str) -> Result<Self> {
+        let cfg: Self = actuate_tasks::scenario::parse(text).map_err(|e| match e {
+            actuate_tasks::TaskError::Scenario { key, message } => RlError::config(key, message),
+            other => RlError::Task(other),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads, parses and checks a config file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
+        Self::from_toml(&text)
+    }
+
+    /// Checks every value, naming the key of the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        if self.total_steps == 0 {
+            return Err(RlError::config("total_steps", "need at least 1"));
+        }
+        if !actuate_tasks::TASKS.contains(&self.env.task.as_str()) {
+            return Err(RlError::config(
+                "env.task",
+                format!(
+                    "unknown task {:?}; expected one of {}",
+                    self.env.task,
+                    actuate_tasks::TASKS.join(", ")
+                ),
+            ));
+        }
+        if self.env.num_envs == 0 || self.env.num_envs > 4096 {
+            return Err(RlError::config("env.num_envs", "must be in 1..=4096"));
+        }
+        if self.env.threads == 0 || self.env.threads > 256 {
+            return Err(RlError::config("env.threads", "must be in 1..=256"));
+        }
+        if self.candle_threads == 0 || self.candle_threads > 256 {
+            return Err(RlError::config("candle_threads", "must be in 1..=256"));
+        }
+        if self.report_every_steps == 0 {
+            return Err(RlError::config("report_every_steps", "need at least 1"));
+        }
+        if self.eval.episodes == 0 {
+            return Err(RlError::config("eval.episodes", "need at least 1"));
+        }
+        // Both sections, whichever runs: a bad value is bad wherever it is.
+        self.ppo.validate(self.env.num_envs)?;
+        self.sac.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = "algorithm = \"ppo\"\ntotal_steps = 1000\n[env]\ntask = \"pendulum\"\n";
+
+    #[test]
+    fn defaults_are_sb3s() {
+        let c = TrainConfig::from_toml(OK).unwrap();
+        let p = &c.ppo;
+        assert_eq!(
+            (p.learning_rate, p.n_steps, p.batch_size, p.n_epochs),
+            (3e-4, 2048, 64, 10)
+        );
+        assert_eq!(
+            (p.gamma, p.gae_lambda, p.clip_range, p.vf_coef, p.ent_coef),
+            (0.99, 0.95, 0.2, 0.5, 0.0)
+        );
+        assert_eq!(p.max_grad_norm, 0.5);
+        let s = &c.sac;
+        assert_eq!(
+            (
+                s.learning_rate,
+                s.buffer_size,
+                s.learning_starts,
+                s.batch_size
+            ),
+            (3e-4, 1_000_000, 100, 256)
+        );
+        assert_eq!(
+            (s.tau, s.gamma, s.train_freq, s.gradient_steps),
+            (0.005, 0.99, 1, 1)
+        );
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let key = |extra: &str| {
+            TrainConfig::from_toml(&format!("{OK}{extra}"))
+                .unwrap_err()
+                .field()
+        };
+        assert_eq!(key("[ppo]\nlearning_rate = -1.0\n"), "ppo.learning_rate");
+        assert_eq!(key("[ppo]\nbatch_size = 4096\n"), "ppo.batch_size");
+        assert_eq!(key("[ppo]\nlearnin_rate = 0.1\n"), "ppo.learnin_rate");
+        assert_eq!(key("[ppo]\nn_steps = \"many\"\n"), "ppo.n_steps");
+        assert_eq!(key("[sac]\ntau = 2.0\n"), "sac.tau");
+        assert_eq!(key("[env]\ntask = \"juggling\"\n"), "(syntax)");
+        let e = TrainConfig::from_toml(&OK.replace("pendulum", "juggling")).unwrap_err();
+        assert_eq!(e.field(), "env.task");
+        let e = TrainConfig::from_toml(&OK.replace("ppo", "dqn")).unwrap_err();
+        assert_eq!(e.field(), "algorithm");
+    }
+}

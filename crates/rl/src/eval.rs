@@ -1,0 +1,163 @@
+//! The evaluation runner: N episodes of a scenario from fixed seeds with the deterministic
+//! policy, the task's metrics per episode, and their mean with a 95 % confidence interval.
+
+use std::collections::BTreeMap;
+
+use actuate_tasks::conveyor::EpisodeMetrics;
+use actuate_tasks::vec_env::episode_seed;
+use actuate_tasks::{Scenario, Step};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::error::Result;
+use crate::learner::Learner;
+
+/// Mean and 95 % confidence half-width (Student's t over episodes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Estimate {
+    /// Sample mean.
+    pub mean: f64,
+    /// Half-width of the 95 % interval: t₀.₉₇₅(n − 1)·s/√n (0 for one sample).
+    pub ci95: f64,
+}
+
+impl Estimate {
+    /// Of `xs` (at least one value).
+    pub fn of(xs: &[f64]) -> Self {
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        if xs.len() < 2 {
+            return Self { mean, ci95: 0.0 };
+        }
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        Self {
+            mean,
+            ci95: t_975(xs.len() - 1) * (var / n).sqrt(),
+        }
+    }
+}
+
+/// The 97.5 % quantile of Student's t with `df` degrees of freedom (table to 30, then the
+/// normal 1.96).
+fn t_975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    T.get(df.wrapping_sub(1)).copied().unwrap_or(1.96)
+}
+
+/// One evaluation episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeResult {
+    /// Its seed.
+    pub seed: u64,
+    /// Undiscounted return.
+    pub return_: f64,
+    /// Steps.
+    pub steps: u64,
+    /// Task metrics (singulation: pass_rate, pph; sorting: accuracy, pph).
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// An evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    /// Task.
+    pub task: String,
+    /// Episodes.
+    pub episodes: u64,
+    /// Seed the episode seeds derive from.
+    pub seed: u64,
+    /// Return over episodes.
+    pub mean_return: Estimate,
+    /// Task metrics over episodes.
+    pub metrics: BTreeMap<String, Estimate>,
+    /// Every episode.
+    pub per_episode: Vec<EpisodeResult>,
+}
+
+/// Runs `episodes` episodes of `scenario`, episode e from `episode_seed(seed, 0, e)`, acting
+/// with `learner`'s deterministic policy.
+pub fn evaluate(
+    learner: &mut dyn Learner,
+    scenario: &Scenario,
+    episodes: u64,
+    seed: u64,
+) -> Result<EvalReport> {
+    let mut env = scenario.build(seed)?;
+    let spec = env.spec().clone();
+    let task = scenario.task();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut step = Step::empty();
+    let mut per_episode = Vec::with_capacity(episodes as usize);
+    for e in 0..episodes {
+        let ep_seed = episode_seed(seed, 0, e);
+        let mut obs = env.reset(ep_seed);
+        let mut m = EpisodeMetrics::new(spec.dt_s);
+        loop {
+            let row = learner
+                .observer()
+                .observe_one(&obs, env.as_ref(), &mut rng)?;
+            let action = learner.act(&row, true)?;
+            env.step_into(&action, &mut step)?;
+            m.record(step.reward, step.done(), &step.info);
+            if step.done() {
+                break;
+            }
+            std::mem::swap(&mut obs, &mut step.obs);
+        }
+        let s = m.summary();
+        let mut metrics = BTreeMap::new();
+        match task {
+            "singulation" => {
+                metrics.insert("pass_rate".into(), s.pass_rate);
+                metrics.insert("pph".into(), s.pph);
+                metrics.insert("efficiency_pph".into(), s.efficiency_pph);
+            }
+            "sorting" => {
+                metrics.insert("accuracy".into(), s.pass_rate);
+                metrics.insert("pph".into(), s.pph);
+            }
+            _ => {}
+        }
+        per_episode.push(EpisodeResult {
+            seed: ep_seed,
+            return_: m.return_sum,
+            steps: s.steps,
+            metrics,
+        });
+    }
+    let returns: Vec<f64> = per_episode.iter().map(|e| e.return_).collect();
+    let mut metrics = BTreeMap::new();
+    if let Some(first) = per_episode.first() {
+        for key in first.metrics.keys() {
+            let xs: Vec<f64> = per_episode.iter().map(|e| e.metrics[key]).collect();
+            metrics.insert(key.clone(), Estimate::of(&xs));
+        }
+    }
+    Ok(EvalReport {
+        task: task.into(),
+        episodes,
+        seed,
+        mean_return: Estimate::of(&returns),
+        metrics,
+        per_episode,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn confidence_interval_by_hand() {
+        // 1, 2, 3: mean 2, s = 1, t(2) = 4.303 → 4.303/√3 = 2.4843.
+        let e = Estimate::of(&[1.0, 2.0, 3.0]);
+        assert!((e.mean - 2.0).abs() < 1e-12);
+        assert!((e.ci95 - 2.4843).abs() < 1e-3, "{}", e.ci95);
+        assert_eq!(Estimate::of(&[5.0]).ci95, 0.0);
+    }
+}

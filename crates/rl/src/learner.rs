@@ -1,0 +1,130 @@
+//! What the trainer, the evaluator and the checkpoints need from an algorithm.
+
+use std::collections::HashMap;
+
+use candle_core::Tensor;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::rollout::Observer;
+
+/// A learner's state as data: model tensors (what a policy needs to act), training tensors
+/// (optimiser moments, replay buffer, the current observation rows) and the rest as JSON.
+#[derive(Debug, Default)]
+pub struct Parts {
+    /// Network weights, by name.
+    pub model: Vec<(String, Tensor)>,
+    /// Training state tensors, by name.
+    pub train: Vec<(String, Tensor)>,
+    /// Counters, statistics, the RNG.
+    pub json: serde_json::Value,
+}
+
+/// Loaded tensors, looked up by name.
+pub type TensorMap = HashMap<String, Tensor>;
+
+/// PPO or SAC, as the trainer and the evaluator see them.
+pub trait Learner: Send {
+    /// `ppo` or `sac`.
+    fn algorithm(&self) -> &'static str;
+    /// Actions (in the env's box) for rows of encoded observations.
+    fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>>;
+    /// The observation encoder and normaliser.
+    fn observer(&self) -> &Observer;
+    /// The same, to restore its statistics.
+    fn observer_mut(&mut self) -> &mut Observer;
+    /// Everything needed to continue (or, model only, to act).
+    fn save(&self) -> Result<Parts>;
+    /// Restores the model (always) and, when `train` is given, the training state.
+    fn load(
+        &mut self,
+        model: &TensorMap,
+        train: Option<(&TensorMap, &serde_json::Value)>,
+    ) -> Result<()>;
+}
+
+/// The exact position of a ChaCha8 generator (seed, stream, word position), so a resumed run
+/// draws the same numbers the uninterrupted one would.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RngState {
+    /// The 32-byte seed, hex.
+    pub seed: String,
+    /// Stream id.
+    pub stream: u64,
+    /// Word position (a u128, as a decimal string: JSON numbers are f64).
+    pub word_pos: String,
+}
+
+impl RngState {
+    /// Captures `rng`.
+    pub fn of(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    /// The generator at this position.
+    pub fn restore(&self) -> std::result::Result<ChaCha8Rng, String> {
+        use rand::SeedableRng;
+        let bytes: Vec<u8> = (0..self.seed.len())
+            .step_by(2)
+            .map(|i| u8::from_str_radix(self.seed.get(i..i + 2).unwrap_or("zz"), 16))
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| format!("rng.seed: {e}"))?;
+        let seed: [u8; 32] = bytes
+            .try_into()
+            .map_err(|_| "rng.seed: need 32 bytes".to_string())?;
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(
+            self.word_pos
+                .parse()
+                .map_err(|e| format!("rng.word_pos: {e}"))?,
+        );
+        Ok(rng)
+    }
+}
+
+/// Sets every named tensor of `vars` from `map`, checking names and shapes.
+pub fn load_vars(
+    vars: &[(String, candle_core::Var)],
+    prefix: &str,
+    map: &TensorMap,
+) -> std::result::Result<(), String> {
+    for (name, var) in vars {
+        let key = format!("{prefix}{name}");
+        let t = map
+            .get(&key)
+            .ok_or_else(|| format!("missing tensor {key}"))?;
+        if t.dims() != var.dims() {
+            return Err(format!(
+                "tensor {key}: shape {:?}, the model has {:?}",
+                t.dims(),
+                var.dims()
+            ));
+        }
+        var.set(t).map_err(|e| format!("tensor {key}: {e}"))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn rng_state_round_trips_mid_stream() {
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        for _ in 0..37 {
+            rng.random::<u32>();
+        }
+        let mut back = RngState::of(&rng).restore().unwrap();
+        let a: Vec<u64> = (0..10).map(|_| rng.random()).collect();
+        let b: Vec<u64> = (0..10).map(|_| back.random()).collect();
+        assert_eq!(a, b);
+    }
+}

@@ -1,0 +1,36 @@
+//! Actuate's reinforcement learning on candle (CPU): PPO and SAC over the task crate's
+//! `VecEnv`, the set-state modules of seed 000 (zero-padding, DeepSet, S3), checkpoints and
+//! evaluation.
+//!
+//! # Layout
+//! - [`ppo`], [`sac`]: one file per algorithm, configuration to update, SB3 defaults;
+//! - [`gae`]: advantage estimation, a pure function;
+//! - [`distributions`]: Gaussian and tanh-squashed Gaussian log-densities;
+//! - [`nets`]: MLPs in the candle-nn style; [`init`]: seeded initialisation;
+//!   [`optim`]: Adam with exposed state, gradient clipping;
+//! - [`state`]: set observations → fixed-size rows; [`rollout`]: observation rows and
+//!   episode bookkeeping; [`normalize`]: running statistics;
+//! - [`config`]: training files; [`train`]: runs, resuming, loaded policies;
+//!   [`checkpoint`]: safetensors + manifest; [`eval`]: the evaluation runner.
+#![warn(missing_docs)]
+
+pub mod checkpoint;
+pub mod config;
+pub mod distributions;
+pub mod error;
+pub mod eval;
+pub mod gae;
+pub mod init;
+pub mod learner;
+pub mod nets;
+pub mod normalize;
+pub mod optim;
+pub mod ppo;
+pub mod rollout;
+pub mod sac;
+pub mod state;
+pub mod train;
+
+pub use config::TrainConfig;
+pub use error::{Result, RlError};
+pub use train::{Policy, Progress, Trainer};

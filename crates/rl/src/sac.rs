@@ -1,0 +1,790 @@
+//! Soft actor-critic (Haarnoja et al. 2018, with automatic entropy tuning) over a [`VecEnv`],
+//! in one file. Semantics and defaults are Stable-Baselines3's `SAC`:
+//!
+//! - actor: a = tanh(u), u ~ N(μ_φ(s), σ_φ(s)²), log σ clamped to [−20, 2]; the env gets a
+//!   scaled from [−1, 1] to the action box, the replay buffer keeps a;
+//! - twin critics Q_θ1, Q_θ2 with target copies updated by Polyak averaging,
+//!   θ̄ ← τ·θ + (1 − τ)·θ̄ (τ = 0.005);
+//! - critic loss ½·Σ_i E[(Q_θi(s, a) − y)²], y = r + γ·(1 − terminated)·(min_i Q_θ̄i(s', a')
+//!   − α·log π(a'|s')), a' ~ π(·|s') (a truncated episode still bootstraps);
+//! - actor loss E[α·log π(ã|s) − min_i Q_θi(s, ã)], ã ~ π(·|s) reparameterised;
+//! - temperature: log α trained on −E[log α·(log π(ã|s) + H̄)] with target entropy
+//!   H̄ = −dim(A), α₀ = 1;
+//! - uniform random actions for the first `learning_starts` steps, then one gradient step
+//!   per env step (`train_freq` 1, `gradient_steps` 1).
+
+use actuate_tasks::{EnvSpec, VecEnv};
+use candle_core::{D, DType, Device, Module, Tensor, Var};
+use candle_nn::{VarBuilder, VarMap};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use crate::distributions::squashed_gaussian_log_prob;
+use crate::error::{Result, RlError};
+use crate::init::{Init, named_vars, reinit};
+use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars};
+use crate::nets::{Activation, Mlp, MlpConfig};
+use crate::optim::Adam;
+use crate::rollout::{EpisodeTracker, Observer};
+use crate::state::{Features, StateEncoder};
+
+/// log σ bounds of the actor (SB3's `LOG_STD_MIN`, `LOG_STD_MAX`).
+const LOG_STD_MIN: f64 = -20.0;
+const LOG_STD_MAX: f64 = 2.0;
+
+/// SAC hyperparameters; defaults are Stable-Baselines3's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SacConfig {
+    /// Adam step size of actor, critics and temperature (3e-4).
+    pub learning_rate: f64,
+    /// Replay buffer capacity in transitions (1,000,000).
+    pub buffer_size: usize,
+    /// Env steps of uniform random actions before learning (100).
+    pub learning_starts: usize,
+    /// Minibatch size (256).
+    pub batch_size: usize,
+    /// Polyak coefficient τ (0.005).
+    pub tau: f64,
+    /// Discount γ (0.99).
+    pub gamma: f32,
+    /// Env steps (per env) between gradient phases (1).
+    pub train_freq: usize,
+    /// Gradient steps per phase (1).
+    pub gradient_steps: usize,
+    /// Gradient steps between target updates (1).
+    pub target_update_interval: usize,
+    /// Initial temperature α₀ (SB3 `ent_coef="auto"`: 1.0).
+    pub ent_coef_init: f64,
+    /// Learn α (true); false keeps α₀.
+    pub auto_ent_coef: bool,
+    /// Target entropy H̄; default −dim(A).
+    pub target_entropy: Option<f64>,
+    /// Hidden widths of the actor and of each critic (SB3: [256, 256]).
+    pub hidden: Vec<usize>,
+    /// Hidden nonlinearity (ReLU).
+    pub activation: Activation,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            learning_rate: 3e-4,
+            buffer_size: 1_000_000,
+            learning_starts: 100,
+            batch_size: 256,
+            tau: 0.005,
+            gamma: 0.99,
+            train_freq: 1,
+            gradient_steps: 1,
+            target_update_interval: 1,
+            ent_coef_init: 1.0,
+            auto_ent_coef: true,
+            target_entropy: None,
+            hidden: vec![256, 256],
+            activation: Activation::Relu,
+        }
+    }
+}
+
+impl SacConfig {
+    /// Checks every value, naming the key (`sac.…`).
+    pub fn validate(&self) -> Result<()> {
+        let k = |f: &str| format!("sac.{f}");
+        let positive = |f: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(RlError::config(k(f), format!("must be positive, got {v}")))
+            }
+        };
+        positive("learning_rate", self.learning_rate)?;
+        positive("buffer_size", self.buffer_size as f64)?;
+        positive("batch_size", self.batch_size as f64)?;
+        positive("train_freq", self.train_freq as f64)?;
+        positive("gradient_steps", self.gradient_steps as f64)?;
+        positive("target_update_interval", self.target_update_interval as f64)?;
+        positive("ent_coef_init", self.ent_coef_init)?;
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return Err(RlError::config(
+                k("tau"),
+                format!("must be in (0, 1], got {}", self.tau),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return Err(RlError::config(
+                k("gamma"),
+                format!("must be in [0, 1], got {}", self.gamma),
+            ));
+        }
+        if self.batch_size > self.buffer_size {
+            return Err(RlError::config(
+                k("batch_size"),
+                "larger than the replay buffer",
+            ));
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return Err(RlError::config(
+                k("hidden"),
+                "need at least one layer, none of width 0",
+            ));
+        }
+        if let Some(h) = self.target_entropy
+            && !h.is_finite()
+        {
+            return Err(RlError::config(k("target_entropy"), "must be finite"));
+        }
+        Ok(())
+    }
+}
+
+/// The squashed-Gaussian actor: features → MLP → [μ, log σ].
+pub struct Actor {
+    features: Features,
+    net: Mlp,
+    act_dim: usize,
+}
+
+impl Actor {
+    fn new(
+        cfg: &SacConfig,
+        enc: &StateEncoder,
+        act_dim: usize,
+        vb: VarBuilder,
+    ) -> candle_core::Result<Self> {
+        let features = enc.features(vb.pp("features"))?;
+        let net = Mlp::new(
+            &MlpConfig {
+                input: features.dim(),
+                hidden: cfg.hidden.clone(),
+                output: 2 * act_dim,
+                activation: cfg.activation,
+            },
+            vb.pp("net"),
+        )?;
+        Ok(Self {
+            features,
+            net,
+            act_dim,
+        })
+    }
+
+    /// (μ, log σ clamped), each `[batch, act_dim]`.
+    fn forward(&self, obs: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        let out = self.net.forward(&self.features.forward(obs)?)?;
+        let mean = out.narrow(1, 0, self.act_dim)?;
+        let log_std = out
+            .narrow(1, self.act_dim, self.act_dim)?
+            .clamp(LOG_STD_MIN, LOG_STD_MAX)?;
+        Ok((mean, log_std))
+    }
+
+    /// Reparameterised sample: (a = tanh(μ + σ·ε) `[batch, act_dim]`, log π(a|s) `[batch]`).
+    fn sample(&self, obs: &Tensor, eps: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        let (mean, log_std) = self.forward(obs)?;
+        let u = (&mean + (log_std.exp()? * eps)?)?;
+        let logp = squashed_gaussian_log_prob(&u, &mean, &log_std)?;
+        Ok((u.tanh()?, logp))
+    }
+}
+
+/// Twin Q networks on a shared feature extractor.
+pub struct Critic {
+    features: Features,
+    q: [Mlp; 2],
+}
+
+impl Critic {
+    fn new(
+        cfg: &SacConfig,
+        enc: &StateEncoder,
+        act_dim: usize,
+        vb: VarBuilder,
+    ) -> candle_core::Result<Self> {
+        let features = enc.features(vb.pp("features"))?;
+        let q = |name: &str| {
+            Mlp::new(
+                &MlpConfig {
+                    input: features.dim() + act_dim,
+                    hidden: cfg.hidden.clone(),
+                    output: 1,
+                    activation: cfg.activation,
+                },
+                vb.pp(name),
+            )
+        };
+        Ok(Self {
+            q: [q("q1")?, q("q2")?],
+            features,
+        })
+    }
+
+    /// (Q1, Q2), each `[batch]`.
+    fn forward(&self, obs: &Tensor, act: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        let x = Tensor::cat(&[&self.features.forward(obs)?, act], 1)?;
+        Ok((
+            self.q[0].forward(&x)?.squeeze(D::Minus1)?,
+            self.q[1].forward(&x)?.squeeze(D::Minus1)?,
+        ))
+    }
+
+    fn detached(&self) -> Self {
+        Self {
+            features: self.features.detached(),
+            q: [self.q[0].detached(), self.q[1].detached()],
+        }
+    }
+}
+
+/// The replay buffer's arrays by name.
+pub type ReplayArrays<'a> = [(&'static str, &'a [f32]); 5];
+
+/// Transitions (s, a, r, s', terminated) in a ring of fixed capacity.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayBuffer {
+    obs_dim: usize,
+    act_dim: usize,
+    capacity: usize,
+    /// Next slot to write.
+    pos: usize,
+    /// Slots filled.
+    len: usize,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<f32>,
+}
+
+impl ReplayBuffer {
+    /// An empty buffer (memory grows with use up to `capacity`).
+    pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
+        Self {
+            obs_dim,
+            act_dim,
+            capacity,
+            ..Self::default()
+        }
+    }
+
+    /// Transitions stored.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// No transition stored yet.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Stores one transition (overwriting the oldest when full).
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        action: &[f32],
+        reward: f32,
+        next_obs: &[f32],
+        terminated: bool,
+    ) {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        if self.len < self.capacity {
+            self.obs.extend_from_slice(obs);
+            self.next_obs.extend_from_slice(next_obs);
+            self.actions.extend_from_slice(action);
+            self.rewards.push(reward);
+            self.terminated.push(terminated as u8 as f32);
+            self.len += 1;
+        } else {
+            let p = self.pos;
+            self.obs[p * o..(p + 1) * o].copy_from_slice(obs);
+            self.next_obs[p * o..(p + 1) * o].copy_from_slice(next_obs);
+            self.actions[p * a..(p + 1) * a].copy_from_slice(action);
+            self.rewards[p] = reward;
+            self.terminated[p] = terminated as u8 as f32;
+        }
+        self.pos = (self.pos + 1) % self.capacity;
+    }
+
+    /// A minibatch of `n` uniformly drawn transitions as tensors
+    /// (obs, actions, rewards, next_obs, terminated).
+    fn sample(&self, n: usize, rng: &mut impl Rng) -> candle_core::Result<[Tensor; 5]> {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let mut b = [
+            Vec::with_capacity(n * o),
+            Vec::with_capacity(n * a),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n * o),
+            Vec::with_capacity(n),
+        ];
+        for _ in 0..n {
+            let i = rng.random_range(0..self.len);
+            b[0].extend_from_slice(&self.obs[i * o..(i + 1) * o]);
+            b[1].extend_from_slice(&self.actions[i * a..(i + 1) * a]);
+            b[2].push(self.rewards[i]);
+            b[3].extend_from_slice(&self.next_obs[i * o..(i + 1) * o]);
+            b[4].push(self.terminated[i]);
+        }
+        let dev = Device::Cpu;
+        let [b0, b1, b2, b3, b4] = b;
+        Ok([
+            Tensor::from_vec(b0, (n, o), &dev)?,
+            Tensor::from_vec(b1, (n, a), &dev)?,
+            Tensor::from_vec(b2, n, &dev)?,
+            Tensor::from_vec(b3, (n, o), &dev)?,
+            Tensor::from_vec(b4, n, &dev)?,
+        ])
+    }
+
+    /// The stored arrays by name (for checkpoints): `obs`, `next_obs`, `actions`, `rewards`,
+    /// `terminated`, plus (capacity, pos, len).
+    pub fn parts(&self) -> (ReplayArrays<'_>, (usize, usize, usize)) {
+        (
+            [
+                ("obs", &self.obs),
+                ("next_obs", &self.next_obs),
+                ("actions", &self.actions),
+                ("rewards", &self.rewards),
+                ("terminated", &self.terminated),
+            ],
+            (self.capacity, self.pos, self.len),
+        )
+    }
+}
+
+/// Statistics of the last gradient phase, SB3's names.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SacStats {
+    /// Critic loss.
+    pub critic_loss: f32,
+    /// Actor loss.
+    pub actor_loss: f32,
+    /// Temperature α.
+    pub ent_coef: f32,
+    /// Temperature loss.
+    pub ent_coef_loss: f32,
+    /// Gradient steps so far.
+    pub n_updates: u64,
+}
+
+/// A SAC learner with its replay buffer.
+pub struct Sac {
+    cfg: SacConfig,
+    varmap: VarMap,
+    target_varmap: VarMap,
+    actor: Actor,
+    critic: Critic,
+    critic_frozen: Critic,
+    target: Critic,
+    log_alpha: Var,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    alpha_opt: Option<Adam>,
+    target_entropy: f64,
+    observer: Observer,
+    buffer: ReplayBuffer,
+    low: Vec<f32>,
+    high: Vec<f32>,
+    act_dim: usize,
+    rng: ChaCha8Rng,
+    obs: Vec<f32>,
+    env_steps: u64,
+    n_updates: u64,
+    stats: SacStats,
+}
+
+impl Sac {
+    /// A fresh learner for envs of `spec`, initialised from `seed`.
+    pub fn new(cfg: SacConfig, spec: &EnvSpec, encoder: StateEncoder, seed: u64) -> Result<Self> {
+        cfg.validate()?;
+        let dev = Device::Cpu;
+        let act_dim = spec.action.dim();
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
+        let actor = Actor::new(&cfg, &encoder, act_dim, vb.pp("actor"))?;
+        let critic = Critic::new(&cfg, &encoder, act_dim, vb.pp("critic"))?;
+        vb.get_with_hints(
+            1,
+            "log_alpha",
+            candle_nn::Init::Const(cfg.ent_coef_init.ln()),
+        )?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let alpha0 = cfg.ent_coef_init.ln() as f32;
+        reinit(&varmap, "", &mut rng, |name| {
+            Some(if name == "log_alpha" {
+                Init::Const(alpha0)
+            } else {
+                Init::FanInUniform
+            })
+        })?;
+        // The target critic starts as a copy of the critic.
+        let target_varmap = VarMap::new();
+        let tvb = VarBuilder::from_varmap(&target_varmap, DType::F32, &dev);
+        let target = Critic::new(&cfg, &encoder, act_dim, tvb.pp("critic"))?;
+        copy_vars(&varmap, &target_varmap, 1.0)?;
+        let named = named_vars(&varmap);
+        let pick = |prefix: &str| {
+            named
+                .iter()
+                .filter(|(n, _)| n.starts_with(prefix))
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        let actor_opt = Adam::new(pick("actor."), cfg.learning_rate, 1e-8)?;
+        let critic_opt = Adam::new(pick("critic."), cfg.learning_rate, 1e-8)?;
+        let alpha_opt = if cfg.auto_ent_coef {
+            Some(Adam::new(pick("log_alpha"), cfg.learning_rate, 1e-8)?)
+        } else {
+            None
+        };
+        let log_alpha = named
+            .iter()
+            .find(|(n, _)| n == "log_alpha")
+            .map(|(_, v)| v.clone())
+            .expect("log_alpha was created");
+        let obs_dim = encoder.encoded_dim();
+        let target_entropy = cfg.target_entropy.unwrap_or(-(act_dim as f64));
+        let critic_frozen = critic.detached();
+        let target = target.detached();
+        Ok(Self {
+            buffer: ReplayBuffer::new(cfg.buffer_size, obs_dim, act_dim),
+            observer: Observer::new(encoder, None),
+            target_entropy,
+            cfg,
+            varmap,
+            target_varmap,
+            actor,
+            critic,
+            critic_frozen,
+            target,
+            log_alpha,
+            actor_opt,
+            critic_opt,
+            alpha_opt,
+            low: spec.action.low.clone(),
+            high: spec.action.high.clone(),
+            act_dim,
+            rng,
+            obs: Vec::new(),
+            env_steps: 0,
+            n_updates: 0,
+            stats: SacStats::default(),
+        })
+    }
+}
+
+impl Sac {
+    /// The configuration.
+    pub fn config(&self) -> &SacConfig {
+        &self.cfg
+    }
+
+    /// The observer (encoding of observations).
+    pub fn observer(&self) -> &Observer {
+        &self.observer
+    }
+
+    /// Env steps taken (all envs).
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+
+    /// Named tensors of the model (for checkpoints).
+    pub fn varmap(&self) -> &VarMap {
+        &self.varmap
+    }
+
+    /// The target critic's tensors (for checkpoints).
+    pub fn target_varmap(&self) -> &VarMap {
+        &self.target_varmap
+    }
+
+    /// The replay buffer.
+    pub fn buffer(&self) -> &ReplayBuffer {
+        &self.buffer
+    }
+
+    /// Actions in the env's box for `rows` of encoded observations: tanh(μ) (deterministic) or
+    /// a sample.
+    pub fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
+        let squashed = self.act_squashed(rows, deterministic)?;
+        Ok(self.scale(&squashed))
+    }
+
+    fn act_squashed(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
+        let n = rows.len() / self.observer.dim();
+        let x = Tensor::from_slice(rows, (n, self.observer.dim()), &Device::Cpu)?;
+        let (mean, log_std) = self.actor.forward(&x)?;
+        let u = if deterministic {
+            mean
+        } else {
+            let eps = self.noise(n)?;
+            (&mean + (log_std.exp()? * eps)?)?
+        };
+        Ok(u.tanh()?.flatten_all()?.to_vec1::<f32>()?)
+    }
+
+    fn noise(&mut self, n: usize) -> candle_core::Result<Tensor> {
+        let e: Vec<f32> = (0..n * self.act_dim)
+            .map(|_| StandardNormal.sample(&mut self.rng))
+            .collect();
+        Tensor::from_vec(e, (n, self.act_dim), &Device::Cpu)
+    }
+
+    /// [−1, 1] → the action box: low + (a + 1)/2·(high − low).
+    fn scale(&self, a: &[f32]) -> Vec<f32> {
+        a.iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                let d = i % self.act_dim;
+                (self.low[d] + 0.5 * (v + 1.0) * (self.high[d] - self.low[d]))
+                    .clamp(self.low[d], self.high[d])
+            })
+            .collect()
+    }
+
+    /// One env step of every env (random actions before `learning_starts`), stored in the
+    /// buffer, then the gradient steps that are due. Returns whether it trained.
+    pub fn step(&mut self, envs: &mut VecEnv, episodes: &mut EpisodeTracker) -> Result<bool> {
+        let n = envs.len();
+        if self.obs.is_empty() {
+            self.obs = self.observer.observe_all(envs, &mut self.rng, false)?;
+        }
+        let squashed = if (self.env_steps as usize) < self.cfg.learning_starts {
+            (0..n * self.act_dim)
+                .map(|_| self.rng.random_range(-1.0f32..1.0))
+                .collect()
+        } else {
+            let rows = std::mem::take(&mut self.obs);
+            let a = self.act_squashed(&rows, false)?;
+            self.obs = rows;
+            a
+        };
+        envs.step(&self.scale(&squashed))?;
+        self.env_steps += n as u64;
+        let next = self.observer.observe_all(envs, &mut self.rng, false)?;
+        let d = self.observer.dim();
+        let finals: Vec<Option<_>> = envs.final_observations().map(|o| o.cloned()).collect();
+        for (i, (step, fin)) in envs.steps().zip(&finals).enumerate() {
+            episodes.record(i, step.reward, step.done());
+            // After an auto-reset the next state of the transition is the final observation.
+            let next_row = match fin {
+                Some(f) => self.observer.observe_one(f, envs.env(i), &mut self.rng)?,
+                None => next[i * d..(i + 1) * d].to_vec(),
+            };
+            self.buffer.push(
+                &self.obs[i * d..(i + 1) * d],
+                &squashed[i * self.act_dim..(i + 1) * self.act_dim],
+                step.reward,
+                &next_row,
+                step.terminated,
+            );
+        }
+        self.obs = next;
+        let per_env_steps = self.env_steps / n as u64;
+        let due = self.env_steps as usize > self.cfg.learning_starts
+            && per_env_steps.is_multiple_of(self.cfg.train_freq as u64);
+        if due {
+            for _ in 0..self.cfg.gradient_steps {
+                self.train_step()?;
+            }
+        }
+        Ok(due)
+    }
+
+    /// Statistics of the last gradient step.
+    pub fn stats(&self) -> &SacStats {
+        &self.stats
+    }
+
+    fn train_step(&mut self) -> Result<()> {
+        let bs = self.cfg.batch_size.min(self.buffer.len());
+        let [obs, act, rew, next_obs, term] = self.buffer.sample(bs, &mut self.rng)?;
+
+        // Temperature, on the current policy's log-probabilities.
+        let eps = self.noise(bs)?;
+        let (act_pi, logp_pi) = self.actor.sample(&obs, &eps)?;
+        let alpha = self.log_alpha.as_tensor().detach().exp()?;
+        let mut ent_coef_loss = 0.0;
+        if let Some(opt) = &mut self.alpha_opt {
+            let loss = self
+                .log_alpha
+                .as_tensor()
+                .broadcast_mul(&(logp_pi.detach() + self.target_entropy)?)?
+                .mean_all()?
+                .neg()?;
+            ent_coef_loss = loss.to_scalar::<f32>()?;
+            opt.step(&loss.backward()?)?;
+        }
+
+        // Critics, towards the soft Bellman target.
+        let eps_next = self.noise(bs)?;
+        let (next_act, next_logp) = self.actor.sample(&next_obs, &eps_next)?;
+        let (t1, t2) = self.target.forward(&next_obs, &next_act.detach())?;
+        let next_q = (t1.minimum(&t2)? - next_logp.detach().broadcast_mul(&alpha)?)?;
+        let not_done = term.affine(-1.0, 1.0)?;
+        let y = (rew + (not_done * next_q)?.affine(self.cfg.gamma as f64, 0.0)?)?.detach();
+        let (q1, q2) = self.critic.forward(&obs, &act)?;
+        let critic_loss =
+            (((&q1 - &y)?.sqr()?.mean_all()? + (&q2 - &y)?.sqr()?.mean_all()?)? * 0.5)?;
+        self.critic_opt.step(&critic_loss.backward()?)?;
+
+        // Actor, through the (updated, frozen) critics.
+        let (qp1, qp2) = self.critic_frozen.forward(&obs, &act_pi)?;
+        let actor_loss = (logp_pi.broadcast_mul(&alpha)? - qp1.minimum(&qp2)?)?.mean_all()?;
+        self.actor_opt.step(&actor_loss.backward()?)?;
+
+        self.n_updates += 1;
+        if self
+            .n_updates
+            .is_multiple_of(self.cfg.target_update_interval as u64)
+        {
+            copy_vars(&self.varmap, &self.target_varmap, self.cfg.tau)?;
+        }
+        self.stats = SacStats {
+            critic_loss: critic_loss.to_scalar::<f32>()?,
+            actor_loss: actor_loss.to_scalar::<f32>()?,
+            ent_coef: alpha.to_vec1::<f32>()?[0],
+            ent_coef_loss,
+            n_updates: self.n_updates,
+        };
+        Ok(())
+    }
+}
+
+/// θ̄ ← τ·θ + (1 − τ)·θ̄ for every variable of `target` (its name found in `source`).
+pub fn copy_vars(source: &VarMap, target: &VarMap, tau: f64) -> candle_core::Result<()> {
+    let src = source.data().lock().expect("varmap lock");
+    for (name, t) in target.data().lock().expect("varmap lock").iter() {
+        let s = src
+            .get(name)
+            .expect("target and source have the same structure");
+        let v = if tau >= 1.0 {
+            s.as_tensor().detach().copy()?
+        } else {
+            ((s.as_tensor().detach() * tau)? + (t.as_tensor().detach() * (1.0 - tau))?)?
+        };
+        t.set(&v)?;
+    }
+    Ok(())
+}
+
+impl Learner for Sac {
+    fn algorithm(&self) -> &'static str {
+        "sac"
+    }
+
+    fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
+        Sac::act(self, rows, deterministic)
+    }
+
+    fn observer(&self) -> &Observer {
+        &self.observer
+    }
+
+    fn observer_mut(&mut self) -> &mut Observer {
+        &mut self.observer
+    }
+
+    fn save(&self) -> Result<Parts> {
+        let mut model: Vec<(String, Tensor)> = named_vars(&self.varmap)
+            .into_iter()
+            .map(|(n, v)| (n, v.as_detached_tensor()))
+            .collect();
+        model.extend(
+            named_vars(&self.target_varmap)
+                .into_iter()
+                .map(|(n, v)| (format!("target.{n}"), v.as_detached_tensor())),
+        );
+        let mut train = self.actor_opt.state("opt.actor")?;
+        train.extend(self.critic_opt.state("opt.critic")?);
+        if let Some(o) = &self.alpha_opt {
+            train.extend(o.state("opt.alpha")?);
+        }
+        let (arrays, (capacity, pos, len)) = self.buffer.parts();
+        for (name, data) in arrays {
+            train.push((
+                format!("replay.{name}"),
+                Tensor::from_slice(data, data.len(), &Device::Cpu)?,
+            ));
+        }
+        if !self.obs.is_empty() {
+            train.push((
+                "rollout.obs".into(),
+                Tensor::from_slice(&self.obs, self.obs.len(), &Device::Cpu)?,
+            ));
+        }
+        let json = serde_json::json!({
+            "rng": RngState::of(&self.rng),
+            "env_steps": self.env_steps,
+            "n_updates": self.n_updates,
+            "replay": {"capacity": capacity, "pos": pos, "len": len},
+        });
+        Ok(Parts { model, train, json })
+    }
+
+    fn load(
+        &mut self,
+        model: &TensorMap,
+        train: Option<(&TensorMap, &serde_json::Value)>,
+    ) -> Result<()> {
+        let bad = |m: String| RlError::checkpoint("", m);
+        load_vars(&named_vars(&self.varmap), "", model).map_err(bad)?;
+        load_vars(&named_vars(&self.target_varmap), "target.", model).map_err(bad)?;
+        let Some((tensors, json)) = train else {
+            return Ok(());
+        };
+        let get = |k: &str| tensors.get(k).cloned();
+        self.actor_opt.load_state("opt.actor", &get).map_err(bad)?;
+        self.critic_opt
+            .load_state("opt.critic", &get)
+            .map_err(bad)?;
+        if let Some(o) = &mut self.alpha_opt {
+            o.load_state("opt.alpha", &get).map_err(bad)?;
+        }
+        let vec = |k: &str| -> Result<Vec<f32>> {
+            match tensors.get(k) {
+                Some(t) => Ok(t.flatten_all()?.to_vec1()?),
+                None => Err(bad(format!("missing tensor {k}"))),
+            }
+        };
+        let r = &json["replay"];
+        let field = |k: &str| {
+            r[k].as_u64()
+                .map(|v| v as usize)
+                .ok_or_else(|| bad(format!("replay.{k} missing")))
+        };
+        let (capacity, pos, len) = (field("capacity")?, field("pos")?, field("len")?);
+        if capacity != self.buffer.capacity {
+            return Err(bad(format!(
+                "replay capacity {capacity}, the config says {}",
+                self.buffer.capacity
+            )));
+        }
+        self.buffer.obs = vec("replay.obs")?;
+        self.buffer.next_obs = vec("replay.next_obs")?;
+        self.buffer.actions = vec("replay.actions")?;
+        self.buffer.rewards = vec("replay.rewards")?;
+        self.buffer.terminated = vec("replay.terminated")?;
+        if self.buffer.rewards.len() != len || self.buffer.obs.len() != len * self.buffer.obs_dim {
+            return Err(bad("replay arrays do not match replay.len".into()));
+        }
+        self.buffer.pos = pos;
+        self.buffer.len = len;
+        self.obs = match tensors.get("rollout.obs") {
+            Some(t) => t.to_vec1()?,
+            None => Vec::new(),
+        };
+        let rng: RngState =
+            serde_json::from_value(json["rng"].clone()).map_err(|e| bad(format!("rng: {e}")))?;
+        self.rng = rng.restore().map_err(bad)?;
+        self.env_steps = json["env_steps"]
+            .as_u64()
+            .ok_or_else(|| bad("env_steps missing".into()))?;
+        self.n_updates = json["n_updates"]
+            .as_u64()
+            .ok_or_else(|| bad("n_updates missing".into()))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,379 @@
+//! A training run from a [`TrainConfig`]: envs, learner, progress reports, evaluations and
+//! checkpoints on a schedule, and resuming a run from its checkpoint so that 2N updates equal
+//! N, resume, N.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use actuate_tasks::{EnvSpec, Scenario, VecEnv};
+use serde::Serialize;
+
+use crate::checkpoint::{self, Manifest};
+use crate::config::{Algorithm, TrainConfig};
+use crate::error::{Result, RlError};
+use crate::eval::{EvalReport, evaluate};
+use crate::learner::Learner;
+use crate::ppo::Ppo;
+use crate::rollout::EpisodeTracker;
+use crate::sac::Sac;
+use crate::state::StateEncoder;
+
+/// One progress point (a PPO iteration, or `report_every_steps` SAC env steps).
+#[derive(Debug, Clone, Serialize)]
+pub struct Progress {
+    /// Env steps so far (all envs).
+    pub step: u64,
+    /// Episodes finished so far.
+    pub episodes: u64,
+    /// Mean return of the last (≤ 100) finished episodes.
+    pub mean_return: Option<f64>,
+    /// Env steps per second of training wall time, this run segment.
+    pub steps_per_s: f64,
+    /// Progress points so far.
+    pub updates: u64,
+    /// The algorithm's losses and statistics.
+    pub losses: serde_json::Value,
+    /// An evaluation, when one was due.
+    pub eval: Option<EvalReport>,
+    /// A checkpoint written at this point.
+    pub checkpoint: Option<PathBuf>,
+}
+
+enum Algo {
+    Ppo(Box<Ppo>),
+    Sac(Box<Sac>),
+}
+
+impl Algo {
+    fn learner(&mut self) -> &mut dyn Learner {
+        match self {
+            Self::Ppo(p) => p.as_mut(),
+            Self::Sac(s) => s.as_mut(),
+        }
+    }
+
+    fn learner_ref(&self) -> &dyn Learner {
+        match self {
+            Self::Ppo(p) => p.as_ref(),
+            Self::Sac(s) => s.as_ref(),
+        }
+    }
+}
+
+/// A run in progress.
+pub struct Trainer {
+    cfg: TrainConfig,
+    scenario: Scenario,
+    scenario_toml: String,
+    spec: EnvSpec,
+    envs: VecEnv,
+    algo: Algo,
+    episodes: EpisodeTracker,
+    step: u64,
+    updates: u64,
+    wall_before_s: f64,
+    out: PathBuf,
+}
+
+/// The scenario of a config: its file (relative to the config's directory) or the default.
+pub fn load_scenario(cfg: &TrainConfig, config_dir: &Path) -> Result<(Scenario, String)> {
+    match &cfg.env.scenario {
+        None => Ok((Scenario::default_for(&cfg.env.task)?, String::new())),
+        Some(p) => {
+            let path = if p.is_absolute() {
+                p.clone()
+            } else {
+                config_dir.join(p)
+            };
+            let text = std::fs::read_to_string(&path).map_err(|e| RlError::io(&path, e))?;
+            Ok((Scenario::from_toml(&cfg.env.task, &text)?, text))
+        }
+    }
+}
+
+fn scenario_from_text(task: &str, text: &str) -> Result<Scenario> {
+    Ok(if text.is_empty() {
+        Scenario::default_for(task)?
+    } else {
+        Scenario::from_toml(task, text)?
+    })
+}
+
+/// A learner for `cfg` on envs of `spec`, initialised from `seed` (no training state).
+pub fn new_learner(cfg: &TrainConfig, spec: &EnvSpec) -> Result<Box<dyn Learner>> {
+    Ok(match new_algo(cfg, spec)? {
+        Algo::Ppo(p) => p,
+        Algo::Sac(s) => s,
+    })
+}
+
+fn new_algo(cfg: &TrainConfig, spec: &EnvSpec) -> Result<Algo> {
+    let encoder = StateEncoder::new(&cfg.state, spec)?;
+    Ok(match cfg.algorithm {
+        Algorithm::Ppo => Algo::Ppo(Box::new(Ppo::new(
+            cfg.ppo.clone(),
+            spec,
+            encoder,
+            cfg.env.num_envs,
+            cfg.seed,
+        )?)),
+        Algorithm::Sac => Algo::Sac(Box::new(Sac::new(
+            cfg.sac.clone(),
+            spec,
+            encoder,
+            cfg.seed,
+        )?)),
+    })
+}
+
+fn build_envs(cfg: &TrainConfig, scenario: &Scenario) -> Result<VecEnv> {
+    let envs = (0..cfg.env.num_envs)
+        .map(|_| scenario.build(cfg.seed))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let mut v = VecEnv::new(envs, cfg.env.threads)?;
+    v.record_episodes(true);
+    v.reset(cfg.seed);
+    Ok(v)
+}
+
+impl Trainer {
+    /// A new run writing its checkpoints under `out`.
+    pub fn new(
+        cfg: TrainConfig,
+        scenario: Scenario,
+        scenario_toml: String,
+        out: PathBuf,
+    ) -> Result<Self> {
+        cfg.validate()?;
+        let envs = build_envs(&cfg, &scenario)?;
+        let spec = envs.spec().clone();
+        let algo = new_algo(&cfg, &spec)?;
+        Ok(Self {
+            episodes: EpisodeTracker::new(cfg.env.num_envs),
+            cfg,
+            scenario,
+            scenario_toml,
+            spec,
+            envs,
+            algo,
+            step: 0,
+            updates: 0,
+            wall_before_s: 0.0,
+            out,
+        })
+    }
+
+    /// Continues the run saved in checkpoint `dir`; new checkpoints go to `dir`'s parent.
+    pub fn resume(dir: &Path) -> Result<Self> {
+        let loaded = checkpoint::load(dir)?;
+        let m = loaded.manifest;
+        let cfg = m.config.clone();
+        let scenario = scenario_from_text(&m.task, &m.scenario_toml)?;
+        let mut envs = build_envs(&cfg, &scenario)?;
+        envs.restore(&m.envs)
+            .map_err(|e| RlError::checkpoint(dir, format!("envs: {e}")))?;
+        let spec = envs.spec().clone();
+        checkpoint::check_contract(dir, &m, &spec)?;
+        let mut algo = new_algo(&cfg, &spec)?;
+        let train = checkpoint::load_train(dir)?;
+        let learner = algo.learner();
+        learner
+            .load(&loaded.model, Some((&train, &m.learner)))
+            .map_err(|e| RlError::checkpoint(dir, e.to_string()))?;
+        if let Some(stats) = m.normalization.clone() {
+            learner.observer_mut().set_statistics(stats);
+        }
+        let out = dir
+            .parent()
+            .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+        Ok(Self {
+            cfg,
+            scenario,
+            scenario_toml: m.scenario_toml,
+            spec,
+            envs,
+            algo,
+            episodes: m.episodes,
+            step: m.step,
+            updates: m.updates,
+            wall_before_s: m.wall_s,
+            out,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+
+    /// Env steps trained.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// The learner.
+    pub fn learner(&mut self) -> &mut dyn Learner {
+        self.algo.learner()
+    }
+
+    /// Trains until `total_steps` (or `stop_after` more progress points), calling `report`
+    /// after each; returns the final checkpoint's directory.
+    pub fn run(
+        &mut self,
+        stop_after: Option<u64>,
+        mut report: impl FnMut(&Progress),
+    ) -> Result<PathBuf> {
+        let started = Instant::now();
+        let start_step = self.step;
+        let mut points = 0;
+        let mut last = None;
+        while self.step < self.cfg.total_steps && stop_after.is_none_or(|n| points < n) {
+            let before = self.step;
+            let losses = self.iterate()?;
+            self.updates += 1;
+            points += 1;
+            let crossed = |every: u64| every > 0 && before / every != self.step / every;
+            let finished = self.step >= self.cfg.total_steps;
+            let eval = if crossed(self.cfg.eval.every_steps) || finished {
+                Some(evaluate(
+                    self.algo.learner(),
+                    &self.scenario,
+                    self.cfg.eval.episodes,
+                    self.cfg.eval.seed,
+                )?)
+            } else {
+                None
+            };
+            let wall = started.elapsed().as_secs_f64();
+            let checkpoint = if crossed(self.cfg.checkpoint_every_steps)
+                || finished
+                || stop_after.is_some_and(|n| points == n)
+            {
+                Some(self.save(self.wall_before_s + wall)?)
+            } else {
+                None
+            };
+            if checkpoint.is_some() {
+                last.clone_from(&checkpoint);
+            }
+            report(&Progress {
+                step: self.step,
+                episodes: self.episodes.finished,
+                mean_return: self.episodes.mean_return(),
+                steps_per_s: (self.step - start_step) as f64 / wall.max(1e-9),
+                updates: self.updates,
+                losses,
+                eval,
+                checkpoint,
+            });
+        }
+        match last {
+            Some(p) => Ok(p),
+            None => self.save(self.wall_before_s + started.elapsed().as_secs_f64()),
+        }
+    }
+
+    /// One progress point of training; returns the losses.
+    fn iterate(&mut self) -> Result<serde_json::Value> {
+        let total = self.cfg.total_steps;
+        match &mut self.algo {
+            Algo::Ppo(p) => {
+                let progress = self.step as f64 / total as f64;
+                let stats = p.update(&mut self.envs, &mut self.episodes, progress)?;
+                self.step += (p.config().n_steps * self.envs.len()) as u64;
+                Ok(serde_json::to_value(stats).expect("stats serialise"))
+            }
+            Algo::Sac(s) => {
+                let target = (self.step + self.cfg.report_every_steps).min(total);
+                while s.env_steps() < target {
+                    s.step(&mut self.envs, &mut self.episodes)?;
+                }
+                self.step = s.env_steps();
+                Ok(serde_json::to_value(s.stats()).expect("stats serialise"))
+            }
+        }
+    }
+
+    /// Writes a checkpoint `out/step-<step>`; returns its directory.
+    pub fn save(&self, wall_s: f64) -> Result<PathBuf> {
+        let learner = self.algo.learner_ref();
+        let parts = learner.save()?;
+        let dir = self.out.join(format!("step-{:010}", self.step));
+        let manifest = Manifest {
+            format: checkpoint::FORMAT.into(),
+            name: self.cfg.name.clone(),
+            task: self.spec.task.clone(),
+            fidelity: self.spec.fidelity.clone(),
+            scenario_toml: self.scenario_toml.clone(),
+            algorithm: learner.algorithm().into(),
+            config: self.cfg.clone(),
+            observation: self.spec.observation.clone(),
+            action: self.spec.action.clone(),
+            state: self.cfg.state.clone(),
+            encoded_dim: learner.observer().dim(),
+            normalization: learner.observer().statistics().cloned(),
+            structure: parts
+                .model
+                .iter()
+                .map(|(n, t)| (n.clone(), t.dims().to_vec()))
+                .collect(),
+            step: self.step,
+            updates: self.updates,
+            seed: self.cfg.seed,
+            code_version: checkpoint::code_version(),
+            wall_s,
+            envs: self.envs.snapshot(),
+            episodes: self.episodes.clone(),
+            learner: parts.json.clone(),
+        };
+        checkpoint::save(&dir, &manifest, &parts)?;
+        Ok(dir)
+    }
+}
+
+/// A trained policy read from a checkpoint, for acting and evaluation.
+pub struct Policy {
+    /// The manifest.
+    pub manifest: Manifest,
+    /// The learner with the checkpoint's weights and normalisation statistics.
+    pub learner: Box<dyn Learner>,
+}
+
+impl Policy {
+    /// Loads checkpoint `dir` (model only).
+    pub fn load(dir: &Path) -> Result<Self> {
+        let loaded = checkpoint::load(dir)?;
+        let m = loaded.manifest;
+        let scenario = scenario_from_text(&m.task, &m.scenario_toml)?;
+        let spec = scenario.build(0)?.spec().clone();
+        checkpoint::check_contract(dir, &m, &spec)?;
+        let mut learner = new_learner(&m.config, &spec)?;
+        learner
+            .load(&loaded.model, None)
+            .map_err(|e| RlError::checkpoint(dir, e.to_string()))?;
+        if let Some(stats) = m.normalization.clone() {
+            learner.observer_mut().set_statistics(stats);
+        }
+        Ok(Self {
+            manifest: m,
+            learner,
+        })
+    }
+
+    /// The scenario the policy was trained on.
+    pub fn scenario(&self) -> Result<Scenario> {
+        scenario_from_text(&self.manifest.task, &self.manifest.scenario_toml)
+    }
+
+    /// Evaluates on `scenario` (refused when its spaces differ from the policy's).
+    pub fn evaluate(
+        &mut self,
+        scenario: &Scenario,
+        episodes: u64,
+        seed: u64,
+    ) -> Result<EvalReport> {
+        let spec = scenario.build(seed)?.spec().clone();
+        checkpoint::check_contract(Path::new("(policy)"), &self.manifest, &spec)?;
+        evaluate(self.learner.as_mut(), scenario, episodes, seed)
+    }
+}

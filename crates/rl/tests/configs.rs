@@ -1,0 +1,33 @@
+//! Every training config in configs/ parses, validates, finds its scenario and builds its
+//! learner.
+
+use actuate_rl::TrainConfig;
+use actuate_rl::train::{load_scenario, new_learner};
+
+#[test]
+fn every_training_config_builds() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let mut seen = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap_or_default();
+        if path.extension().is_none_or(|e| e != "toml")
+            || !text.lines().any(|l| l.starts_with("algorithm = "))
+        {
+            continue;
+        }
+        let cfg =
+            TrainConfig::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let (scenario, _) =
+            load_scenario(&cfg, &dir).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let spec = scenario.build(0).unwrap().spec().clone();
+        new_learner(&cfg, &spec).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        seen.push(path.file_stem().unwrap().to_string_lossy().into_owned());
+    }
+    for name in ["pendulum-ppo", "pendulum-sac"] {
+        assert!(
+            seen.iter().any(|s| s == name),
+            "configs/{name}.toml missing; found {seen:?}"
+        );
+    }
+}
