@@ -9,6 +9,12 @@ mod train;
 
 use clap::{Parser, Subcommand};
 
+/// mimalloc instead of the system allocator: candle allocates a fresh buffer for every tensor,
+/// and glibc returns the large ones to the kernel on free, so each SAC gradient step paid
+/// ~14 % of its time in page faults (BENCHMARKS.md).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Actuate: simulate, benchmark, train and serve RL control policies for conveyors.
 #[derive(Parser)]
 #[command(name = "actuate", version, about)]

@@ -32,6 +32,9 @@ pub struct TrainArgs {
     /// Stop (with a checkpoint) after this many progress points.
     #[arg(long)]
     stop_after: Option<u64>,
+    /// Stop (with an evaluation and a checkpoint) after this many minutes of wall time.
+    #[arg(long)]
+    max_minutes: Option<f64>,
     /// One JSON line per progress point, and a final line with the checkpoint.
     #[arg(long)]
     json: bool,
@@ -84,7 +87,11 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let bar = progress(total, "train");
     bar.set_position(trainer.step());
     let json = args.json;
-    let final_dir = trainer.run(args.stop_after, |p: &Progress| {
+    if let Some(m) = args.max_minutes {
+        anyhow::ensure!(m.is_finite() && m > 0.0, "--max-minutes: must be positive");
+    }
+    let max_wall_s = args.max_minutes.map(|m| m * 60.0);
+    let final_dir = trainer.run_limited(args.stop_after, max_wall_s, |p: &Progress| {
         if json {
             let mut v = json!({
                 "step": p.step,

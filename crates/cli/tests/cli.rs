@@ -179,3 +179,85 @@ fn bench_sim_prints_rates() {
     assert!(v["parcel_steps_per_s"].as_f64().unwrap() > v["env_steps_per_s"].as_f64().unwrap());
     assert_eq!(v["steps"], 2000);
 }
+
+#[test]
+fn train_then_eval_then_refuse_a_foreign_env() {
+    let dir = std::env::temp_dir().join(format!("actuate-cli-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "algorithm = \"ppo\"\ntotal_steps = 256\n[env]\ntask = \"pendulum\"\nnum_envs = 2\n\
+         [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\n[eval]\nepisodes = 2\n",
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let (code, stdout, stderr) = actuate(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let lines: Vec<serde_json::Value> = stdout.lines().map(json).collect();
+    assert_eq!(lines.len(), 3, "two updates and the final line: {stdout}");
+    for (i, l) in lines[..2].iter().enumerate() {
+        assert_eq!(l["step"], 128 * (i as u64 + 1));
+        for key in [
+            "episodes",
+            "mean_return",
+            "steps_per_s",
+            "policy_gradient_loss",
+            "value_loss",
+            "approx_kl",
+        ] {
+            assert!(l.get(key).is_some(), "{key} missing in {l}");
+        }
+    }
+    assert!(lines[1]["eval_mean_return"].as_f64().unwrap() < 0.0);
+    let ckpt = lines[2]["checkpoint"].as_str().unwrap().to_string();
+    assert!(std::path::Path::new(&ckpt).join("manifest.json").exists());
+
+    let (code, stdout, stderr) = actuate(&[
+        "eval",
+        "--checkpoint",
+        &ckpt,
+        "--episodes",
+        "3",
+        "--seed",
+        "4",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let v = json(&stdout);
+    assert_eq!(v["episodes"], 3);
+    assert_eq!(v["algorithm"], "ppo");
+    assert!(
+        v["mean_return"]["mean"].as_f64().is_some() && v["mean_return"]["ci95"].as_f64().is_some()
+    );
+
+    // A scenario whose action bounds differ from the policy's contract is refused.
+    let foreign = dir.join("strong.toml");
+    std::fs::write(&foreign, "task = \"pendulum\"\nmax_torque_nm = 3.0\n").unwrap();
+    let (code, _, stderr) = actuate(&[
+        "eval",
+        "--checkpoint",
+        &ckpt,
+        "--scenario",
+        foreign.to_str().unwrap(),
+        "--episodes",
+        "1",
+    ]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("action space"), "{stderr}");
+
+    // Bad configs name the key.
+    std::fs::write(&cfg, "algorithm = \"ppo\"\ntotal_steps = 256\n[env]\ntask = \"pendulum\"\n[ppo]\nlearning_rate = -0.1\n").unwrap();
+    let (code, _, stderr) = actuate(&["train", "--config", cfg.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("ppo.learning_rate"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

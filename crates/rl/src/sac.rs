@@ -788,3 +788,30 @@ impl Learner for Sac {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn soft_target_update_is_polyak_averaging() {
+        let dev = Device::Cpu;
+        let (src, dst) = (VarMap::new(), VarMap::new());
+        let a = src
+            .get(3, "w", candle_nn::Init::Const(1.0), DType::F32, &dev)
+            .unwrap();
+        let b = dst
+            .get(3, "w", candle_nn::Init::Const(5.0), DType::F32, &dev)
+            .unwrap();
+        copy_vars(&src, &dst, 0.25).unwrap();
+        // 0.25·1 + 0.75·5 = 4.
+        assert_eq!(b.to_vec1::<f32>().unwrap(), [4.0; 3]);
+        copy_vars(&src, &dst, 1.0).unwrap();
+        assert_eq!(b.to_vec1::<f32>().unwrap(), [1.0; 3]);
+        assert_eq!(
+            a.to_vec1::<f32>().unwrap(),
+            [1.0; 3],
+            "the source is untouched"
+        );
+    }
+}

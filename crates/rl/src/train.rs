@@ -27,7 +27,8 @@ pub struct Progress {
     pub episodes: u64,
     /// Mean return of the last (≤ 100) finished episodes.
     pub mean_return: Option<f64>,
-    /// Env steps per second of training wall time, this run segment.
+    /// Env steps per second of training wall time (evaluations and checkpoints excluded),
+    /// this run segment.
     pub steps_per_s: f64,
     /// Progress points so far.
     pub updates: u64,
@@ -221,19 +222,39 @@ impl Trainer {
     pub fn run(
         &mut self,
         stop_after: Option<u64>,
+        report: impl FnMut(&Progress),
+    ) -> Result<PathBuf> {
+        self.run_limited(stop_after, None, report)
+    }
+
+    /// [`run`](Self::run), also stopping (with a checkpoint and an evaluation) at the first
+    /// progress point after `max_wall_s` seconds of this segment.
+    pub fn run_limited(
+        &mut self,
+        stop_after: Option<u64>,
+        max_wall_s: Option<f64>,
         mut report: impl FnMut(&Progress),
     ) -> Result<PathBuf> {
         let started = Instant::now();
         let start_step = self.step;
         let mut points = 0;
         let mut last = None;
-        while self.step < self.cfg.total_steps && stop_after.is_none_or(|n| points < n) {
+        // Wall time spent training, without evaluations and checkpoints.
+        let mut training_s = 0.0;
+        let mut out_of_time = false;
+        while self.step < self.cfg.total_steps
+            && stop_after.is_none_or(|n| points < n)
+            && !out_of_time
+        {
             let before = self.step;
+            let t = Instant::now();
             let losses = self.iterate()?;
+            training_s += t.elapsed().as_secs_f64();
             self.updates += 1;
             points += 1;
             let crossed = |every: u64| every > 0 && before / every != self.step / every;
-            let finished = self.step >= self.cfg.total_steps;
+            out_of_time = max_wall_s.is_some_and(|m| started.elapsed().as_secs_f64() >= m);
+            let finished = self.step >= self.cfg.total_steps || out_of_time;
             let eval = if crossed(self.cfg.eval.every_steps) || finished {
                 Some(evaluate(
                     self.algo.learner(),
@@ -244,12 +265,11 @@ impl Trainer {
             } else {
                 None
             };
-            let wall = started.elapsed().as_secs_f64();
             let checkpoint = if crossed(self.cfg.checkpoint_every_steps)
                 || finished
                 || stop_after.is_some_and(|n| points == n)
             {
-                Some(self.save(self.wall_before_s + wall)?)
+                Some(self.save(self.wall_before_s + started.elapsed().as_secs_f64())?)
             } else {
                 None
             };
@@ -260,7 +280,7 @@ impl Trainer {
                 step: self.step,
                 episodes: self.episodes.finished,
                 mean_return: self.episodes.mean_return(),
-                steps_per_s: (self.step - start_step) as f64 / wall.max(1e-9),
+                steps_per_s: (self.step - start_step) as f64 / f64::max(training_s, 1e-9),
                 updates: self.updates,
                 losses,
                 eval,
