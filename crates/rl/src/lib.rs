@@ -7,7 +7,7 @@
 //! - [`gae`]: advantage estimation, a pure function;
 //! - [`distributions`]: Gaussian and tanh-squashed Gaussian log-densities;
 //! - [`nets`]: MLPs in the candle-nn style; [`init`]: seeded initialisation;
-//!   [`optim`]: Adam with exposed state, gradient clipping;
+//!   [`optim`]: Adam with exposed state, gradient clipping; [`ops`]: a fused tanh kernel;
 //! - [`state`]: set observations → fixed-size rows; [`rollout`]: observation rows and
 //!   episode bookkeeping; [`normalize`]: running statistics;
 //! - [`config`]: training files; [`train`]: runs, resuming, loaded policies;
@@ -24,6 +24,7 @@ pub mod init;
 pub mod learner;
 pub mod nets;
 pub mod normalize;
+pub mod ops;
 pub mod optim;
 pub mod ppo;
 pub mod rollout;

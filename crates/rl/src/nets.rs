@@ -3,6 +3,8 @@
 
 use candle_core::{Module, Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear};
+
+use crate::ops::{Act, bias_act};
 use serde::{Deserialize, Serialize};
 
 /// Hidden-layer nonlinearity.
@@ -18,12 +20,26 @@ pub enum Activation {
 }
 
 impl Activation {
-    fn apply(self, x: &Tensor) -> Result<Tensor> {
+    fn act(self) -> Act {
         match self {
-            Self::Tanh => x.tanh(),
-            Self::Relu => x.relu(),
-            Self::LeakyRelu => candle_nn::ops::leaky_relu(x, 0.01),
+            Self::Tanh => Act::Tanh,
+            Self::Relu => Act::Relu,
+            Self::LeakyRelu => Act::LeakyRelu,
         }
+    }
+}
+
+/// act(x·Wᵀ + b) of a candle-nn `Linear`: the matmul in candle, bias and activation fused
+/// ([`bias_act`]).
+fn layer(l: &Linear, x: &Tensor, act: Act) -> Result<Tensor> {
+    let z = x.matmul(&l.weight().t()?)?;
+    match l.bias() {
+        Some(b) => bias_act(&z, b, act),
+        None => bias_act(
+            &z,
+            &Tensor::zeros(l.weight().dim(0)?, z.dtype(), z.device())?,
+            act,
+        ),
     }
 }
 
@@ -81,8 +97,8 @@ impl Module for Mlp {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let mut x = x.clone();
         for l in &self.hidden {
-            x = self.activation.apply(&l.forward(&x)?)?;
+            x = layer(l, &x, self.activation.act())?;
         }
-        self.out.forward(&x)
+        layer(&self.out, &x, Act::Identity)
     }
 }

@@ -85,6 +85,12 @@ pub struct PpoConfig {
     pub clip_reward: f32,
     /// Adam ε (SB3's PPO: 1e-5).
     pub adam_eps: f64,
+    /// Let the Gaussian live in [−1, 1]ᵈ and map it linearly onto the action box,
+    /// a = low + (clip(u, −1, 1) + 1)/2·(high − low), instead of clipping u to the box itself
+    /// (SB3's behaviour, the default). For boxes like sorting's [0, π] × [0, 2 m/s], where
+    /// the initial mean 0 sits on the lower bound (cells stopped), this starts the policy
+    /// mid-box instead (seed 001 is silent; our choice, used by configs/sorting-ppo.toml).
+    pub normalize_actions: bool,
 }
 
 impl Default for PpoConfig {
@@ -114,6 +120,7 @@ impl Default for PpoConfig {
             clip_obs: 10.0,
             clip_reward: 10.0,
             adam_eps: 1e-5,
+            normalize_actions: false,
         }
     }
 }
@@ -355,10 +362,16 @@ impl Ppo {
         Ok(a)
     }
 
+    /// Policy samples → env actions: clipped to the box, or mapped from [−1, 1] onto it.
     fn clip(&self, a: &mut [f32]) {
         for (i, v) in a.iter_mut().enumerate() {
             let d = i % self.act_dim;
-            *v = v.clamp(self.low[d], self.high[d]);
+            let (lo, hi) = (self.low[d], self.high[d]);
+            *v = if self.cfg.normalize_actions {
+                lo + 0.5 * (v.clamp(-1.0, 1.0) + 1.0) * (hi - lo)
+            } else {
+                v.clamp(lo, hi)
+            };
         }
     }
 
@@ -368,7 +381,8 @@ impl Ppo {
     }
 
     /// One PPO iteration: a rollout of `n_steps` per env, then `n_epochs` of minibatch
-    /// updates. `progress` ∈ [0, 1] is the fraction of the run done (for learning-rate decay).
+    /// updates. `progress` ∈ [0, 1] is the fraction of the run done once this rollout is
+    /// collected (for learning-rate decay: α = α₀·(1 − progress)).
     pub fn update(
         &mut self,
         envs: &mut VecEnv,

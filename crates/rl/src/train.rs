@@ -298,7 +298,9 @@ impl Trainer {
         let total = self.cfg.total_steps;
         match &mut self.algo {
             Algo::Ppo(p) => {
-                let progress = self.step as f64 / total as f64;
+                // SB3 anneals on the progress after the rollout it is about to learn from.
+                let rollout = (p.config().n_steps * self.envs.len()) as u64;
+                let progress = (self.step + rollout) as f64 / total as f64;
                 let stats = p.update(&mut self.envs, &mut self.episodes, progress)?;
                 self.step += (p.config().n_steps * self.envs.len()) as u64;
                 Ok(serde_json::to_value(stats).expect("stats serialise"))
