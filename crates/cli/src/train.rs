@@ -51,6 +51,13 @@ fn set_candle_threads(n: usize) {
     }
 }
 
+/// Prints a progress line; a closed stdout (a reader that went away, `| head`) does not stop
+/// the training, the lines are dropped.
+fn emit(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
+}
+
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let mut trainer = match &args.resume {
         Some(dir) => {
@@ -110,7 +117,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                     obj.insert("checkpoint_saved".into(), json!(c));
                 }
             }
-            println!("{v}");
+            emit(&v.to_string());
         }
         bar.set_position(p.step);
         bar.set_message(format!(
@@ -121,9 +128,9 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     if json {
-        println!(
-            "{}",
-            json!({"checkpoint": final_dir, "step": trainer.step(), "machine": machine()})
+        emit(
+            &json!({"checkpoint": final_dir, "step": trainer.step(), "machine": machine()})
+                .to_string(),
         );
     } else {
         println!("checkpoint {}", final_dir.display());

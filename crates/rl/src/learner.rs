@@ -88,6 +88,21 @@ impl RngState {
     }
 }
 
+/// The variables of `varmap` as named tensors, `prefix` before each name (for [`Parts`]).
+pub fn var_tensors(varmap: &candle_nn::VarMap, prefix: &str) -> Vec<(String, Tensor)> {
+    crate::init::named_vars(varmap)
+        .into_iter()
+        .map(|(n, v)| (format!("{prefix}{n}"), v.as_detached_tensor()))
+        .collect()
+}
+
+/// The generator saved under `json["rng"]`.
+pub fn rng_from(json: &serde_json::Value) -> std::result::Result<ChaCha8Rng, String> {
+    let state: RngState =
+        serde_json::from_value(json["rng"].clone()).map_err(|e| format!("rng: {e}"))?;
+    state.restore()
+}
+
 /// Sets every named tensor of `vars` from `map`, checking names and shapes.
 pub fn load_vars(
     vars: &[(String, candle_core::Var)],

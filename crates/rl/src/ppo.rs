@@ -26,7 +26,7 @@ use crate::distributions::{gaussian_entropy, gaussian_log_prob};
 use crate::error::{Result, RlError};
 use crate::gae::{Transitions, compute_gae};
 use crate::init::{Init, named_vars, reinit};
-use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars};
+use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars, rng_from, var_tensors};
 use crate::nets::{Activation, Mlp, MlpConfig};
 use crate::normalize::RunningMeanStd;
 use crate::optim::{Adam, clip_grad_norm};
@@ -619,10 +619,7 @@ impl Learner for Ppo {
     }
 
     fn save(&self) -> Result<Parts> {
-        let model = named_vars(&self.varmap)
-            .into_iter()
-            .map(|(n, v)| (n, v.as_detached_tensor()))
-            .collect();
+        let model = var_tensors(&self.varmap, "");
         let mut train = self.opt.state("opt")?;
         if !self.obs.is_empty() {
             let n = self.obs.len() / self.observer.dim();
@@ -656,9 +653,7 @@ impl Learner for Ppo {
             Some(t) => t.flatten_all()?.to_vec1()?,
             None => Vec::new(),
         };
-        let rng: RngState =
-            serde_json::from_value(json["rng"].clone()).map_err(|e| bad(format!("rng: {e}")))?;
-        self.rng = rng.restore().map_err(bad)?;
+        self.rng = rng_from(json).map_err(bad)?;
         self.ret_rms = serde_json::from_value(json["ret_rms"].clone())
             .map_err(|e| bad(format!("ret_rms: {e}")))?;
         self.ret_acc = serde_json::from_value(json["ret_acc"].clone())

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::distributions::squashed_gaussian_log_prob;
 use crate::error::{Result, RlError};
 use crate::init::{Init, named_vars, reinit};
-use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars};
+use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars, rng_from, var_tensors};
 use crate::nets::{Activation, Mlp, MlpConfig};
 use crate::optim::Adam;
 use crate::rollout::{EpisodeTracker, Observer};
@@ -688,15 +688,8 @@ impl Learner for Sac {
     }
 
     fn save(&self) -> Result<Parts> {
-        let mut model: Vec<(String, Tensor)> = named_vars(&self.varmap)
-            .into_iter()
-            .map(|(n, v)| (n, v.as_detached_tensor()))
-            .collect();
-        model.extend(
-            named_vars(&self.target_varmap)
-                .into_iter()
-                .map(|(n, v)| (format!("target.{n}"), v.as_detached_tensor())),
-        );
+        let mut model = var_tensors(&self.varmap, "");
+        model.extend(var_tensors(&self.target_varmap, "target."));
         let mut train = self.actor_opt.state("opt.actor")?;
         train.extend(self.critic_opt.state("opt.critic")?);
         if let Some(o) = &self.alpha_opt {
@@ -776,9 +769,7 @@ impl Learner for Sac {
             Some(t) => t.to_vec1()?,
             None => Vec::new(),
         };
-        let rng: RngState =
-            serde_json::from_value(json["rng"].clone()).map_err(|e| bad(format!("rng: {e}")))?;
-        self.rng = rng.restore().map_err(bad)?;
+        self.rng = rng_from(json).map_err(bad)?;
         self.env_steps = json["env_steps"]
             .as_u64()
             .ok_or_else(|| bad("env_steps missing".into()))?;

@@ -302,11 +302,19 @@ pub trait Env: Send {
 
     /// Appends `count` set items drawn as the env's parcel generator would produce them at the
     /// infeed, encoded like observation items (the S3 padding of seed 000, §2.2). Fails for
-    /// tasks whose observation is not a set.
+    /// tasks whose observation is not a set (the default).
     fn sample_set_items(
         &self,
-        rng: &mut dyn RngCore,
-        count: usize,
-        out: &mut Vec<f32>,
-    ) -> Result<(), TaskError>;
+        _rng: &mut dyn RngCore,
+        _count: usize,
+        _out: &mut Vec<f32>,
+    ) -> Result<(), TaskError> {
+        Err(TaskError::invalid(
+            "observation",
+            format!(
+                "{} observations are fixed-size vectors, not sets",
+                self.spec().task
+            ),
+        ))
+    }
 }

@@ -11,7 +11,7 @@
 //! truncated after 200 steps (Gymnasium's `TimeLimit`). Gymnasium computes in float64; so do
 //! we, emitting float32 like its observation space.
 
-use rand::{Rng, RngCore, SeedableRng};
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -224,18 +224,6 @@ impl Env for PendulumEnv {
             goal_lines: &[],
             speed_scale_mps: 1.0,
         }
-    }
-
-    fn sample_set_items(
-        &self,
-        _: &mut dyn RngCore,
-        _: usize,
-        _: &mut Vec<f32>,
-    ) -> Result<(), TaskError> {
-        Err(TaskError::invalid(
-            "observation",
-            "pendulum observations are vectors, not sets",
-        ))
     }
 }
 

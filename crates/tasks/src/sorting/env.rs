@@ -16,7 +16,7 @@
 //! (the first parcel, with nothing ahead, counts as sorted). Parcels leave the simulation at the
 //! end of the rewarding area.
 
-use rand::{Rng, RngCore, SeedableRng};
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{ArrivalConfig, ScoreGain, SortingConfig, SortingFidelity};
@@ -574,17 +574,5 @@ impl Env for SortingEnv {
             goal_lines: &self.goal,
             speed_scale_mps: self.cfg.module.speed_max_mps,
         }
-    }
-
-    fn sample_set_items(
-        &self,
-        _: &mut dyn RngCore,
-        _: usize,
-        _: &mut Vec<f32>,
-    ) -> Result<(), TaskError> {
-        Err(TaskError::invalid(
-            "observation",
-            "sorting observations are fixed-size cell states (seed 001 eq. 2), not sets",
-        ))
     }
 }
