@@ -62,47 +62,6 @@ pub enum Act {
     Tanh,
 }
 
-impl Act {
-    #[inline]
-    fn f(self, v: f32) -> f32 {
-        match self {
-            Self::Identity => v,
-            Self::Relu => v.max(0.0),
-            Self::LeakyRelu => {
-                if v > 0.0 {
-                    v
-                } else {
-                    0.01 * v
-                }
-            }
-            Self::Tanh => tanh_f32(v),
-        }
-    }
-
-    /// The derivative at the output y = f(z) (every activation here allows it).
-    #[inline]
-    fn df(self, y: f32) -> f32 {
-        match self {
-            Self::Identity => 1.0,
-            Self::Relu => {
-                if y > 0.0 {
-                    1.0
-                } else {
-                    0.0
-                }
-            }
-            Self::LeakyRelu => {
-                if y > 0.0 {
-                    1.0
-                } else {
-                    0.01
-                }
-            }
-            Self::Tanh => 1.0 - y * y,
-        }
-    }
-}
-
 struct BiasAct(Act);
 
 impl CustomOp2 for BiasAct {
@@ -129,13 +88,25 @@ impl CustomOp2 for BiasAct {
                 l2.dims()
             );
         }
-        let mut y = Vec::with_capacity(z.len());
-        for row in z.chunks_exact(n) {
-            y.extend(row.iter().zip(b).map(|(&v, &bias)| self.0.f(v + bias)));
+        let mut y = vec![0.0f32; z.len()];
+        // One monomorphic loop per activation, so each vectorises.
+        fn rows(z: &[f32], b: &[f32], y: &mut [f32], f: impl Fn(f32) -> f32) {
+            for (zr, yr) in z.chunks_exact(b.len()).zip(y.chunks_exact_mut(b.len())) {
+                for ((y, &z), &b) in yr.iter_mut().zip(zr).zip(b) {
+                    *y = f(z + b);
+                }
+            }
+        }
+        match self.0 {
+            Act::Identity => rows(z, b, &mut y, |v| v),
+            Act::Relu => rows(z, b, &mut y, |v| v.max(0.0)),
+            Act::LeakyRelu => rows(z, b, &mut y, |v| if v > 0.0 { v } else { 0.01 * v }),
+            Act::Tanh => rows(z, b, &mut y, tanh_f32),
         }
         Ok((CpuStorage::F32(y), l1.shape().clone()))
     }
 
+    /// ∂z = g·act′ (act′ from the output y, which every activation here allows), ∂b = Σ_rows ∂z.
     fn bwd(
         &self,
         _z: &Tensor,
@@ -145,20 +116,28 @@ impl CustomOp2 for BiasAct {
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         let n = b.elem_count();
         let (grad, y) = (grad.contiguous()?, y.contiguous()?);
-        let mut dz = Vec::with_capacity(grad.elem_count());
-        let mut db = vec![0.0f32; n];
+        let mut dz = vec![0.0f32; grad.elem_count()];
+        fn chain(g: &[f32], y: &[f32], dz: &mut [f32], df: impl Fn(f32) -> f32) {
+            for ((d, &g), &y) in dz.iter_mut().zip(g).zip(y) {
+                *d = g * df(y);
+            }
+        }
         with_f32(&grad, |g| {
             with_f32(&y, |y| {
-                for (gr, yr) in g.chunks_exact(n).zip(y.chunks_exact(n)) {
-                    for ((d, &g), &y) in db.iter_mut().zip(gr).zip(yr) {
-                        let v = g * self.0.df(y);
-                        *d += v;
-                        dz.push(v);
-                    }
+                match self.0 {
+                    Act::Identity => dz.copy_from_slice(g),
+                    Act::Relu => chain(g, y, &mut dz, |y| if y > 0.0 { 1.0 } else { 0.0 }),
+                    Act::LeakyRelu => chain(g, y, &mut dz, |y| if y > 0.0 { 1.0 } else { 0.01 }),
+                    Act::Tanh => chain(g, y, &mut dz, |y| 1.0 - y * y),
                 }
                 Ok(())
             })
         })?;
+        // Column sums of ∂z, row after row (contiguous, vectorised).
+        let mut db = vec![0.0f32; n];
+        for row in dz.chunks_exact(n) {
+            db.iter_mut().zip(row).for_each(|(d, &v)| *d += v);
+        }
         let dz = Tensor::from_vec(dz, grad.shape(), grad.device())?;
         let db = Tensor::from_vec(db, b.shape(), b.device())?;
         Ok((Some(dz), Some(db)))
