@@ -345,7 +345,8 @@ impl Ppo {
     }
 
     /// Actions for `rows` of normalised encoded observations: the mean (deterministic) or a
-    /// sample, clipped to the action box, `rows.len()/obs_dim × act_dim` values.
+    /// sample, as env actions (clipped to the box, or mapped onto it with `normalize_actions`),
+    /// `rows.len()/obs_dim × act_dim` values.
     pub fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
         let n = rows.len() / self.observer.dim();
         let x = Tensor::from_slice(rows, (n, self.observer.dim()), &Device::Cpu)?;
@@ -358,12 +359,12 @@ impl Ppo {
                 *v += std[i % self.act_dim] * e;
             }
         }
-        self.clip(&mut a);
+        self.to_env(&mut a);
         Ok(a)
     }
 
     /// Policy samples → env actions: clipped to the box, or mapped from [−1, 1] onto it.
-    fn clip(&self, a: &mut [f32]) {
+    fn to_env(&self, a: &mut [f32]) {
         for (i, v) in a.iter_mut().enumerate() {
             let d = i % self.act_dim;
             let (lo, hi) = (self.low[d], self.high[d]);
@@ -405,7 +406,7 @@ impl Ppo {
         let mut b_term = Vec::with_capacity(len);
         let mut b_done = Vec::with_capacity(len);
         let mut truncated_at: Vec<(usize, Vec<f32>)> = Vec::new();
-        let mut clipped = vec![0.0f32; n * a_dim];
+        let mut env_actions = vec![0.0f32; n * a_dim];
 
         // --- Rollout.
         for t in 0..t_max {
@@ -420,9 +421,9 @@ impl Ppo {
             }
             let act_t = Tensor::from_slice(&act, (n, a_dim), &dev)?;
             let logp = gaussian_log_prob(&act_t, &mean, self.model.log_std())?.to_vec1::<f32>()?;
-            clipped.copy_from_slice(&act);
-            self.clip(&mut clipped);
-            envs.step(&clipped)?;
+            env_actions.copy_from_slice(&act);
+            self.to_env(&mut env_actions);
+            envs.step(&env_actions)?;
             b_obs.extend_from_slice(&self.obs);
             b_act.extend_from_slice(&act);
             b_logp.extend_from_slice(&logp);
@@ -659,5 +660,38 @@ impl Learner for Ppo {
         self.ret_acc = serde_json::from_value(json["ret_acc"].clone())
             .map_err(|e| bad(format!("ret_acc: {e}")))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::StateConfig;
+    use actuate_tasks::Scenario;
+
+    fn ppo(normalize_actions: bool) -> Ppo {
+        let spec = Scenario::default_for("pendulum")
+            .unwrap()
+            .build(0)
+            .unwrap()
+            .spec()
+            .clone();
+        let enc = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+        let cfg = PpoConfig {
+            normalize_actions,
+            ..PpoConfig::default()
+        };
+        Ppo::new(cfg, &spec, enc, 1, 0).unwrap()
+    }
+
+    #[test]
+    fn env_actions_are_clipped_or_mapped_onto_the_box() {
+        // Pendulum's torque box is [−2, 2].
+        let mut a = [-3.0, 0.5, 1.0, 2.5];
+        ppo(false).to_env(&mut a);
+        assert_eq!(a, [-2.0, 0.5, 1.0, 2.0]);
+        let mut a = [-3.0, 0.5, 0.0, 2.5];
+        ppo(true).to_env(&mut a);
+        assert_eq!(a, [-2.0, 1.0, 0.0, 2.0]);
     }
 }
