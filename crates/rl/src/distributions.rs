@@ -34,7 +34,9 @@ pub fn softplus(x: &Tensor) -> Result<Tensor> {
 
 /// log-density of a = tanh(u), u ~ N(μ, σ) (SAC, Haarnoja et al. 2018, appendix C):
 /// log π(a) = log N(u; μ, σ) − Σ log(1 − tanh²u), with the stable identity
-/// log(1 − tanh²u) = 2·(log 2 − u − softplus(−2u)). Shape `[batch]`.
+/// log(1 − tanh²u) = 2·(log 2 − u − softplus(−2u)). Shape `[batch]`. Exact for every u: SB3
+/// computes log(1 − tanh²u + 10⁻⁶) instead, which caps the correction at ~13.8 per dimension
+/// for saturated actions (our choice: the exact density).
 pub fn squashed_gaussian_log_prob(u: &Tensor, mean: &Tensor, log_std: &Tensor) -> Result<Tensor> {
     let base = gaussian_log_prob(u, mean, log_std)?;
     let log_det = (u.neg()?.affine(1.0, std::f64::consts::LN_2)?

@@ -30,6 +30,9 @@ pub enum RlError {
         #[source]
         source: std::io::Error,
     },
+    /// Training produced non-finite numbers (the weights were left as they were).
+    #[error("training diverged: {0}")]
+    Diverged(String),
     /// The environment refused something.
     #[error(transparent)]
     Task(#[from] TaskError),
@@ -70,6 +73,7 @@ impl RlError {
             Self::Checkpoint { path, .. } | Self::Io { path, .. } => path.clone(),
             Self::Task(e) => e.field(),
             Self::Candle(_) => "tensor".into(),
+            Self::Diverged(_) => "training".into(),
         }
     }
 }

@@ -428,19 +428,32 @@ impl Ppo {
             b_act.extend_from_slice(&act);
             b_logp.extend_from_slice(&logp);
             b_val.extend(value.to_vec1::<f32>()?);
-            // Final observations of truncated episodes, before the next rows replace them.
+            // As SB3's VecNormalize: the new rows update the statistics first, then the final
+            // observations of truncated episodes are normalised with them; the returns of all
+            // envs update the reward statistics as one batch before any reward is scaled.
+            let next_rows = self.observer.observe_all(envs, &mut self.rng, true)?;
+            let rewards: Vec<f32> = envs.steps().map(|s| s.reward).collect();
+            let scale = match &mut self.ret_rms {
+                Some(rms) => {
+                    for (acc, &r) in self.ret_acc.iter_mut().zip(&rewards) {
+                        *acc = *acc * self.cfg.gamma as f64 + r as f64;
+                    }
+                    let batch: Vec<f32> = self.ret_acc.iter().map(|&a| a as f32).collect();
+                    rms.update(&batch);
+                    Some(1.0 / (rms.var[0] + 1e-8).sqrt())
+                }
+                None => None,
+            };
             let finals: Vec<Option<_>> = envs.final_observations().map(|o| o.cloned()).collect();
             for (i, (step, fin)) in envs.steps().zip(&finals).enumerate() {
-                let mut r = step.reward;
                 episodes.record(i, step.reward, step.done());
-                if let Some(rms) = &mut self.ret_rms {
-                    self.ret_acc[i] = self.ret_acc[i] * self.cfg.gamma as f64 + r as f64;
-                    rms.update(&[self.ret_acc[i] as f32]);
-                    r = (r as f64 / (rms.var[0] + 1e-8).sqrt()) as f32;
-                    r = r.clamp(-self.cfg.clip_reward, self.cfg.clip_reward);
-                    if step.done() {
-                        self.ret_acc[i] = 0.0;
-                    }
+                let r = match scale {
+                    Some(s) => ((step.reward as f64 * s) as f32)
+                        .clamp(-self.cfg.clip_reward, self.cfg.clip_reward),
+                    None => step.reward,
+                };
+                if step.done() {
+                    self.ret_acc[i] = 0.0;
                 }
                 b_rew.push(r);
                 b_term.push(step.terminated);
@@ -453,7 +466,7 @@ impl Ppo {
                     truncated_at.push((t * n + i, row));
                 }
             }
-            self.obs = self.observer.observe_all(envs, &mut self.rng, true)?;
+            self.obs = next_rows;
         }
         // V of the state each step reached: the next step's V, V(final) on truncation.
         for k in 0..len {
@@ -550,7 +563,13 @@ impl Ppo {
                     break 'epochs;
                 }
                 let mut grads = loss.backward()?;
-                clip_grad_norm(&mut grads, self.opt.vars(), self.cfg.max_grad_norm)?;
+                let norm = clip_grad_norm(&mut grads, self.opt.vars(), self.cfg.max_grad_norm)?;
+                if !norm.is_finite() {
+                    return Err(RlError::Diverged(format!(
+                        "PPO gradient norm is {norm} (loss {}); try a smaller ppo.learning_rate",
+                        loss.to_scalar::<f32>()?
+                    )));
+                }
                 self.opt.step(&grads)?;
                 pg_sum += pg_loss.to_scalar::<f32>()? as f64;
                 v_sum += v_loss.to_scalar::<f32>()? as f64;
@@ -654,11 +673,30 @@ impl Learner for Ppo {
             Some(t) => t.flatten_all()?.to_vec1()?,
             None => Vec::new(),
         };
+        if !self.obs.is_empty() && self.obs.len() != self.ret_acc.len() * self.observer.dim() {
+            return Err(bad(format!(
+                "rollout.obs has {} values, expected {} envs × {}",
+                self.obs.len(),
+                self.ret_acc.len(),
+                self.observer.dim()
+            )));
+        }
         self.rng = rng_from(json).map_err(bad)?;
         self.ret_rms = serde_json::from_value(json["ret_rms"].clone())
             .map_err(|e| bad(format!("ret_rms: {e}")))?;
-        self.ret_acc = serde_json::from_value(json["ret_acc"].clone())
+        if self.ret_rms.is_none() == self.cfg.normalize_reward {
+            return Err(bad("ret_rms does not match ppo.normalize_reward".into()));
+        }
+        let ret_acc: Vec<f64> = serde_json::from_value(json["ret_acc"].clone())
             .map_err(|e| bad(format!("ret_acc: {e}")))?;
+        if ret_acc.len() != self.ret_acc.len() {
+            return Err(bad(format!(
+                "ret_acc: {} envs, the run has {}",
+                ret_acc.len(),
+                self.ret_acc.len()
+            )));
+        }
+        self.ret_acc = ret_acc;
         Ok(())
     }
 }

@@ -11,7 +11,8 @@ use crate::error::Result;
 use crate::normalize::RunningMeanStd;
 use crate::state::StateEncoder;
 
-/// Encodes observations and, optionally, normalises them with running statistics.
+/// Encodes observations and, optionally, normalises them with running statistics. Only the
+/// encoder's value columns are normalised (a DeepSet row's presence mask stays 0/1).
 #[derive(Debug, Clone)]
 pub struct Observer {
     encoder: StateEncoder,
@@ -20,10 +21,18 @@ pub struct Observer {
     scratch: Observation,
 }
 
+/// Normalises the first `stats.mean.len()` values of every `width`-wide row.
+fn normalize_rows(stats: &RunningMeanStd, rows: &mut [f32], width: usize, clip: f32) {
+    let k = stats.mean.len();
+    for row in rows.chunks_exact_mut(width) {
+        stats.normalize(&mut row[..k], clip);
+    }
+}
+
 impl Observer {
     /// An observer; `normalize_clip = Some(c)` normalises and clips to ±c.
     pub fn new(encoder: StateEncoder, normalize_clip: Option<f32>) -> Self {
-        let dim = encoder.encoded_dim();
+        let dim = encoder.value_dim();
         Self {
             norm: normalize_clip.map(|c| (RunningMeanStd::new(dim), c)),
             encoder,
@@ -67,11 +76,17 @@ impl Observer {
             self.encoder
                 .encode(&self.scratch, envs.env(i), rng, &mut rows)?;
         }
+        let width = self.dim();
         if let Some((stats, clip)) = &mut self.norm {
             if update {
-                stats.update(&rows);
+                let k = stats.mean.len();
+                let values: Vec<f32> = rows
+                    .chunks_exact(width)
+                    .flat_map(|r| r[..k].iter().copied())
+                    .collect();
+                stats.update(&values);
             }
-            stats.normalize(&mut rows, *clip);
+            normalize_rows(stats, &mut rows, width, *clip);
         }
         Ok(rows)
     }
@@ -86,7 +101,7 @@ impl Observer {
         let mut row = Vec::with_capacity(self.dim());
         self.encoder.encode(obs, env, rng, &mut row)?;
         if let Some((stats, clip)) = &self.norm {
-            stats.normalize(&mut row, *clip);
+            normalize_rows(stats, &mut row, self.dim(), *clip);
         }
         Ok(row)
     }

@@ -54,7 +54,8 @@ pub struct SacConfig {
     pub train_freq: usize,
     /// Gradient steps per phase (1).
     pub gradient_steps: usize,
-    /// Gradient steps between target updates (1).
+    /// Gradient steps between target updates (1), counted over the whole run (SB3 counts
+    /// within each gradient phase; the same for the default 1).
     pub target_update_interval: usize,
     /// Initial temperature α₀ (SB3 `ent_coef="auto"`: 1.0).
     pub ent_coef_init: f64,
@@ -628,6 +629,12 @@ impl Sac {
         let (q1, q2) = self.critic.forward(&obs, &act)?;
         let critic_loss =
             (((&q1 - &y)?.sqr()?.mean_all()? + (&q2 - &y)?.sqr()?.mean_all()?)? * 0.5)?;
+        let c = critic_loss.to_scalar::<f32>()?;
+        if !c.is_finite() {
+            return Err(RlError::Diverged(format!(
+                "SAC critic loss is {c}; try a smaller sac.learning_rate"
+            )));
+        }
         self.critic_opt.step(&critic_loss.backward()?)?;
 
         // Actor, through the (updated, frozen) critics.
@@ -760,8 +767,19 @@ impl Learner for Sac {
         self.buffer.actions = vec("replay.actions")?;
         self.buffer.rewards = vec("replay.rewards")?;
         self.buffer.terminated = vec("replay.terminated")?;
-        if self.buffer.rewards.len() != len || self.buffer.obs.len() != len * self.buffer.obs_dim {
-            return Err(bad("replay arrays do not match replay.len".into()));
+        let (o, a) = (self.buffer.obs_dim, self.buffer.act_dim);
+        let fits = self.buffer.obs.len() == len * o
+            && self.buffer.next_obs.len() == len * o
+            && self.buffer.actions.len() == len * a
+            && self.buffer.rewards.len() == len
+            && self.buffer.terminated.len() == len
+            && len <= capacity
+            && pos < capacity
+            && (len == capacity || pos == len % capacity);
+        if !fits {
+            return Err(bad(format!(
+                "replay arrays do not fit replay.len {len}, pos {pos}, capacity {capacity}"
+            )));
         }
         self.buffer.pos = pos;
         self.buffer.len = len;
@@ -769,6 +787,13 @@ impl Learner for Sac {
             Some(t) => t.to_vec1()?,
             None => Vec::new(),
         };
+        if !self.obs.len().is_multiple_of(self.observer.dim()) {
+            return Err(bad(format!(
+                "rollout.obs: {} values, rows of {}",
+                self.obs.len(),
+                self.observer.dim()
+            )));
+        }
         self.rng = rng_from(json).map_err(bad)?;
         self.env_steps = json["env_steps"]
             .as_u64()

@@ -120,6 +120,15 @@ impl StateEncoder {
         }
     }
 
+    /// The leading values of a row that are observations (all but a DeepSet row's presence
+    /// mask): what observation normalisation may touch.
+    pub fn value_dim(&self) -> usize {
+        match &self.cfg {
+            StateConfig::DeepSet { slots, .. } => slots * self.item_dim,
+            _ => self.encoded_dim(),
+        }
+    }
+
     /// Appends the encoding of `obs` to `out`. S3 draws its padding from `env`'s generator
     /// with `rng`.
     pub fn encode(

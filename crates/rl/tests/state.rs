@@ -181,3 +181,33 @@ fn deep_set_is_invariant_to_parcel_order() {
     more.extend_from_slice(&items[..*item_dim]);
     assert_ne!(encode(more, &mut rng), base);
 }
+
+#[test]
+fn normalisation_leaves_the_deep_set_mask_alone() {
+    use actuate_rl::normalize::RunningMeanStd;
+    use actuate_rl::rollout::Observer;
+    let (env, obs) = env_with_parcels();
+    let k = obs.len_items();
+    let cfg = StateConfig::DeepSet {
+        slots: k + 2,
+        phi_hidden: vec![8],
+        phi_out: 4,
+    };
+    let enc = StateEncoder::new(&cfg, env.spec()).unwrap();
+    let (values, width) = (enc.value_dim(), enc.encoded_dim());
+    let mut observer = Observer::new(enc, Some(10.0));
+    let mut stats = RunningMeanStd::new(values);
+    stats.mean.iter_mut().for_each(|m| *m = 5.0);
+    observer.set_statistics(stats);
+    let row = observer
+        .observe_one(&obs, env.as_ref(), &mut ChaCha8Rng::seed_from_u64(0))
+        .unwrap();
+    assert_eq!(row.len(), width);
+    let mask = &row[values..];
+    assert_eq!(mask.iter().filter(|&&m| m == 1.0).count(), k);
+    assert!(mask.iter().all(|&m| m == 0.0 || m == 1.0), "{mask:?}");
+    assert!(
+        row[..values].iter().all(|&v| v < 0.0),
+        "values are centred on the statistics"
+    );
+}
