@@ -16,8 +16,8 @@
 use actuate_tasks::{EnvSpec, VecEnv};
 use candle_core::{D, DType, Device, Module, Tensor};
 use candle_nn::{VarBuilder, VarMap};
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -353,14 +353,20 @@ impl Ppo {
         let (mean, _) = self.model.forward(&x)?;
         let mut a = mean.flatten_all()?.to_vec1::<f32>()?;
         if !deterministic {
-            let std: Vec<f32> = self.model.log_std().exp()?.to_vec1()?;
-            for (i, v) in a.iter_mut().enumerate() {
-                let e: f32 = StandardNormal.sample(&mut self.rng);
-                *v += std[i % self.act_dim] * e;
-            }
+            self.add_noise(&mut a)?;
         }
         self.to_env(&mut a);
         Ok(a)
+    }
+
+    /// μ → μ + σ·ε, ε ~ N(0, I) from the learner's RNG.
+    fn add_noise(&mut self, a: &mut [f32]) -> Result<()> {
+        let std: Vec<f32> = self.model.log_std().exp()?.to_vec1()?;
+        for (i, v) in a.iter_mut().enumerate() {
+            let e: f32 = StandardNormal.sample(&mut self.rng);
+            *v += std[i % self.act_dim] * e;
+        }
+        Ok(())
     }
 
     /// Policy samples → env actions: clipped to the box, or mapped from [−1, 1] onto it.
@@ -374,11 +380,6 @@ impl Ppo {
                 v.clamp(lo, hi)
             };
         }
-    }
-
-    /// The observer (encoding and normalisation of observations).
-    pub fn observer(&self) -> &Observer {
-        &self.observer
     }
 
     /// One PPO iteration: a rollout of `n_steps` per env, then `n_epochs` of minibatch
@@ -412,13 +413,8 @@ impl Ppo {
         for t in 0..t_max {
             let x = Tensor::from_slice(&self.obs, (n, o_dim), &dev)?;
             let (mean, value) = self.model.forward(&x)?;
-            let mean_v = mean.flatten_all()?.to_vec1::<f32>()?;
-            let std: Vec<f32> = self.model.log_std().exp()?.to_vec1()?;
-            let mut act = mean_v.clone();
-            for (i, a) in act.iter_mut().enumerate() {
-                let e: f32 = StandardNormal.sample(&mut self.rng);
-                *a += std[i % a_dim] * e;
-            }
+            let mut act = mean.flatten_all()?.to_vec1::<f32>()?;
+            self.add_noise(&mut act)?;
             let act_t = Tensor::from_slice(&act, (n, a_dim), &dev)?;
             let logp = gaussian_log_prob(&act_t, &mean, self.model.log_std())?.to_vec1::<f32>()?;
             env_actions.copy_from_slice(&act);
@@ -444,8 +440,7 @@ impl Ppo {
                 }
                 None => None,
             };
-            let finals: Vec<Option<_>> = envs.final_observations().map(|o| o.cloned()).collect();
-            for (i, (step, fin)) in envs.steps().zip(&finals).enumerate() {
+            for (i, (step, fin)) in envs.steps().zip(envs.final_observations()).enumerate() {
                 episodes.record(i, step.reward, step.done());
                 let r = match scale {
                     Some(s) => ((step.reward as f64 * s) as f32)
@@ -459,9 +454,7 @@ impl Ppo {
                 b_term.push(step.terminated);
                 b_done.push(step.done());
                 if step.truncated && !step.terminated {
-                    let fin = fin
-                        .as_ref()
-                        .expect("a finished episode has a final observation");
+                    let fin = fin.expect("a finished episode has a final observation");
                     let row = self.observer.observe_one(fin, envs.env(i), &mut self.rng)?;
                     truncated_at.push((t * n + i, row));
                 }
@@ -593,16 +586,6 @@ impl Ppo {
                 s.iter().sum::<f32>() / s.len() as f32
             },
         })
-    }
-
-    /// Named tensors of the model (for checkpoints).
-    pub fn varmap(&self) -> &VarMap {
-        &self.varmap
-    }
-
-    /// The RNG (for checkpoints).
-    pub fn rng_mut(&mut self) -> &mut dyn RngCore {
-        &mut self.rng
     }
 }
 

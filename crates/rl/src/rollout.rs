@@ -45,11 +45,6 @@ impl Observer {
         self.encoder.encoded_dim()
     }
 
-    /// The encoder.
-    pub fn encoder(&self) -> &StateEncoder {
-        &self.encoder
-    }
-
     /// The normalisation statistics, if any.
     pub fn statistics(&self) -> Option<&RunningMeanStd> {
         self.norm.as_ref().map(|(s, _)| s)

@@ -481,29 +481,9 @@ impl Sac {
         &self.cfg
     }
 
-    /// The observer (encoding of observations).
-    pub fn observer(&self) -> &Observer {
-        &self.observer
-    }
-
     /// Env steps taken (all envs).
     pub fn env_steps(&self) -> u64 {
         self.env_steps
-    }
-
-    /// Named tensors of the model (for checkpoints).
-    pub fn varmap(&self) -> &VarMap {
-        &self.varmap
-    }
-
-    /// The target critic's tensors (for checkpoints).
-    pub fn target_varmap(&self) -> &VarMap {
-        &self.target_varmap
-    }
-
-    /// The replay buffer.
-    pub fn buffer(&self) -> &ReplayBuffer {
-        &self.buffer
     }
 
     /// Actions in the env's box for `rows` of encoded observations: tanh(μ) (deterministic) or
@@ -566,19 +546,22 @@ impl Sac {
         self.env_steps += n as u64;
         let next = self.observer.observe_all(envs, &mut self.rng, false)?;
         let d = self.observer.dim();
-        let finals: Vec<Option<_>> = envs.final_observations().map(|o| o.cloned()).collect();
-        for (i, (step, fin)) in envs.steps().zip(&finals).enumerate() {
+        for (i, (step, fin)) in envs.steps().zip(envs.final_observations()).enumerate() {
             episodes.record(i, step.reward, step.done());
             // After an auto-reset the next state of the transition is the final observation.
+            let final_row;
             let next_row = match fin {
-                Some(f) => self.observer.observe_one(f, envs.env(i), &mut self.rng)?,
-                None => next[i * d..(i + 1) * d].to_vec(),
+                Some(f) => {
+                    final_row = self.observer.observe_one(f, envs.env(i), &mut self.rng)?;
+                    &final_row[..]
+                }
+                None => &next[i * d..(i + 1) * d],
             };
             self.buffer.push(
                 &self.obs[i * d..(i + 1) * d],
                 &squashed[i * self.act_dim..(i + 1) * self.act_dim],
                 step.reward,
-                &next_row,
+                next_row,
                 step.terminated,
             );
         }
