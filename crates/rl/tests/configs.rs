@@ -31,3 +31,16 @@ fn every_training_config_builds() {
         );
     }
 }
+
+#[test]
+fn manifests_name_the_code_version() {
+    let v = actuate_rl::checkpoint::code_version();
+    assert!(
+        v.starts_with(&format!("actuate-rl {}", env!("CARGO_PKG_VERSION"))),
+        "{v}"
+    );
+    // Built from a git checkout (as here and in CI) the commit is named.
+    if std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../.git")).exists() {
+        assert!(!v.contains("unknown commit"), "{v}");
+    }
+}
