@@ -22,13 +22,12 @@ pub enum RlError {
         message: String,
     },
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: String,
-        /// The cause.
-        #[source]
-        source: std::io::Error,
+        /// The cause (in the message, not chained again as a source).
+        cause: std::io::Error,
     },
     /// Training produced non-finite numbers (the weights were left as they were).
     #[error("training diverged: {0}")]
@@ -59,10 +58,10 @@ impl RlError {
     }
 
     /// An I/O error on `path`.
-    pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Self {
+    pub fn io(path: impl AsRef<std::path::Path>, cause: std::io::Error) -> Self {
         Self::Io {
             path: path.as_ref().display().to_string(),
-            source,
+            cause,
         }
     }
 
