@@ -1,7 +1,6 @@
 //! `actuate bench sim`: env steps per second of a task, with pre-sampled random actions (the
 //! controller's cost is not the simulator's), on one or more threads.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use actuate_tasks::sorting::ArrivalConfig;
@@ -11,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
-use crate::common::{load_scenario, machine, progress};
+use crate::common::{ScenarioArgs, machine, progress};
 
 /// Benchmarks.
 #[derive(Subcommand)]
@@ -25,12 +24,8 @@ pub enum BenchCommand {
 /// Flags of `actuate bench render`.
 #[derive(Args)]
 pub struct RenderArgs {
-    /// Task: singulation or sorting.
-    #[arg(long)]
-    task: String,
-    /// Scenario TOML (default: the paper's setting).
-    #[arg(long)]
-    scenario: Option<PathBuf>,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// Frames to render.
     #[arg(long, default_value_t = 500)]
     frames: u64,
@@ -56,7 +51,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         (16..=8192).contains(&args.width) && (16..=8192).contains(&args.height),
         "--width/--height: 16..=8192"
     );
-    let scenario = load_scenario(&args.task, args.scenario.as_deref())?;
+    let scenario = args.scenario.load()?;
     let mut env = scenario.build(0)?;
     let spec = env.spec().clone();
     let mut ctl = make_controller("random", &scenario, &spec, 0)?;
@@ -77,14 +72,14 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         busy += t.elapsed();
     }
     let fps = args.frames as f64 / busy.as_secs_f64();
-    let v = json!({"task": args.task, "width": args.width, "height": args.height, "frames": args.frames,
+    let v = json!({"task": args.scenario.task, "width": args.width, "height": args.height, "frames": args.frames,
                    "random_appearance": args.random_appearance, "frames_per_s": fps, "ms_per_frame": 1000.0 / fps, "machine": machine()});
     if args.json {
         println!("{v}");
     } else {
         println!(
             "{} {}x{}: {fps:.0} frames/s ({:.2} ms a frame)",
-            args.task,
+            args.scenario.task,
             args.width,
             args.height,
             1000.0 / fps
@@ -96,12 +91,8 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
 /// Flags of `actuate bench sim`.
 #[derive(Args)]
 pub struct SimArgs {
-    /// Task: singulation or sorting.
-    #[arg(long)]
-    task: String,
-    /// Scenario TOML (default: the paper's setting).
-    #[arg(long)]
-    scenario: Option<PathBuf>,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// Parcels to keep in play: singulation's max_parcels; sorting keeps this many on the
     /// feed and module.
     #[arg(long)]
@@ -140,7 +131,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
         args.steps >= args.envs as u64,
         "--steps: need at least one step per env"
     );
-    let mut scenario = load_scenario(&args.task, args.scenario.as_deref())?;
+    let mut scenario = args.scenario.load()?;
     if let Some(k) = args.parcels {
         anyhow::ensure!(k >= 1, "--parcels: need at least 1");
         match &mut scenario {
@@ -149,7 +140,9 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
                 c.initial_parcels = Some((k as usize).saturating_sub(1).max(1));
             }
             Scenario::Sorting(c) => c.arrivals = ArrivalConfig::KeepPresent { parcels: k },
-            Scenario::Pendulum(_) => anyhow::bail!("--parcels: pendulum has no parcels"),
+            Scenario::Pendulum(_) | Scenario::Insertion(_) => {
+                anyhow::bail!("--parcels: {} has no parcels", args.scenario.task)
+            }
         }
     }
     let envs: Vec<Box<dyn Env>> = (0..args.envs)
@@ -190,7 +183,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
     let mut parcel_steps = 0u64;
     let (mut on_module, mut samples) = (0u64, 0u64);
     let exit = module_exit(&scenario);
-    let sorting = args.task == "sorting";
+    let sorting = matches!(scenario, Scenario::Sorting(_));
     let start = Instant::now();
     for r in 0..rounds {
         vec.step(&pool[r as usize % pool.len()])?;
@@ -216,7 +209,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let env_steps = rounds * args.envs as u64;
     let v = json!({
-        "task": args.task,
+        "task": args.scenario.task,
         "fidelity": spec.fidelity,
         "envs": args.envs,
         "threads": args.threads,
@@ -234,7 +227,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
     } else {
         println!(
             "{} ({}), {} envs on {} threads",
-            args.task, spec.fidelity, args.envs, args.threads
+            args.scenario.task, spec.fidelity, args.envs, args.threads
         );
         println!("env_steps_per_s     {:.0}", env_steps as f64 / wall);
         println!("parcel_steps_per_s  {:.0}", parcel_steps as f64 / wall);
@@ -250,6 +243,6 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
 fn module_exit(s: &Scenario) -> f32 {
     match s {
         Scenario::Sorting(c) => (c.module.rows * c.module.modules) as f32 * c.module.cell_m,
-        Scenario::Singulation(_) | Scenario::Pendulum(_) => f32::MAX,
+        Scenario::Singulation(_) | Scenario::Pendulum(_) | Scenario::Insertion(_) => f32::MAX,
     }
 }

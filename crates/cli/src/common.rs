@@ -1,10 +1,11 @@
 //! Pieces the subcommands share: loading a scenario, progress bars, the machine's name.
 
 use std::io::IsTerminal;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use actuate_tasks::Scenario;
 use anyhow::Context;
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// The scenario for `task`: the file's, or the paper default.
@@ -16,6 +17,33 @@ pub fn load_scenario(task: &str, file: Option<&Path>) -> anyhow::Result<Scenario
                 .with_context(|| format!("reading scenario {}", path.display()))?;
             Scenario::from_toml(task, &text).with_context(|| format!("scenario {}", path.display()))
         }
+    }
+}
+
+/// The flags that pick a task's scenario, shared by the subcommands that run an env.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Task: singulation, sorting, insertion or pendulum.
+    #[arg(long)]
+    pub task: String,
+    /// Scenario TOML (default: the paper's setting).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Insertion environment: box2d, lshape2d, box3d, panda_stick, panda_lshape (overrides
+    /// the scenario's).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Insertion start region: T (training) or G (generalisation; overrides the scenario's).
+    #[arg(long)]
+    pub region: Option<String>,
+}
+
+impl ScenarioArgs {
+    /// The scenario these flags name.
+    pub fn load(&self) -> anyhow::Result<Scenario> {
+        let mut s = load_scenario(&self.task, self.scenario.as_deref())?;
+        s.set_insertion(self.env.as_deref(), self.region.as_deref())?;
+        Ok(s)
     }
 }
 

@@ -7,25 +7,23 @@ use std::path::PathBuf;
 
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::conveyor::EpisodeMetrics;
+use actuate_tasks::insertion::{InsertionConfig, InsertionMetrics, InsertionSummary};
 use actuate_tasks::render::{Appearance, Renderer};
 use actuate_tasks::vec_env::episode_seed;
-use actuate_tasks::{Env, Step};
+use actuate_tasks::{Env, Scenario, Step};
 use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use crate::common::{load_scenario, progress};
+use crate::common::{ScenarioArgs, progress};
 
 /// Flags of `actuate rollout`.
 #[derive(Args)]
 pub struct RolloutArgs {
-    /// Task: singulation or sorting.
-    #[arg(long)]
-    task: String,
-    /// Scenario TOML (default: the paper's setting).
-    #[arg(long)]
-    scenario: Option<PathBuf>,
-    /// Controller: greedy (singulation), heuristic (sorting), random, zero.
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Controller: greedy (singulation), heuristic (sorting), linear_attractor or scripted
+    /// (insertion), random, zero.
     #[arg(long)]
     controller: String,
     /// Episodes to run.
@@ -68,7 +66,7 @@ fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
 
 pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes >= 1, "--episodes: need at least 1");
-    let scenario = load_scenario(&args.task, args.scenario.as_deref())?;
+    let scenario = args.scenario.load()?;
     let mut env = scenario.build(args.seed)?;
     let spec = env.spec().clone();
     let mut controller = make_controller(&args.controller, &scenario, &spec, args.seed)?;
@@ -85,6 +83,8 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     };
 
     let mut metrics = EpisodeMetrics::new(spec.dt_s);
+    let mut insertion = InsertionMetrics::new();
+    let is_insertion = matches!(scenario, Scenario::Insertion(_));
     let mut action = vec![0.0f32; spec.action.dim()];
     let mut step = Step::empty();
     let bar = progress(args.episodes, "rollout");
@@ -102,6 +102,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
             env.step_into(&action, &mut step)?;
             t += 1;
             metrics.record(step.reward, step.done(), &step.info);
+            insertion.record(&step);
             if let Some(out) = &mut trace {
                 write_trace(out, env.as_ref(), episode, t, &action, step.reward)?;
             }
@@ -114,24 +115,32 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
             std::mem::swap(&mut obs, &mut step.obs);
         }
         bar.inc(1);
-        bar.set_message(format!("pass {:.3}", metrics.pass_rate()));
+        if is_insertion {
+            bar.set_message(format!("success {:.3}", insertion.summary().success_rate));
+        } else {
+            bar.set_message(format!("pass {:.3}", metrics.pass_rate()));
+        }
     }
     bar.finish_and_clear();
     if let Some(mut out) = trace {
         out.flush()?;
     }
 
+    if let Scenario::Insertion(cfg) = &scenario {
+        report_insertion(&args, cfg, &insertion.summary());
+        return Ok(());
+    }
     let s = metrics.summary();
-    let rate_key = if args.task == "sorting" {
+    let rate_key = if args.scenario.task == "sorting" {
         "accuracy"
     } else {
         "pass_rate"
     };
     if args.json {
         let mut v = json!({
-            "task": args.task,
+            "task": args.scenario.task,
             "fidelity": spec.fidelity,
-            "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
+            "scenario": args.scenario.scenario.as_ref().map(|p| p.display().to_string()),
             "controller": args.controller,
             "seed": args.seed,
             "episodes": s.episodes,
@@ -148,7 +157,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         v[rate_key] = json!(s.pass_rate);
         println!("{v}");
     } else {
-        println!("task         {} ({})", args.task, spec.fidelity);
+        println!("task         {} ({})", args.scenario.task, spec.fidelity);
         println!("controller   {}", args.controller);
         println!(
             "episodes     {} ({} steps, {} jams)",
@@ -167,6 +176,40 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         println!("mean return  {:.2}", s.mean_return);
     }
     Ok(())
+}
+
+/// Insertion metrics (seed 002 Figure 3: success rate and steps to goal).
+fn report_insertion(args: &RolloutArgs, cfg: &InsertionConfig, s: &InsertionSummary) {
+    let env = cfg.env.name();
+    let region = cfg.region;
+    if args.json {
+        let v = json!({
+            "task": "insertion",
+            "env": env,
+            "region": region,
+            "scenario": args.scenario.scenario.as_ref().map(|p| p.display().to_string()),
+            "controller": args.controller,
+            "seed": args.seed,
+            "episodes": s.episodes,
+            "steps": s.steps,
+            "success_rate": s.success_rate,
+            "mean_steps_to_goal": s.mean_steps_to_goal,
+            "out_of_bounds": s.out_of_bounds,
+            "mean_return": s.mean_return,
+        });
+        println!("{v}");
+    } else {
+        println!("task                insertion ({env})");
+        println!("controller          {}", args.controller);
+        println!("episodes            {} ({} steps)", s.episodes, s.steps);
+        println!("success_rate        {:.4}", s.success_rate);
+        match s.mean_steps_to_goal {
+            Some(m) => println!("mean_steps_to_goal  {m:.1}"),
+            None => println!("mean_steps_to_goal  -"),
+        }
+        println!("out_of_bounds       {}", s.out_of_bounds);
+        println!("mean return         {:.2}", s.mean_return);
+    }
 }
 
 fn write_trace(

@@ -29,11 +29,13 @@ fn tasks_lists_every_task_with_spaces() {
         .iter()
         .map(|t| t["task"].as_str().unwrap().to_string())
         .collect();
-    assert_eq!(tasks, ["singulation", "sorting", "pendulum"]);
+    assert_eq!(tasks, ["singulation", "sorting", "insertion", "pendulum"]);
     assert_eq!(v[0]["spec"]["action"]["low"].as_array().unwrap().len(), 25);
     assert_eq!(v[0]["spec"]["observation"]["kind"], "set");
     assert_eq!(v[1]["spec"]["observation"]["shape"][0], 100);
-    assert_eq!(v[2]["spec"]["action"]["high"][0], 2.0);
+    assert_eq!(v[2]["spec"]["observation"]["shape"][0], 12);
+    assert!((v[2]["spec"]["action"]["high"][0].as_f64().unwrap() - 0.1).abs() < 1e-6);
+    assert_eq!(v[3]["spec"]["action"]["high"][0], 2.0);
     let (code, out, _) = actuate(&["tasks"]);
     assert_eq!(code, 0);
     assert!(out.contains("singulation") && out.contains("controllers"));
@@ -154,6 +156,62 @@ fn bad_input_is_refused_with_the_field_named() {
     assert_eq!(code, 2);
     assert!(err.contains("module.rows"), "{err}");
     std::fs::remove_file(bad).unwrap();
+}
+
+#[test]
+fn insertion_rollouts_report_success_steps_and_bounds() {
+    let run = |env: &str, region: &str, controller: &str| {
+        let (code, out, err) = actuate(&[
+            "rollout",
+            "--task",
+            "insertion",
+            "--env",
+            env,
+            "--region",
+            region,
+            "--controller",
+            controller,
+            "--episodes",
+            "4",
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        json(&out)
+    };
+    let v = run("lshape2d", "G", "scripted");
+    assert_eq!(
+        (v["env"].as_str(), v["region"].as_str()),
+        (Some("lshape2d"), Some("G"))
+    );
+    assert_eq!(v["success_rate"], 1.0);
+    assert!(v["mean_steps_to_goal"].as_f64().unwrap() > 1.0);
+    assert_eq!(v["out_of_bounds"], 0);
+    let v = run("lshape2d", "T", "linear_attractor");
+    assert_eq!(v["success_rate"], 0.0);
+    assert!(v["mean_steps_to_goal"].is_null());
+    // Flags that do not fit are refused by name.
+    let (code, _, err) = actuate(&[
+        "rollout",
+        "--task",
+        "sorting",
+        "--env",
+        "box2d",
+        "--controller",
+        "zero",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("env"), "{err}");
+    let (code, _, err) = actuate(&[
+        "rollout",
+        "--task",
+        "insertion",
+        "--region",
+        "Q",
+        "--controller",
+        "zero",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("region"), "{err}");
 }
 
 #[test]

@@ -13,6 +13,9 @@
 //!   run faster, so parcels accelerate in the order they must leave and gaps stretch), with a
 //!   parcel whose gap to the parcel ahead is short slowed in proportion; all cells point
 //!   straight ahead.
+//! - insertion `linear_attractor`: π_BASE of seed 002 §4.2, Δx with x + Δx = x_GOAL, clipped;
+//! - insertion `scripted`: above the opening → align → descend, then sideways for the
+//!   L-shapes (the proof that every insertion task is solvable in our physics);
 //! - `random`: uniform in the action box (seeded); `zero`: all zeros.
 
 use rand::{Rng, SeedableRng};
@@ -20,6 +23,8 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::env::{EnvSpec, Observation};
 use crate::error::TaskError;
+use crate::insertion::pose::{linear_attractor, toward};
+use crate::insertion::{ControlConfig, Geometry, InsertionConfig, Pose};
 use crate::singulation::{BeltArray, SingulationConfig};
 use crate::sorting::{AmsLayout, SortingConfig};
 use crate::task::Scenario;
@@ -35,6 +40,7 @@ pub fn controller_names(task: &str) -> &'static [&'static str] {
     match task {
         "singulation" => &["greedy", "random", "zero"],
         "sorting" => &["heuristic", "random", "zero"],
+        "insertion" => &["linear_attractor", "scripted", "random", "zero"],
         "pendulum" => &["random", "zero"],
         _ => &[],
     }
@@ -56,6 +62,11 @@ pub fn make_controller(
         }),
         ("greedy", Scenario::Singulation(cfg)) => Box::new(Greedy::new(cfg)),
         ("heuristic", Scenario::Sorting(cfg)) => Box::new(Heuristic::new(cfg)),
+        ("linear_attractor", Scenario::Insertion(cfg)) => Box::new(LinearAttractor {
+            planar: cfg.env.is_planar(),
+            control: cfg.control.clone(),
+        }),
+        ("scripted", Scenario::Insertion(cfg)) => Box::new(ScriptedInsertion::new(cfg)),
         _ => {
             return Err(TaskError::UnknownName {
                 field: "controller".into(),
@@ -217,5 +228,82 @@ impl Controller for Heuristic {
                 out[s] *= (gap / self.target_gap_m).clamp(0.0, 1.0);
             }
         }
+    }
+}
+
+/// π_BASE of seed 002 §4.2 (see the module docs).
+pub struct LinearAttractor {
+    planar: bool,
+    control: ControlConfig,
+}
+
+impl Controller for LinearAttractor {
+    fn act(&mut self, obs: &Observation, out: &mut [f32]) {
+        let pose = Pose::from_observation(obs.values());
+        linear_attractor(&pose, self.planar, &self.control, out);
+    }
+}
+
+/// The scripted insertion (see the module docs). Stateless: the phase follows from the pose.
+pub struct ScriptedInsertion {
+    geometry: Geometry,
+    control: ControlConfig,
+    /// Height above the opening at which the peg clears it whatever its rotation, metres.
+    clear: f64,
+}
+
+impl ScriptedInsertion {
+    /// Lateral error below which the peg counts as aligned with the opening, metres (ours: a
+    /// tenth of the 1 mm clearance, so the unchamfered edges are never hit).
+    pub const ALIGNED_M: f64 = 1e-4;
+    /// Rotation error below which the peg counts as aligned, radians (ours: 0.1°).
+    pub const ALIGNED_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
+    /// Largest move per step, metres (ours: gentler than the action limit of 0.1 m).
+    pub const STEP_M: f64 = 0.02;
+
+    /// The scripted controller for an insertion scenario.
+    pub fn new(cfg: &InsertionConfig) -> Self {
+        let geometry = Geometry::new(cfg.env, cfg.clearance());
+        let radius = geometry
+            .peg
+            .iter()
+            .flat_map(|b| [b.min, b.max])
+            .map(|c| {
+                let mut c = c;
+                if geometry.planar {
+                    c.z = 0.0;
+                }
+                c.norm()
+            })
+            .fold(0.0, f64::max);
+        let mut control = cfg.control.clone();
+        control.max_delta_m = control.max_delta_m.min(Self::STEP_M);
+        Self {
+            clear: geometry.top + radius + 0.005,
+            geometry,
+            control,
+        }
+    }
+}
+
+impl Controller for ScriptedInsertion {
+    fn act(&mut self, obs: &Observation, out: &mut [f32]) {
+        let g = &self.geometry;
+        let up = g.up();
+        let pose = Pose::from_observation(obs.values());
+        let mut lateral = pose.p - g.entry;
+        lateral[up] = 0.0;
+        let rot = pose.r.angle();
+        let inside = pose.p[up] < g.top + g.peg_below - 1e-3;
+        let mut target = Pose::goal();
+        if pose.p[up] > g.entry[up] + 2e-3 {
+            // Not at the bottom yet: descend when aligned or already in the opening,
+            // otherwise align above it first.
+            target.p = g.entry;
+            if !(inside || lateral.norm() < Self::ALIGNED_M && rot < Self::ALIGNED_RAD) {
+                target.p[up] = pose.p[up].max(self.clear);
+            }
+        }
+        toward(&pose, &target, g.planar, &self.control, out);
     }
 }

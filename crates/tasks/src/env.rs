@@ -177,6 +177,10 @@ pub struct StepInfo {
     pub crossings: Vec<Crossing>,
     /// The episode ended because the parcels stopped moving.
     pub jammed: bool,
+    /// Insertion: the peg reached the goal this step (the episode terminates).
+    pub goal_reached: bool,
+    /// Insertion: the peg left the workspace this step (the episode terminates).
+    pub out_of_bounds: bool,
 }
 
 /// The counters of [`StepInfo`], for [`Step::fill`].

@@ -1,5 +1,5 @@
-//! Actuate's environments: belt-conveyor singulation (seed 000), AMS sorting (seed 001) and
-//! the Pendulum-v1 yardstick, in the Gymnasium shape, deterministic from a seed.
+//! Actuate's environments: belt-conveyor singulation (seed 000), AMS sorting (seed 001),
+//! peg-in-hole insertion (seed 002) and the Pendulum-v1 yardstick, in the Gymnasium shape, deterministic from a seed.
 //!
 //! # Layout
 //! - [`env`]: the [`Env`] trait, spaces ([`EnvSpec`]), [`Observation`] (vectors and parcel
@@ -11,6 +11,8 @@
 //! - [`singulation`]: the belt-actuator array, `paper-code` and `rigid` fidelities;
 //! - [`sorting`]: the AMS matrix, `kinematic` (Algorithm 1) and `dynamic` fidelities,
 //!   reward Algorithm 2;
+//! - [`insertion`]: peg-in-hole (seed 002) under impedance control, Box2D and LShape2D in
+//!   rapier2d;
 //! - [`pendulum`]: Gymnasium's `Pendulum-v1`, the yardstick of the learners;
 //! - [`controllers`]: baselines without learning (`greedy`, `heuristic`, `random`, `zero`);
 //! - [`render`]: top-down RGB frames with randomisable appearance;
@@ -23,6 +25,7 @@ pub mod controllers;
 pub mod conveyor;
 pub mod env;
 pub mod error;
+pub mod insertion;
 pub mod pendulum;
 pub mod render;
 pub mod scenario;

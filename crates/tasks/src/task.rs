@@ -2,12 +2,13 @@
 
 use crate::env::Env;
 use crate::error::TaskError;
+use crate::insertion::{InsertionConfig, InsertionEnv, InsertionKind, Region};
 use crate::pendulum::{PendulumConfig, PendulumEnv};
 use crate::singulation::{SingulationConfig, SingulationEnv};
 use crate::sorting::{SortingConfig, SortingEnv};
 
 /// The tasks this crate simulates.
-pub const TASKS: [&str; 3] = ["singulation", "sorting", "pendulum"];
+pub const TASKS: [&str; 4] = ["singulation", "sorting", "insertion", "pendulum"];
 
 /// A task with its scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,6 +17,8 @@ pub enum Scenario {
     Singulation(SingulationConfig),
     /// Seed 001.
     Sorting(SortingConfig),
+    /// Seed 002.
+    Insertion(InsertionConfig),
     /// Gymnasium's Pendulum-v1.
     Pendulum(PendulumConfig),
 }
@@ -26,6 +29,10 @@ impl Scenario {
         match task {
             "singulation" => Ok(Self::Singulation(SingulationConfig::default())),
             "sorting" => Ok(Self::Sorting(SortingConfig::default())),
+            "insertion" => Ok(Self::Insertion(InsertionConfig::new(
+                InsertionKind::Box2d,
+                Region::T,
+            ))),
             "pendulum" => Ok(Self::Pendulum(PendulumConfig::default())),
             other => Err(unknown_task(other)),
         }
@@ -36,6 +43,7 @@ impl Scenario {
         match task {
             "singulation" => SingulationConfig::from_toml(text).map(Self::Singulation),
             "sorting" => SortingConfig::from_toml(text).map(Self::Sorting),
+            "insertion" => InsertionConfig::from_toml(text).map(Self::Insertion),
             "pendulum" => PendulumConfig::from_toml(text).map(Self::Pendulum),
             other => Err(unknown_task(other)),
         }
@@ -46,8 +54,35 @@ impl Scenario {
         match self {
             Self::Singulation(_) => "singulation",
             Self::Sorting(_) => "sorting",
+            Self::Insertion(_) => "insertion",
             Self::Pendulum(_) => "pendulum",
         }
+    }
+
+    /// Sets the insertion environment and start region (`--env`, `--region`); refused, naming
+    /// the field, for other tasks.
+    pub fn set_insertion(
+        &mut self,
+        env: Option<&str>,
+        region: Option<&str>,
+    ) -> Result<(), TaskError> {
+        let Self::Insertion(cfg) = self else {
+            let field = if env.is_some() { "env" } else { "region" };
+            if env.is_some() || region.is_some() {
+                return Err(TaskError::invalid(
+                    field,
+                    format!("only the insertion task has one, not {}", self.task()),
+                ));
+            }
+            return Ok(());
+        };
+        if let Some(e) = env {
+            cfg.env = InsertionKind::from_name(e)?;
+        }
+        if let Some(r) = region {
+            cfg.region = Region::from_name(r)?;
+        }
+        cfg.validate()
     }
 
     /// A new env, reset with `seed`.
@@ -55,6 +90,7 @@ impl Scenario {
         Ok(match self {
             Self::Singulation(c) => Box::new(SingulationEnv::new(c.clone(), seed)?),
             Self::Sorting(c) => Box::new(SortingEnv::new(c.clone(), seed)?),
+            Self::Insertion(c) => Box::new(InsertionEnv::new(c.clone(), seed)?),
             Self::Pendulum(c) => Box::new(PendulumEnv::new(c.clone(), seed)?),
         })
     }

@@ -1,0 +1,506 @@
+//! The insertion env: the policy's 20 Hz step over a physics backend's 240 Hz substeps.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use nalgebra::{Rotation3, Vector3};
+
+use super::config::{InsertionConfig, Region};
+use super::geometry::Geometry;
+use super::planar::PlanarWorld;
+use super::pose::{Pose, action_delta, at_goal, shaped_reward};
+use crate::conveyor::{Parcel, ParcelDraw, ParcelKind};
+use crate::env::{BoxSpace, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step};
+use crate::error::TaskError;
+use crate::render::{Scene, Surface};
+
+/// What an insertion env needs from its physics: the peg's pose, one controlled substep.
+pub trait Physics: Send {
+    /// Puts the peg at `pose`, at rest.
+    fn place(&mut self, pose: &Pose);
+    /// The peg's pose in the goal frame.
+    fn pose(&self) -> Pose;
+    /// One controller period: the impedance law toward `target`, then one physics step.
+    fn substep(&mut self, target: &Pose);
+    /// ‖q̇‖² of the arm's joints, rad²/s² (0 without an arm).
+    fn joint_speed_sq(&self) -> f64 {
+        0.0
+    }
+    /// The deepest overlap of peg and hole now, metres (0 when apart or touching).
+    fn penetration_m(&self) -> f64;
+}
+
+/// How an episode ended, if it has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Outcome {
+    /// Still running (or truncated).
+    #[default]
+    Running,
+    /// The peg reached the bottom of the hole.
+    Goal,
+    /// The peg left the workspace.
+    OutOfBounds,
+}
+
+/// Peg-in-hole (seed 002): five environments, one code path.
+pub struct InsertionEnv {
+    cfg: InsertionConfig,
+    geometry: Geometry,
+    spec: EnvSpec,
+    rng: ChaCha8Rng,
+    physics: Box<dyn Physics>,
+    pose: Pose,
+    counters: EpisodeCounters,
+    outcome: Outcome,
+    done: bool,
+    obs: Observation,
+    track_penetration: bool,
+    max_penetration: f64,
+    /// Render scratch: hole blocks and peg parts of the current frame.
+    surfaces: Vec<Surface>,
+    parts: Vec<Parcel>,
+}
+
+impl InsertionEnv {
+    /// An env for a checked configuration, reset with `seed`.
+    pub fn new(cfg: InsertionConfig, seed: u64) -> Result<Self, TaskError> {
+        cfg.validate()?;
+        if !cfg.env.is_planar() {
+            return Err(TaskError::scenario(
+                "env",
+                format!(
+                    "`{}` is not simulated yet (the 3D tasks need rapier3d and the Panda arm); \
+                     available: box2d, lshape2d",
+                    cfg.env.name()
+                ),
+            ));
+        }
+        let geometry = Geometry::new(cfg.env, cfg.clearance());
+        let spec = spec(&cfg);
+        let physics = build_physics(&geometry, &cfg);
+        let mut env = Self {
+            geometry,
+            spec,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            physics,
+            pose: Pose::goal(),
+            counters: EpisodeCounters::default(),
+            outcome: Outcome::Running,
+            done: false,
+            obs: Observation::Vector(Vec::with_capacity(12)),
+            track_penetration: false,
+            max_penetration: 0.0,
+            surfaces: Vec::new(),
+            parts: Vec::new(),
+            cfg,
+        };
+        env.reset(seed);
+        Ok(env)
+    }
+
+    /// The scenario.
+    pub fn config(&self) -> &InsertionConfig {
+        &self.cfg
+    }
+
+    /// Peg, hole and waypoints.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+
+    /// The peg's pose in the goal frame.
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
+    /// How the episode ended so far.
+    pub fn outcome(&self) -> Outcome {
+        self.outcome
+    }
+
+    /// Measure peg–hole penetration after every substep (a parry query per part pair; off by
+    /// default). [`max_penetration_m`](Self::max_penetration_m) then reports the deepest.
+    pub fn track_penetration(&mut self, on: bool) {
+        self.track_penetration = on;
+    }
+
+    /// The deepest penetration seen since the last reset, metres (with tracking on).
+    pub fn max_penetration_m(&self) -> f64 {
+        self.max_penetration
+    }
+
+    /// A start pose from the configured region (§4.1.4, §5.4).
+    fn sample_start(&mut self) -> Pose {
+        let s = &self.cfg.start;
+        let planar = self.geometry.planar;
+        let up = self.geometry.up();
+        let shift = match self.cfg.region {
+            Region::T => 0.0,
+            Region::G => s.g_shift_m,
+        };
+        let mut p = Vector3::zeros();
+        let (lo, hi) = (s.low_m + shift, s.low_m + shift + s.height_m);
+        if planar {
+            // §4.1.4: "sample the initial coordinates inside the boundaries of these boxes".
+            p.x = self.rng.random_range(-s.half_width_m..=s.half_width_m);
+            p[up] = self.rng.random_range(lo..=hi);
+        } else {
+            // §4.1.4: "in 3D the initial states are sampled uniformly from the box's surfaces".
+            let w = 2.0 * s.half_width_m;
+            let h = s.height_m;
+            let (top_bottom, sides) = (w * w, w * h);
+            let pick = self.rng.random_range(0.0..2.0 * top_bottom + 4.0 * sides);
+            let u = self.rng.random_range(-s.half_width_m..=s.half_width_m);
+            let v = self.rng.random_range(-s.half_width_m..=s.half_width_m);
+            let z = self.rng.random_range(lo..=hi);
+            p = if pick < 2.0 * top_bottom {
+                Vector3::new(u, v, if pick < top_bottom { lo } else { hi })
+            } else {
+                let face = ((pick - 2.0 * top_bottom) / sides) as usize;
+                let e = if face.is_multiple_of(2) {
+                    -s.half_width_m
+                } else {
+                    s.half_width_m
+                };
+                if face < 2 {
+                    Vector3::new(e, u, z)
+                } else {
+                    Vector3::new(u, e, z)
+                }
+            };
+        }
+        let mut angle = || -> f64 {
+            match self.cfg.region {
+                Region::T => {
+                    let a = s.t_rotation_deg.to_radians();
+                    self.rng.random_range(-a..=a)
+                }
+                Region::G => {
+                    let m = self
+                        .rng
+                        .random_range(s.g_rotation_min_deg..=s.g_rotation_max_deg)
+                        .to_radians();
+                    if self.rng.random_bool(0.5) { m } else { -m }
+                }
+            }
+        };
+        let r = if planar {
+            Rotation3::from_axis_angle(&Vector3::z_axis(), angle())
+        } else {
+            // "a rotation of ±20° is added for each axis": R = R_z·R_y·R_x.
+            let (a, b, c) = (angle(), angle(), angle());
+            Rotation3::from_euler_angles(a, b, c)
+        };
+        Pose { p, r }
+    }
+
+    fn out_of_bounds(&self) -> bool {
+        let s = &self.cfg.start;
+        let up = self.geometry.up();
+        let p = &self.pose.p;
+        let across_ok = (0..3)
+            .filter(|&i| i != up && !(self.geometry.planar && i == 2))
+            .all(|i| p[i].abs() <= s.bounds_half_width_m);
+        // Below the hole's floor only by tunnelling through it.
+        let floor = -(BELOW_GOAL_M);
+        !(p.iter().all(|v| v.is_finite()) && across_ok && p[up] <= s.bounds_top_m && p[up] >= floor)
+    }
+}
+
+/// How far below the goal the peg may be before the episode ends out of bounds (it can only
+/// get there through the floor).
+const BELOW_GOAL_M: f64 = 0.1;
+
+fn build_physics(geometry: &Geometry, cfg: &InsertionConfig) -> Box<dyn Physics> {
+    Box::new(PlanarWorld::new(geometry, cfg))
+}
+
+fn spec(cfg: &InsertionConfig) -> EnvSpec {
+    let c = &cfg.control;
+    let (m, a) = (c.max_delta_m as f32, c.max_delta_rad as f32);
+    let action = if cfg.env.is_planar() {
+        BoxSpace {
+            shape: vec![3],
+            low: vec![-m, -m, -a],
+            high: vec![m, m, a],
+            names: vec!["dx".into(), "dy".into(), "dtheta".into()],
+            units: vec!["m".into(), "m".into(), "rad".into()],
+        }
+    } else {
+        BoxSpace {
+            shape: vec![6],
+            low: vec![-m, -m, -m, -a, -a, -a],
+            high: vec![m, m, m, a, a, a],
+            names: ["dx", "dy", "dz", "drx", "dry", "drz"]
+                .map(String::from)
+                .to_vec(),
+            units: ["m", "m", "m", "rad", "rad", "rad"]
+                .map(String::from)
+                .to_vec(),
+        }
+    };
+    let s = &cfg.start;
+    let b = s.bounds_half_width_m.max(s.bounds_top_m) as f32;
+    let mut names: Vec<String> = ["x", "y", "z"].map(String::from).to_vec();
+    let mut units: Vec<String> = vec!["m".into(); 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            names.push(format!("R{i}{j}"));
+            units.push("1".into());
+        }
+    }
+    let mut low = vec![-b; 3];
+    low.extend([-1.0f32; 9]);
+    let mut high = vec![b; 3];
+    high.extend([1.0f32; 9]);
+    EnvSpec {
+        task: "insertion".into(),
+        fidelity: cfg.env.name().into(),
+        observation: ObservationSpace::Box(BoxSpace {
+            shape: vec![12],
+            low,
+            high,
+            names,
+            units,
+        }),
+        action,
+        dt_s: (1.0 / c.policy_hz) as f32,
+        max_episode_steps: cfg.max_episode_steps,
+    }
+}
+
+impl Env for InsertionEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64) -> Observation {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        // A fresh world per episode: no contact caches or warm starts carry over, so an
+        // episode depends on its seed alone.
+        self.physics = build_physics(&self.geometry, &self.cfg);
+        let start = self.sample_start();
+        self.physics.place(&start);
+        self.pose = self.physics.pose();
+        self.counters = EpisodeCounters::default();
+        self.outcome = Outcome::Running;
+        self.done = false;
+        self.max_penetration = 0.0;
+        if let Observation::Vector(buf) = &mut self.obs {
+            self.pose.observation(buf);
+        }
+        self.obs.clone()
+    }
+
+    fn step_into(&mut self, action: &[f32], out: &mut Step) -> Result<(), TaskError> {
+        if self.done {
+            return Err(TaskError::NeedsReset);
+        }
+        self.spec.action.validate(action)?;
+        let (dp, dr) = action_delta(action, self.geometry.planar, &self.cfg.control);
+        let target = self.pose.shifted(&dp, &dr);
+        for _ in 0..self.cfg.control.substeps() {
+            self.physics.substep(&target);
+            if self.track_penetration {
+                self.max_penetration = self.max_penetration.max(self.physics.penetration_m());
+            }
+        }
+        self.pose = self.physics.pose();
+        self.counters.steps += 1;
+        let r = &self.cfg.reward;
+        let mut reward = shaped_reward(r, &self.pose, self.physics.joint_speed_sq());
+        self.outcome = if self.out_of_bounds() {
+            reward += r.out_of_bounds;
+            Outcome::OutOfBounds
+        } else if at_goal(r, &self.pose) {
+            reward += r.goal_bonus;
+            Outcome::Goal
+        } else {
+            Outcome::Running
+        };
+        let terminated = self.outcome != Outcome::Running;
+        let truncated = !terminated && self.counters.steps >= self.cfg.max_episode_steps;
+        self.done = terminated || truncated;
+        if let Observation::Vector(buf) = &mut self.obs {
+            self.pose.observation(buf);
+        }
+        out.fill(
+            &self.obs,
+            reward as f32,
+            terminated,
+            truncated,
+            self.counters.step_counts(0, false),
+        );
+        out.info.goal_reached = self.outcome == Outcome::Goal;
+        out.info.out_of_bounds = self.outcome == Outcome::OutOfBounds;
+        Ok(())
+    }
+
+    fn observe_into(&self, out: &mut Observation) {
+        out.clone_from(&self.obs);
+    }
+
+    fn parcels(&self) -> &[Parcel] {
+        &[]
+    }
+
+    /// The x–y plane (2D tasks): hole blocks as surfaces, peg parts as rotated boxes.
+    fn scene(&mut self) -> Scene<'_> {
+        self.surfaces.clear();
+        self.surfaces.extend(self.geometry.hole.iter().map(|b| {
+            Surface::belt(
+                (
+                    b.min.x as f32,
+                    b.min.y as f32,
+                    b.max.x as f32,
+                    b.max.y as f32,
+                ),
+                0.0,
+                0.0,
+                false,
+            )
+        }));
+        self.parts.clear();
+        let theta = self.pose.theta();
+        for (i, b) in self.geometry.peg.iter().enumerate() {
+            let c = self.pose.r * b.centre() + self.pose.p;
+            let d = b.max - b.min;
+            let draw = ParcelDraw {
+                length_m: d.x as f32,
+                width_m: d.y as f32,
+                mass_kg: self.cfg.physics.peg_mass_kg as f32,
+                friction: self.cfg.physics.friction as f32,
+                kind: ParcelKind::Box,
+            };
+            let mut part = Parcel::at_rest(
+                i as u64,
+                &draw,
+                (d.x as f32, d.y as f32),
+                (c.x as f32, c.y as f32),
+            );
+            part.angle_rad = theta as f32;
+            self.parts.push(part);
+        }
+        let s = &self.cfg.start;
+        let w = s.bounds_half_width_m.min(0.25) as f32;
+        let top = (s.low_m + s.height_m + s.g_shift_m + 0.05) as f32;
+        Scene {
+            bounds: (-w, -0.1, w, top),
+            surfaces: &self.surfaces,
+            parcels: &self.parts,
+            goal_lines: &[],
+            speed_scale_mps: 1.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::insertion::config::InsertionKind;
+
+    fn env(kind: InsertionKind) -> InsertionEnv {
+        InsertionEnv::new(InsertionConfig::new(kind, Region::T), 7).unwrap()
+    }
+
+    #[test]
+    fn one_seed_one_trajectory() {
+        let mut a = env(InsertionKind::Box2d);
+        let mut b = env(InsertionKind::Box2d);
+        // Different histories before the episode must not matter.
+        a.reset(99);
+        a.step(&[0.05, -0.05, 0.2]).unwrap();
+        let (oa, ob) = (a.reset(3), b.reset(3));
+        assert_eq!(oa, ob);
+        for t in 0..30 {
+            let act = [0.03 * (t as f32).sin(), -0.04, 0.1 * (t as f32).cos()];
+            let (sa, sb) = (a.step(&act).unwrap(), b.step(&act).unwrap());
+            assert_eq!(sa, sb, "step {t}");
+            if sa.done() {
+                break;
+            }
+        }
+    }
+
+    #[test]
+    fn starts_lie_in_the_regions() {
+        for region in [Region::T, Region::G] {
+            let cfg = InsertionConfig::new(InsertionKind::Lshape2d, region);
+            let s = cfg.start.clone();
+            let mut e = InsertionEnv::new(cfg, 0).unwrap();
+            for seed in 0..200 {
+                e.reset(seed);
+                let p = e.pose();
+                let shift = if region == Region::G {
+                    s.g_shift_m
+                } else {
+                    0.0
+                };
+                assert!(p.p.x.abs() <= s.half_width_m + 1e-9);
+                assert!(p.p.y >= s.low_m + shift - 1e-9);
+                assert!(p.p.y <= s.low_m + shift + s.height_m + 1e-9);
+                let deg = p.theta().to_degrees().abs();
+                match region {
+                    Region::T => assert!(deg <= s.t_rotation_deg + 1e-6),
+                    Region::G => assert!(
+                        (s.g_rotation_min_deg - 1e-6..=s.g_rotation_max_deg + 1e-6).contains(&deg)
+                    ),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_free_peg_tracks_its_target() {
+        // Nothing in the way: from the start, hold a pose 2 cm up and 1 cm aside.
+        let mut e = env(InsertionKind::Box2d);
+        e.reset(1);
+        let start = e.pose();
+        let target = Pose::planar(start.p.x + 0.01, start.p.y + 0.02, 0.0);
+        for _ in 0..10 {
+            let mut act = [0.0f32; 3];
+            crate::insertion::pose::toward(&e.pose(), &target, true, &e.cfg.control, &mut act);
+            e.step(&act).unwrap();
+        }
+        let (dp, dr) = e.pose().error_to(&target);
+        assert!(dp.norm() < 1e-3, "position error {}", dp.norm());
+        assert!(dr.norm() < 1e-2, "rotation error {}", dr.norm());
+    }
+
+    #[test]
+    fn bad_actions_are_refused_and_change_nothing() {
+        let mut e = env(InsertionKind::Box2d);
+        let before = e.pose();
+        assert!(matches!(
+            e.step(&[0.0, 0.0]),
+            Err(TaskError::ActionLength { .. })
+        ));
+        let err = e.step(&[0.0, f32::NAN, 0.0]).unwrap_err();
+        assert_eq!(err.field(), "action[1]");
+        assert_eq!(e.pose(), before);
+    }
+
+    #[test]
+    fn flying_off_ends_the_episode_out_of_bounds() {
+        let mut e = env(InsertionKind::Box2d);
+        let mut last = None;
+        for _ in 0..40 {
+            let s = e.step(&[0.1, 0.1, 0.0]).unwrap();
+            if s.done() {
+                last = Some(s);
+                break;
+            }
+        }
+        let s = last.expect("left the workspace within 40 steps");
+        assert!(s.terminated && s.info.out_of_bounds && !s.info.goal_reached);
+        assert!(s.reward < -99.0);
+        assert_eq!(e.outcome(), Outcome::OutOfBounds);
+        assert!(matches!(e.step(&[0.0; 3]), Err(TaskError::NeedsReset)));
+    }
+
+    #[test]
+    fn spatial_kinds_are_refused_until_simulated() {
+        let e = InsertionEnv::new(InsertionConfig::new(InsertionKind::Box3d, Region::T), 0);
+        assert_eq!(e.err().unwrap().field(), "env");
+    }
+}

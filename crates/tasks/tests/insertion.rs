@@ -1,0 +1,110 @@
+//! Seed 002's "what must hold" for the insertion tasks in our physics: every task solvable by
+//! the scripted controller from 𝒯, the linear attractor failing LShape2D as in the paper, and
+//! no tunnelling under random actions.
+
+use actuate_tasks::controllers::make_controller;
+use actuate_tasks::insertion::{
+    InsertionConfig, InsertionEnv, InsertionKind, InsertionMetrics, InsertionSummary, Region,
+};
+use actuate_tasks::vec_env::episode_seed;
+use actuate_tasks::{Env, Scenario, Step};
+
+const PLANAR: [InsertionKind; 2] = [InsertionKind::Box2d, InsertionKind::Lshape2d];
+
+fn rollout(
+    kind: InsertionKind,
+    region: Region,
+    controller: &str,
+    episodes: u64,
+) -> InsertionSummary {
+    let cfg = InsertionConfig::new(kind, region);
+    let scenario = Scenario::Insertion(cfg.clone());
+    let mut env = InsertionEnv::new(cfg, 0).unwrap();
+    let mut ctl = make_controller(controller, &scenario, &env.spec().clone(), 0).unwrap();
+    let mut metrics = InsertionMetrics::new();
+    let mut action = vec![0.0f32; env.spec().action.dim()];
+    let mut step = Step::empty();
+    for e in 0..episodes {
+        let mut obs = env.reset(episode_seed(0, 0, e));
+        loop {
+            ctl.act(&obs, &mut action);
+            env.step_into(&action, &mut step).unwrap();
+            metrics.record(&step);
+            if step.done() {
+                break;
+            }
+            std::mem::swap(&mut obs, &mut step.obs);
+        }
+    }
+    metrics.summary()
+}
+
+#[test]
+fn the_scripted_controller_solves_every_planar_task_from_t() {
+    for kind in PLANAR {
+        let s = rollout(kind, Region::T, "scripted", 20);
+        assert_eq!(s.success_rate, 1.0, "{kind:?}: {s:?}");
+        assert_eq!(s.out_of_bounds, 0, "{kind:?}: {s:?}");
+    }
+}
+
+#[test]
+fn the_linear_attractor_fails_lshape2d_as_in_the_paper() {
+    let s = rollout(InsertionKind::Lshape2d, Region::T, "linear_attractor", 20);
+    assert_eq!(s.success_rate, 0.0, "{s:?}");
+    // It does solve Box2D some of the time (seed 002 Figure 3 plots a non-zero rate).
+    let b = rollout(InsertionKind::Box2d, Region::T, "linear_attractor", 20);
+    assert!(b.success_rate > 0.0, "{b:?}");
+}
+
+/// Random actions for `episodes` episodes; the deepest peg–hole penetration seen, metres.
+fn deepest_penetration(kind: InsertionKind, episodes: u64) -> f64 {
+    let cfg = InsertionConfig::new(kind, Region::T);
+    let scenario = Scenario::Insertion(cfg.clone());
+    let mut env = InsertionEnv::new(cfg, 0).unwrap();
+    env.track_penetration(true);
+    let mut ctl = make_controller("random", &scenario, &env.spec().clone(), 1).unwrap();
+    let mut action = vec![0.0f32; env.spec().action.dim()];
+    let mut step = Step::empty();
+    let mut deepest = 0.0f64;
+    for e in 0..episodes {
+        let mut obs = env.reset(episode_seed(1, 0, e));
+        loop {
+            ctl.act(&obs, &mut action);
+            // Random actions from 𝒯 rarely reach the hole: bias them downward so the peg
+            // hits the block, its edges and the opening hard and often.
+            let up = if kind.is_planar() { 1 } else { 2 };
+            action[up] = -action[up].abs();
+            env.step_into(&action, &mut step).unwrap();
+            if step.done() {
+                break;
+            }
+            std::mem::swap(&mut obs, &mut step.obs);
+        }
+        deepest = deepest.max(env.max_penetration_m());
+    }
+    deepest
+}
+
+#[test]
+fn random_actions_never_push_the_peg_into_the_walls() {
+    for kind in PLANAR {
+        let d = deepest_penetration(kind, 100);
+        assert!(d <= 5e-4, "{kind:?}: penetration {:.3} mm", d * 1e3);
+    }
+}
+
+/// The full check of seed 002's issue: 1,000 random-action episodes per env
+/// (`cargo test --release -p actuate-tasks --test insertion -- --ignored`).
+#[test]
+#[ignore]
+fn a_thousand_random_episodes_never_tunnel() {
+    for kind in PLANAR {
+        let d = deepest_penetration(kind, 1000);
+        println!(
+            "{kind:?}: deepest penetration {:.4} mm over 1000 episodes",
+            d * 1e3
+        );
+        assert!(d <= 5e-4, "{kind:?}: penetration {:.3} mm", d * 1e3);
+    }
+}
