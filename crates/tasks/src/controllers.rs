@@ -264,18 +264,7 @@ impl ScriptedInsertion {
     /// The scripted controller for an insertion scenario.
     pub fn new(cfg: &InsertionConfig) -> Self {
         let geometry = Geometry::new(cfg.env, cfg.clearance());
-        let radius = geometry
-            .peg
-            .iter()
-            .flat_map(|b| [b.min, b.max])
-            .map(|c| {
-                let mut c = c;
-                if geometry.planar {
-                    c.z = 0.0;
-                }
-                c.norm()
-            })
-            .fold(0.0, f64::max);
+        let radius = geometry.peg_radius();
         let mut control = cfg.control.clone();
         control.max_delta_m = control.max_delta_m.min(Self::STEP_M);
         Self {

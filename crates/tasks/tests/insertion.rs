@@ -9,7 +9,11 @@ use actuate_tasks::insertion::{
 use actuate_tasks::vec_env::episode_seed;
 use actuate_tasks::{Env, Scenario, Step};
 
-const PLANAR: [InsertionKind; 2] = [InsertionKind::Box2d, InsertionKind::Lshape2d];
+const SIMULATED: [InsertionKind; 3] = [
+    InsertionKind::Box2d,
+    InsertionKind::Lshape2d,
+    InsertionKind::Box3d,
+];
 
 fn rollout(
     kind: InsertionKind,
@@ -40,8 +44,8 @@ fn rollout(
 }
 
 #[test]
-fn the_scripted_controller_solves_every_planar_task_from_t() {
-    for kind in PLANAR {
+fn the_scripted_controller_solves_every_simulated_task_from_t() {
+    for kind in SIMULATED {
         let s = rollout(kind, Region::T, "scripted", 20);
         assert_eq!(s.success_rate, 1.0, "{kind:?}: {s:?}");
         assert_eq!(s.out_of_bounds, 0, "{kind:?}: {s:?}");
@@ -57,8 +61,9 @@ fn the_linear_attractor_fails_lshape2d_as_in_the_paper() {
     assert!(b.success_rate > 0.0, "{b:?}");
 }
 
-/// Random actions for `episodes` episodes; the deepest peg–hole penetration seen, metres.
-fn deepest_penetration(kind: InsertionKind, episodes: u64) -> f64 {
+/// Random actions for `episodes` episodes (pushed downward when `down`); the deepest
+/// peg–hole penetration seen, metres.
+fn deepest_penetration(kind: InsertionKind, episodes: u64, down: bool) -> f64 {
     let cfg = InsertionConfig::new(kind, Region::T);
     let scenario = Scenario::Insertion(cfg.clone());
     let mut env = InsertionEnv::new(cfg, 0).unwrap();
@@ -71,10 +76,13 @@ fn deepest_penetration(kind: InsertionKind, episodes: u64) -> f64 {
         let mut obs = env.reset(episode_seed(1, 0, e));
         loop {
             ctl.act(&obs, &mut action);
-            // Random actions from 𝒯 rarely reach the hole: bias them downward so the peg
-            // hits the block, its edges and the opening hard and often.
-            let up = if kind.is_planar() { 1 } else { 2 };
-            action[up] = -action[up].abs();
+            // Uniform random actions from 𝒯 often fly off without touching the hole; the
+            // harsher variant pushes them downward so the peg hits the block, its edges and
+            // the opening hard and often.
+            if down {
+                let up = if kind.is_planar() { 1 } else { 2 };
+                action[up] = -action[up].abs();
+            }
             env.step_into(&action, &mut step).unwrap();
             if step.done() {
                 break;
@@ -87,24 +95,32 @@ fn deepest_penetration(kind: InsertionKind, episodes: u64) -> f64 {
 }
 
 #[test]
-fn random_actions_never_push_the_peg_into_the_walls() {
-    for kind in PLANAR {
-        let d = deepest_penetration(kind, 100);
+fn downward_random_actions_never_push_the_peg_into_the_walls_2d() {
+    for kind in [InsertionKind::Box2d, InsertionKind::Lshape2d] {
+        let d = deepest_penetration(kind, 100, true);
         assert!(d <= 5e-4, "{kind:?}: penetration {:.3} mm", d * 1e3);
     }
 }
 
-/// The full check of seed 002's issue: 1,000 random-action episodes per env
-/// (`cargo test --release -p actuate-tasks --test insertion -- --ignored`).
+/// The full check of seed 002's issue: 1,000 uniform random-action episodes per env, and
+/// 1,000 pushed downward (`cargo test --release -p actuate-tasks --test insertion --
+/// --ignored --nocapture`). Box3D does not pass yet (BENCHMARKS.md, "Insertion").
 #[test]
 #[ignore]
 fn a_thousand_random_episodes_never_tunnel() {
-    for kind in PLANAR {
-        let d = deepest_penetration(kind, 1000);
-        println!(
-            "{kind:?}: deepest penetration {:.4} mm over 1000 episodes",
-            d * 1e3
-        );
-        assert!(d <= 5e-4, "{kind:?}: penetration {:.3} mm", d * 1e3);
+    let mut failed = Vec::new();
+    for kind in SIMULATED {
+        for down in [false, true] {
+            let d = deepest_penetration(kind, 1000, down);
+            let how = if down { "pushed down" } else { "uniform" };
+            println!(
+                "{kind:?} ({how}): deepest penetration {:.4} mm over 1000 episodes",
+                d * 1e3
+            );
+            if d > 5e-4 {
+                failed.push(format!("{kind:?} {how}: {:.3} mm", d * 1e3));
+            }
+        }
     }
+    assert!(failed.is_empty(), "{failed:?}");
 }

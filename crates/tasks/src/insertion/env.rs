@@ -5,10 +5,11 @@ use rand_chacha::ChaCha8Rng;
 
 use nalgebra::{Rotation3, Vector3};
 
-use super::config::{InsertionConfig, Region};
-use super::geometry::Geometry;
+use super::config::{InsertionConfig, InsertionKind, Region};
+use super::geometry::{Geometry, box_overlap};
 use super::planar::PlanarWorld;
 use super::pose::{Pose, action_delta, at_goal, shaped_reward};
+use super::spatial::SpatialWorld;
 use crate::conveyor::{Parcel, ParcelDraw, ParcelKind};
 use crate::env::{BoxSpace, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step};
 use crate::error::TaskError;
@@ -26,8 +27,43 @@ pub trait Physics: Send {
     fn joint_speed_sq(&self) -> f64 {
         0.0
     }
-    /// The deepest overlap of peg and hole now, metres (0 when apart or touching).
-    fn penetration_m(&self) -> f64;
+}
+
+/// What both physics backends share: the impedance gains and how a controller period is cut
+/// into physics steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stepping {
+    /// K_P, K_D for position, K_P, K_D for orientation.
+    pub gains: [f64; 4],
+    /// Controller period, s.
+    pub period: f64,
+    max_travel: f64,
+    max_internal_steps: u32,
+    /// The peg's farthest point from its origin, m.
+    pub radius: f64,
+}
+
+impl Stepping {
+    /// The settings of `cfg` for the peg of `geometry`.
+    pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
+        let c = &cfg.control;
+        Self {
+            gains: [c.kp_position, c.kd_position, c.kp_rotation, c.kd_rotation],
+            period: 1.0 / c.physics_hz,
+            max_travel: cfg.physics.max_travel_per_step_m,
+            max_internal_steps: cfg.physics.max_internal_steps,
+            radius: geometry.peg_radius(),
+        }
+    }
+
+    /// Physics steps for a controller period that starts with linear speed `v` and angular
+    /// speed `w` under linear acceleration `a` and angular `alpha`: enough that the peg's
+    /// fastest point moves at most `max_travel_per_step_m` per step, at most
+    /// `max_internal_steps`.
+    pub fn steps(&self, v: f64, w: f64, a: f64, alpha: f64) -> u32 {
+        let speed = v + w * self.radius + self.period * (a + alpha * self.radius);
+        ((speed * self.period / self.max_travel).ceil() as u32).clamp(1, self.max_internal_steps)
+    }
 }
 
 /// How an episode ended, if it has.
@@ -65,12 +101,15 @@ impl InsertionEnv {
     /// An env for a checked configuration, reset with `seed`.
     pub fn new(cfg: InsertionConfig, seed: u64) -> Result<Self, TaskError> {
         cfg.validate()?;
-        if !cfg.env.is_planar() {
+        if matches!(
+            cfg.env,
+            InsertionKind::PandaStick | InsertionKind::PandaLshape
+        ) {
             return Err(TaskError::scenario(
                 "env",
                 format!(
-                    "`{}` is not simulated yet (the 3D tasks need rapier3d and the Panda arm); \
-                     available: box2d, lshape2d",
+                    "`{}` is not simulated yet (the Franka Panda arm is still to come); \
+                     available: box2d, lshape2d, box3d",
                     cfg.env.name()
                 ),
             ));
@@ -113,6 +152,15 @@ impl InsertionEnv {
         self.pose
     }
 
+    /// Puts the peg at `pose`, at rest, in the running episode (custom starts, tests).
+    pub fn place(&mut self, pose: &Pose) {
+        self.physics.place(pose);
+        self.pose = self.physics.pose();
+        if let Observation::Vector(buf) = &mut self.obs {
+            self.pose.observation(buf);
+        }
+    }
+
     /// How the episode ended so far.
     pub fn outcome(&self) -> Outcome {
         self.outcome
@@ -122,6 +170,21 @@ impl InsertionEnv {
     /// default). [`max_penetration_m`](Self::max_penetration_m) then reports the deepest.
     pub fn track_penetration(&mut self, on: bool) {
         self.track_penetration = on;
+    }
+
+    /// The peg–hole penetration now, metres: the deepest overlap of a peg part with a hole
+    /// part, by [`box_overlap`] on the geometry at the physics' pose (independent of the
+    /// engine's own contact queries).
+    pub fn penetration_m(&self) -> f64 {
+        let pose = self.physics.pose();
+        let mut deepest = 0.0f64;
+        for part in &self.geometry.peg {
+            let centre = pose.r * part.centre() + pose.p;
+            for wall in &self.geometry.hole {
+                deepest = deepest.max(box_overlap(&centre, &pose.r, &part.half(), wall));
+            }
+        }
+        deepest
     }
 
     /// The deepest penetration seen since the last reset, metres (with tracking on).
@@ -212,7 +275,11 @@ impl InsertionEnv {
 const BELOW_GOAL_M: f64 = 0.1;
 
 fn build_physics(geometry: &Geometry, cfg: &InsertionConfig) -> Box<dyn Physics> {
-    Box::new(PlanarWorld::new(geometry, cfg))
+    if geometry.planar {
+        Box::new(PlanarWorld::new(geometry, cfg))
+    } else {
+        Box::new(SpatialWorld::new(geometry, cfg))
+    }
 }
 
 fn spec(cfg: &InsertionConfig) -> EnvSpec {
@@ -302,7 +369,7 @@ impl Env for InsertionEnv {
         for _ in 0..self.cfg.control.substeps() {
             self.physics.substep(&target);
             if self.track_penetration {
-                self.max_penetration = self.max_penetration.max(self.physics.penetration_m());
+                self.max_penetration = self.max_penetration.max(self.penetration_m());
             }
         }
         self.pose = self.physics.pose();
@@ -499,8 +566,29 @@ mod tests {
     }
 
     #[test]
-    fn spatial_kinds_are_refused_until_simulated() {
-        let e = InsertionEnv::new(InsertionConfig::new(InsertionKind::Box3d, Region::T), 0);
+    fn panda_kinds_are_refused_until_simulated() {
+        let e = InsertionEnv::new(
+            InsertionConfig::new(InsertionKind::PandaStick, Region::T),
+            0,
+        );
         assert_eq!(e.err().unwrap().field(), "env");
+    }
+
+    #[test]
+    fn box3d_starts_on_the_surfaces_of_its_region() {
+        let cfg = InsertionConfig::new(InsertionKind::Box3d, Region::T);
+        let s = cfg.start.clone();
+        let mut e = InsertionEnv::new(cfg, 0).unwrap();
+        for seed in 0..100 {
+            e.reset(seed);
+            let p = e.pose().p;
+            // The physics holds poses in f32: faces to within 1 µm.
+            let on_face = (p.x.abs() - s.half_width_m).abs() < 1e-6
+                || (p.y.abs() - s.half_width_m).abs() < 1e-6
+                || (p.z - s.low_m).abs() < 1e-6
+                || (p.z - s.low_m - s.height_m).abs() < 1e-6;
+            assert!(on_face, "{p:?} not on a face of 𝒯");
+            assert!(p.x.abs() <= s.half_width_m + 1e-6 && p.y.abs() <= s.half_width_m + 1e-6);
+        }
     }
 }

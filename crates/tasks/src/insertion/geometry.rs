@@ -60,33 +60,68 @@ impl Block {
     }
 }
 
+/// The grid of every face coordinate of `outer` and `cavities`, each cell solid or not.
+struct Grid {
+    cuts: [Vec<f64>; 3],
+    solid: Vec<bool>,
+}
+
+impl Grid {
+    fn new(outer: &Block, cavities: &[Block]) -> Self {
+        let cuts = |axis: usize| {
+            let mut v: Vec<f64> = vec![outer.min[axis], outer.max[axis]];
+            for c in cavities {
+                v.push(c.min[axis].clamp(outer.min[axis], outer.max[axis]));
+                v.push(c.max[axis].clamp(outer.min[axis], outer.max[axis]));
+            }
+            v.sort_by(f64::total_cmp);
+            v.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+            v
+        };
+        let cuts = [cuts(0), cuts(1), cuts(2)];
+        let n = [cuts[0].len() - 1, cuts[1].len() - 1, cuts[2].len() - 1];
+        let mut solid = Vec::with_capacity(n[0] * n[1] * n[2]);
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let mid = Vector3::new(
+                        0.5 * (cuts[0][i] + cuts[0][i + 1]),
+                        0.5 * (cuts[1][j] + cuts[1][j + 1]),
+                        0.5 * (cuts[2][k] + cuts[2][k + 1]),
+                    );
+                    solid.push(!cavities.iter().any(|c| c.contains_point(&mid)));
+                }
+            }
+        }
+        Self { cuts, solid }
+    }
+
+    fn cells(&self) -> [usize; 3] {
+        [0, 1, 2].map(|a| self.cuts[a].len() - 1)
+    }
+
+    fn is_solid(&self, c: [i64; 3]) -> bool {
+        let n = self.cells();
+        if (0..3).any(|a| c[a] < 0 || c[a] >= n[a] as i64) {
+            return false;
+        }
+        let [i, j, k] = c.map(|v| v as usize);
+        self.solid[(k * n[1] + j) * n[0] + i]
+    }
+}
+
 /// The solid of `outer` minus the union of `cavities`, as boxes: the grid of every face
 /// coordinate, cells outside all cavities kept, runs along x merged.
 pub fn solid_around(outer: &Block, cavities: &[Block]) -> Vec<Block> {
-    let cuts = |axis: usize| {
-        let mut v: Vec<f64> = vec![outer.min[axis], outer.max[axis]];
-        for c in cavities {
-            v.push(c.min[axis].clamp(outer.min[axis], outer.max[axis]));
-            v.push(c.max[axis].clamp(outer.min[axis], outer.max[axis]));
-        }
-        v.sort_by(f64::total_cmp);
-        v.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
-        v
-    };
-    let (xs, ys, zs) = (cuts(0), cuts(1), cuts(2));
+    let grid = Grid::new(outer, cavities);
+    let [nx, ny, nz] = grid.cells();
+    let [xs, ys, zs] = &grid.cuts;
     let mut out = Vec::new();
-    for k in 0..zs.len() - 1 {
-        for j in 0..ys.len() - 1 {
+    for k in 0..nz {
+        for j in 0..ny {
             let mut run: Option<usize> = None;
-            for i in 0..xs.len() {
-                let solid = i + 1 < xs.len() && {
-                    let mid = Vector3::new(
-                        0.5 * (xs[i] + xs[i + 1]),
-                        0.5 * (ys[j] + ys[j + 1]),
-                        0.5 * (zs[k] + zs[k + 1]),
-                    );
-                    !cavities.iter().any(|c| c.contains_point(&mid))
-                };
+            for i in 0..=nx {
+                let solid = i < nx && grid.is_solid([i as i64, j as i64, k as i64]);
                 match (solid, run) {
                     (true, None) => run = Some(i),
                     (false, Some(start)) => {
@@ -104,6 +139,117 @@ pub fn solid_around(outer: &Block, cavities: &[Block]) -> Vec<Block> {
     out
 }
 
+/// A closed triangle mesh: vertices and counter-clockwise (outward) triangles.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Mesh {
+    /// Vertices, metres.
+    pub vertices: Vec<Vector3<f64>>,
+    /// Triangles, counter-clockwise seen from outside.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// The boundary surface of [`solid_around`]'s solid, as one watertight mesh on the same grid
+/// (every face between a solid cell and a non-solid one, split in two triangles). One mesh
+/// instead of touching boxes: a box sliding over the seam between two boxes can take a
+/// contact normal from the neighbour's side face and be driven into the solid (rapier's
+/// internal-edge problem); the mesh's internal edges are handled by rapier
+/// (`FIX_INTERNAL_EDGES`).
+pub fn surface_around(outer: &Block, cavities: &[Block]) -> Mesh {
+    let grid = Grid::new(outer, cavities);
+    let n = grid.cells();
+    let mut ids = std::collections::HashMap::new();
+    let mut mesh = Mesh::default();
+    let mut vertex = |p: [usize; 3], mesh: &mut Mesh| -> u32 {
+        *ids.entry(p).or_insert_with(|| {
+            mesh.vertices.push(Vector3::new(
+                grid.cuts[0][p[0]],
+                grid.cuts[1][p[1]],
+                grid.cuts[2][p[2]],
+            ));
+            (mesh.vertices.len() - 1) as u32
+        })
+    };
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                let c = [i, j, k];
+                if !grid.is_solid(c.map(|v| v as i64)) {
+                    continue;
+                }
+                for a in 0..3 {
+                    let (b, d) = ((a + 1) % 3, (a + 2) % 3);
+                    for side in [0usize, 1] {
+                        let mut nb = c.map(|v| v as i64);
+                        nb[a] += if side == 1 { 1 } else { -1 };
+                        if grid.is_solid(nb) {
+                            continue;
+                        }
+                        // The face's corners, counter-clockwise about +e_a (e_b × e_d = e_a).
+                        let corner = |ub: usize, ud: usize| {
+                            let mut p = c;
+                            p[a] += side;
+                            p[b] += ub;
+                            p[d] += ud;
+                            p
+                        };
+                        let mut q = [corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)];
+                        if side == 0 {
+                            q.reverse();
+                        }
+                        let v = q.map(|p| vertex(p, &mut mesh));
+                        mesh.triangles.push([v[0], v[1], v[2]]);
+                        mesh.triangles.push([v[0], v[2], v[3]]);
+                    }
+                }
+            }
+        }
+    }
+    mesh
+}
+
+/// How deep an oriented box (`half` extents, centre `centre`, rotation `r`) and an
+/// axis-aligned [`Block`] overlap: the smallest translation that separates them, by the
+/// separating-axis test over the 15 axes of two boxes (edge pairs closer to parallel than
+/// 1e-9 skipped, their axis being undefined); 0 when apart or touching. In f64 and
+/// independent of the physics engine, so it can check it.
+pub fn box_overlap(
+    centre: &Vector3<f64>,
+    r: &nalgebra::Rotation3<f64>,
+    half: &Vector3<f64>,
+    block: &Block,
+) -> f64 {
+    let ua: [Vector3<f64>; 3] = [0, 1, 2].map(|i| r.matrix().column(i).into_owned());
+    let ub = [Vector3::x(), Vector3::y(), Vector3::z()];
+    let hb = block.half();
+    let d = block.centre() - centre;
+    let mut depth = f64::INFINITY;
+    let mut test = |axis: Vector3<f64>| {
+        let n = axis.norm();
+        if n < 1e-9 {
+            return true;
+        }
+        let axis = axis / n;
+        let ra: f64 = (0..3).map(|i| half[i] * ua[i].dot(&axis).abs()).sum();
+        let rb: f64 = (0..3).map(|i| hb[i] * ub[i].dot(&axis).abs()).sum();
+        let overlap = ra + rb - d.dot(&axis).abs();
+        depth = depth.min(overlap);
+        overlap > 0.0
+    };
+    for a in ua.iter().chain(&ub) {
+        if !test(*a) {
+            return 0.0;
+        }
+    }
+    for a in &ua {
+        for b in &ub {
+            if !test(a.cross(b)) {
+                return 0.0;
+            }
+        }
+    }
+    depth.max(0.0)
+}
+
 /// Peg, hole and the waypoints of the scripted insertion, in the goal frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Geometry {
@@ -113,6 +259,8 @@ pub struct Geometry {
     pub peg: Vec<Block>,
     /// The hole's solid parts, in the goal frame.
     pub hole: Vec<Block>,
+    /// The hole's surface, in the goal frame (what the 3D physics collides with).
+    pub hole_mesh: Mesh,
     /// Where the peg's origin is when it has gone straight down the opening to the bottom
     /// (the goal itself, except for the L-shapes, which then slide sideways to the goal).
     pub entry: Vector3<f64>,
@@ -123,6 +271,21 @@ pub struct Geometry {
 }
 
 impl Geometry {
+    /// The distance of the peg's farthest point from its origin (in the plane: within it).
+    pub fn peg_radius(&self) -> f64 {
+        self.peg
+            .iter()
+            .flat_map(|b| [b.min, b.max])
+            .map(|c| {
+                if self.planar {
+                    c.x.hypot(c.y)
+                } else {
+                    c.norm()
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// The up axis: 1 (y) in the plane, 2 (z) in space.
     pub fn up(&self) -> usize {
         if self.planar { 1 } else { 2 }
@@ -195,27 +358,44 @@ fn square(planar: bool, size: [f64; 3], depth: f64, c: f64) -> Geometry {
     outer_max[up] = 0.0;
     let mut goal = Vector3::zeros();
     goal[up] = -depth + half[up];
-    let hole = solid_around(
-        &Block {
-            min: outer_min,
-            max: outer_max,
-        },
-        &[Block {
-            min: cav_min,
-            max: cav_max,
-        }],
-    );
+    let outer = Block {
+        min: outer_min,
+        max: outer_max,
+    };
+    let cavity = Block {
+        min: cav_min,
+        max: cav_max,
+    };
+    let (hole, hole_mesh) = hole_in_goal_frame(&outer, &[cavity], &goal);
     Geometry {
         planar,
         peg: vec![Block {
             min: -half,
             max: half,
         }],
-        hole: hole.iter().map(|b| b.shifted(&-goal)).collect(),
+        hole,
+        hole_mesh,
         entry: Vector3::zeros(),
         top: -goal[up],
         peg_below: half[up],
     }
+}
+
+/// The hole's boxes and surface, moved from the hole frame into the goal frame.
+fn hole_in_goal_frame(
+    outer: &Block,
+    cavities: &[Block],
+    goal: &Vector3<f64>,
+) -> (Vec<Block>, Mesh) {
+    let hole = solid_around(outer, cavities)
+        .iter()
+        .map(|b| b.shifted(&-goal))
+        .collect();
+    let mut mesh = surface_around(outer, cavities);
+    for v in &mut mesh.vertices {
+        *v -= goal;
+    }
+    (hole, mesh)
 }
 
 /// Sizes of an L-shaped peg: a stem with a foot at its bottom, sticking out along +x.
@@ -272,7 +452,7 @@ fn lshape(planar: bool, l: LShape, c: f64) -> Geometry {
         oy0,
         oy1,
     );
-    let hole = solid_around(&outer, &[shaft, pocket]);
+
     // Goal: peg on the floor, foot pushed into the pocket to c/2 from its end, i.e. the
     // stem centre at x = w/2 + f − c/2 − s/2 − f; entry: peg centred in the shaft.
     let stem_goal_x = 0.5 * w - 0.5 * c - 0.5 * s;
@@ -282,10 +462,12 @@ fn lshape(planar: bool, l: LShape, c: f64) -> Geometry {
     goal[up] += -0.5 * h;
     let mut entry = Vector3::zeros();
     entry.x = stem_entry_x - stem_goal_x;
+    let (hole, hole_mesh) = hole_in_goal_frame(&outer, &[shaft, pocket], &goal);
     Geometry {
         planar,
         peg,
-        hole: hole.iter().map(|b| b.shifted(&-goal)).collect(),
+        hole,
+        hole_mesh,
         entry,
         top: -goal[up],
         peg_below: 0.5 * h + com[up],
@@ -305,6 +487,26 @@ mod tests {
     }
 
     #[test]
+    fn box_overlap_is_the_separating_distance() {
+        let block = Block::new([0.0, 0.0, 0.0], [1.0, 1.0, 1.0]);
+        let half = Vector3::new(0.1, 0.1, 0.1);
+        let id = nalgebra::Rotation3::identity();
+        // 3 cm into the top face.
+        let d = box_overlap(&Vector3::new(0.5, 0.5, 1.07), &id, &half, &block);
+        assert!((d - 0.03).abs() < 1e-12, "{d}");
+        assert_eq!(
+            box_overlap(&Vector3::new(0.5, 0.5, 1.2), &id, &half, &block),
+            0.0
+        );
+        // Edge-on at 45° over the top: the lowest edge 1 cm deep.
+        let r =
+            nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_4);
+        let c = Vector3::new(0.5, 0.5, 1.0 + 0.1 * 2f64.sqrt() - 0.01);
+        let d = box_overlap(&c, &r, &half, &block);
+        assert!((d - 0.01).abs() < 1e-9, "{d}");
+    }
+
+    #[test]
     fn solid_around_a_slot_is_its_complement() {
         let outer = Block::new([-1.0, -1.0, 0.0], [1.0, 0.0, 1.0]);
         let slot = Block::new([-0.2, -0.5, -1.0], [0.2, 2.0, 2.0]);
@@ -312,6 +514,39 @@ mod tests {
         let vol: f64 = solid.iter().map(Block::volume).sum();
         assert!((vol - (2.0 - 0.4 * 0.5)).abs() < 1e-12, "{vol}");
         assert!(solid.iter().all(|b| !overlaps(b, &slot, 1e-12)));
+    }
+
+    #[test]
+    fn the_surface_is_closed_outward_and_encloses_the_solid() {
+        for kind in InsertionKind::ALL {
+            let g = Geometry::new(kind, kind.paper_clearance_m());
+            let m = &g.hole_mesh;
+            // Closed: every directed edge appears once and its reverse once.
+            let mut edges = std::collections::HashMap::new();
+            for t in &m.triangles {
+                for e in 0..3 {
+                    *edges.entry((t[e], t[(e + 1) % 3])).or_insert(0) += 1;
+                }
+            }
+            for (&(a, b), &count) in &edges {
+                assert_eq!(count, 1, "{kind:?}: edge {a}-{b} used {count} times");
+                assert_eq!(edges.get(&(b, a)), Some(&1), "{kind:?}: edge {a}-{b} open");
+            }
+            // Outward and enclosing: the divergence theorem gives the solid's volume.
+            let volume: f64 = m
+                .triangles
+                .iter()
+                .map(|t| {
+                    let [a, b, c] = t.map(|i| m.vertices[i as usize]);
+                    a.dot(&b.cross(&c)) / 6.0
+                })
+                .sum();
+            let boxes: f64 = g.hole.iter().map(Block::volume).sum();
+            assert!(
+                (volume - boxes).abs() < 1e-9 * boxes,
+                "{kind:?}: {volume} vs {boxes}"
+            );
+        }
     }
 
     #[test]

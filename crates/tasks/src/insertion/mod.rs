@@ -12,14 +12,38 @@
 //! - start regions 𝒯 and 𝒢 (§4.1.4, §5.4): [`StartConfig`];
 //! - π_BASE, the linear attractor (§4.2): [`pose::linear_attractor`].
 //!
-//! Physics: [`planar`] (rapier2d) for the 2D tasks. The 3D tasks (rapier3d, the Franka
-//! Panda under operational-space control) are refused with a clear error until they land.
+//! Physics: [`planar`] (rapier2d) for the 2D tasks, [`spatial`] (rapier3d) for Box3D. The
+//! Panda tasks (the Franka Panda under operational-space control) are refused with a clear
+//! error until they land.
+
+/// A rapier world (2D or 3D: the crates' types share their names) with gravity off and the
+/// solver settings of `cfg.physics` at the controller rate; both backends start from it.
+macro_rules! insertion_world {
+    ($cfg:expr) => {{
+        let p = &$cfg.physics;
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::ZERO;
+        let ip = &mut world.integration_parameters;
+        ip.dt = (1.0 / $cfg.control.physics_hz) as f32;
+        ip.num_solver_iterations = p.solver_iterations;
+        ip.length_unit = p.length_unit_m as f32;
+        ip.normalized_prediction_distance = (p.prediction_distance_m / p.length_unit_m) as f32;
+        let soft = SpringCoefficients::new(
+            p.contact_natural_frequency as f32,
+            p.contact_damping_ratio as f32,
+        );
+        ip.contact_softness = soft;
+        ip.static_contact_softness = soft;
+        world
+    }};
+}
 
 pub mod config;
 pub mod env;
 pub mod geometry;
 pub mod planar;
 pub mod pose;
+pub mod spatial;
 
 pub use config::{
     ControlConfig, InsertionConfig, InsertionKind, PhysicsConfig, Region, RewardConfig, StartConfig,

@@ -11,12 +11,11 @@
 //! orientation error the wrapped angle θ_DES − θ (the planar axis-angle feedback). Gravity is
 //! off (§3.1.1: "disabling gravity in the simulation").
 
-use rapier2d::parry::query::contact;
 use rapier2d::parry::shape::Cuboid;
 use rapier2d::prelude::*;
 
 use super::config::InsertionConfig;
-use super::env::Physics;
+use super::env::{Physics, Stepping};
 use super::geometry::{Block, Geometry};
 use super::pose::Pose;
 
@@ -26,17 +25,7 @@ pub struct PlanarWorld {
     peg: RigidBodyHandle,
     mass: f64,
     inertia: f64,
-    gains: [f64; 4],
-    /// Controller period, s.
-    period: f64,
-    max_travel: f64,
-    max_internal_steps: u32,
-    /// Distance of the peg's farthest point from its origin, metres.
-    radius: f64,
-    /// Peg parts (offset in the peg frame, shape) and hole parts (world pose, shape), for the
-    /// penetration measurement.
-    peg_parts: Vec<(Vector, Cuboid)>,
-    hole_parts: Vec<(Pose2, Cuboid)>,
+    stepping: Stepping,
 }
 
 fn cuboid(b: &Block) -> Cuboid {
@@ -53,22 +42,9 @@ impl PlanarWorld {
     /// A world for `geometry` with the settings of `cfg`.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
         let p = &cfg.physics;
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::ZERO;
-        let ip = &mut world.integration_parameters;
-        ip.dt = (1.0 / cfg.control.physics_hz) as f32;
-        ip.num_solver_iterations = p.solver_iterations;
-        ip.length_unit = p.length_unit_m as f32;
-        ip.normalized_prediction_distance = (p.prediction_distance_m / p.length_unit_m) as f32;
-        let soft = SpringCoefficients::new(
-            p.contact_natural_frequency as f32,
-            p.contact_damping_ratio as f32,
-        );
-        ip.contact_softness = soft;
-        ip.static_contact_softness = soft;
+        let mut world = insertion_world!(cfg);
 
         let hole = world.insert_body(RigidBodyBuilder::fixed());
-        let mut hole_parts = Vec::new();
         for b in &geometry.hole {
             world.insert_collider(
                 ColliderBuilder::cuboid(cuboid(b).half_extents.x, cuboid(b).half_extents.y)
@@ -77,7 +53,6 @@ impl PlanarWorld {
                     .restitution(0.0),
                 Some(hole),
             );
-            hole_parts.push((Pose2::from_translation(centre(b)), cuboid(b)));
         }
         let area: f64 = geometry
             .peg
@@ -95,7 +70,6 @@ impl PlanarWorld {
                 .soft_ccd_prediction(p.soft_ccd_m as f32)
                 .can_sleep(false),
         );
-        let mut peg_parts = Vec::new();
         for b in &geometry.peg {
             let shape = cuboid(b);
             world.insert_collider(
@@ -106,29 +80,16 @@ impl PlanarWorld {
                     .restitution(0.0),
                 Some(peg),
             );
-            peg_parts.push((centre(b), shape));
         }
         let body = &world.bodies[peg];
         let mass = body.mass() as f64;
         let inertia = body.mass_properties().local_mprops.principal_inertia() as f64;
-        let c = &cfg.control;
         Self {
             world,
             peg,
             mass,
             inertia,
-            gains: [c.kp_position, c.kd_position, c.kp_rotation, c.kd_rotation],
-            period: 1.0 / c.physics_hz,
-            max_travel: p.max_travel_per_step_m,
-            max_internal_steps: p.max_internal_steps,
-            radius: geometry
-                .peg
-                .iter()
-                .flat_map(|b| [b.min, b.max])
-                .map(|c| c.x.hypot(c.y))
-                .fold(0.0, f64::max),
-            peg_parts,
-            hole_parts,
+            stepping: Stepping::new(geometry, cfg),
         }
     }
 }
@@ -151,7 +112,7 @@ impl Physics for PlanarWorld {
     }
 
     fn substep(&mut self, target: &Pose) {
-        let [kp, kd, kpr, kdr] = self.gains;
+        let [kp, kd, kpr, kdr] = self.stepping.gains;
         let body = &mut self.world.bodies[self.peg];
         let (t, v) = (body.translation(), body.linvel());
         let theta = body.rotation().angle() as f64;
@@ -166,33 +127,16 @@ impl Physics for PlanarWorld {
             true,
         );
         body.add_torque((self.inertia * alpha) as f32, true);
-        // As many physics steps as the fastest point of the peg needs to move at most
-        // `max_travel` per step (the speed at the start of the period, plus what the
-        // commanded acceleration adds over it).
-        let speed = v.x.hypot(v.y) as f64
-            + body.angvel().abs() as f64 * self.radius
-            + self.period * (ax.hypot(ay) + alpha.abs() * self.radius);
-        let n = ((speed * self.period / self.max_travel).ceil() as u32)
-            .clamp(1, self.max_internal_steps);
-        self.world.integration_parameters.dt = (self.period / n as f64) as f32;
+        let n = self.stepping.steps(
+            v.x.hypot(v.y) as f64,
+            body.angvel().abs() as f64,
+            ax.hypot(ay),
+            alpha.abs(),
+        );
+        self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();
         }
-    }
-
-    fn penetration_m(&self) -> f64 {
-        let body = &self.world.bodies[self.peg];
-        let pose = *body.position();
-        let mut deepest = 0.0f32;
-        for (offset, shape) in &self.peg_parts {
-            let part = pose * Pose2::from_translation(*offset);
-            for (wall_pose, wall) in &self.hole_parts {
-                if let Ok(Some(c)) = contact(&part, shape, wall_pose, wall, 0.0) {
-                    deepest = deepest.max(-c.dist);
-                }
-            }
-        }
-        deepest as f64
     }
 }
 
