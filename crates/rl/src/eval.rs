@@ -58,7 +58,8 @@ pub struct EpisodeResult {
     pub return_: f64,
     /// Steps.
     pub steps: u64,
-    /// Task metrics (singulation: pass_rate, pph; sorting: accuracy, pph).
+    /// Task metrics (singulation: pass_rate, pph; sorting: accuracy, pph; insertion:
+    /// success_rate, out_of_bounds, steps_to_goal).
     pub metrics: BTreeMap<String, f64>,
 }
 
@@ -120,6 +121,14 @@ pub fn evaluate(
             "sorting" => {
                 metrics.insert("accuracy".into(), s.pass_rate);
                 metrics.insert("pph".into(), s.pph);
+            }
+            // Seed 002 Figure 3: success rate and steps to the goal (the episode's length
+            // when it succeeds, the time limit otherwise).
+            "insertion" => {
+                let success = step.info.goal_reached;
+                metrics.insert("success_rate".into(), success as u8 as f64);
+                metrics.insert("out_of_bounds".into(), step.info.out_of_bounds as u8 as f64);
+                metrics.insert("steps_to_goal".into(), s.steps as f64);
             }
             _ => {}
         }

@@ -6,6 +6,8 @@
 //! - [`ppo`], [`sac`]: one file per algorithm, configuration to update, SB3 defaults;
 //! - [`gae`]: advantage estimation, a pure function;
 //! - [`distributions`]: Gaussian and tanh-squashed Gaussian log-densities;
+//! - [`structure`]: policy structures of seed 002 (`mlp`, `residual`, `msvf`), the MSVF in
+//!   [`msvf`] (neural-ODE diffeomorphism, Jacobian, stable latent field, fix-center loss);
 //! - [`nets`]: MLPs in the candle-nn style; [`init`]: seeded initialisation;
 //!   [`optim`]: Adam with exposed state, gradient clipping; [`ops`]: a fused tanh kernel;
 //! - [`state`]: set observations → fixed-size rows; [`rollout`]: observation rows and
@@ -22,6 +24,7 @@ pub mod eval;
 pub mod gae;
 pub mod init;
 pub mod learner;
+pub mod msvf;
 pub mod nets;
 pub mod normalize;
 pub mod ops;
@@ -30,6 +33,7 @@ pub mod ppo;
 pub mod rollout;
 pub mod sac;
 pub mod state;
+pub mod structure;
 pub mod train;
 
 pub use config::TrainConfig;

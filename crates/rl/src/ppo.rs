@@ -27,11 +27,13 @@ use crate::error::{Result, RlError};
 use crate::gae::{Transitions, compute_gae};
 use crate::init::{Init, named_vars, reinit};
 use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars, rng_from, var_tensors};
+use crate::msvf::Msvf;
 use crate::nets::{Activation, Mlp, MlpConfig};
 use crate::normalize::RunningMeanStd;
 use crate::optim::{Adam, clip_grad_norm};
 use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::{Features, StateEncoder};
+use crate::structure::{Actor, StructureConfig};
 
 /// PPO hyperparameters; defaults are Stable-Baselines3's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -91,6 +93,9 @@ pub struct PpoConfig {
     /// the initial mean 0 sits on the lower bound (cells stopped), this starts the policy
     /// mid-box instead (seed 001 is silent; our choice, used by configs/sorting-ppo.toml).
     pub normalize_actions: bool,
+    /// The policy mean's structure (seed 002 §3.2–3.3): `mlp` (the default), `residual`
+    /// (π_BASE + λ·π_θ) or `msvf` ([`crate::structure`]).
+    pub structure: StructureConfig,
 }
 
 impl Default for PpoConfig {
@@ -121,6 +126,7 @@ impl Default for PpoConfig {
             clip_reward: 10.0,
             adam_eps: 1e-5,
             normalize_actions: false,
+            structure: StructureConfig::Mlp,
         }
     }
 }
@@ -188,6 +194,25 @@ impl PpoConfig {
         positive("clip_obs", self.clip_obs as f64)?;
         positive("clip_reward", self.clip_reward as f64)?;
         positive("adam_eps", self.adam_eps)?;
+        self.structure.validate("ppo.structure")?;
+        if self.structure != StructureConfig::Mlp {
+            // The structured means read the raw pose and produce actions in the env's units.
+            for (f, on) in [
+                ("normalize_obs", self.normalize_obs),
+                ("normalize_actions", self.normalize_actions),
+            ] {
+                if on {
+                    return Err(RlError::config(
+                        k(f),
+                        format!(
+                            "must be false with structure `{}` (it reads the pose itself and \
+                             acts in the env's units)",
+                            self.structure.name()
+                        ),
+                    ));
+                }
+            }
+        }
         Ok(())
     }
 }
@@ -195,7 +220,7 @@ impl PpoConfig {
 /// μ_θ(s) and V_φ(s) on a shared feature extractor, and the state-independent log σ.
 pub struct ActorCritic {
     features: Features,
-    pi: Mlp,
+    pi: Actor,
     vf: Mlp,
     log_std: Tensor,
 }
@@ -205,9 +230,10 @@ impl ActorCritic {
     pub fn new(
         cfg: &PpoConfig,
         encoder: &StateEncoder,
-        act_dim: usize,
+        spec: &EnvSpec,
         vb: VarBuilder,
-    ) -> candle_core::Result<Self> {
+    ) -> Result<Self> {
+        let act_dim = spec.action.dim();
         let features = encoder.features(vb.pp("features"))?;
         let mlp = |hidden: &[usize], output| MlpConfig {
             input: features.dim(),
@@ -215,7 +241,13 @@ impl ActorCritic {
             output,
             activation: cfg.activation,
         };
-        let pi = Mlp::new(&mlp(&cfg.pi_hidden, act_dim), vb.pp("pi"))?;
+        let pi = Actor::new(
+            &cfg.structure,
+            &mlp(&cfg.pi_hidden, act_dim),
+            spec,
+            "ppo.structure",
+            vb.pp("pi"),
+        )?;
         let vf = Mlp::new(&mlp(&cfg.vf_hidden, 1), vb.pp("vf"))?;
         let log_std = vb.get_with_hints(
             act_dim,
@@ -234,7 +266,7 @@ impl ActorCritic {
     pub fn forward(&self, obs: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
         let f = self.features.forward(obs)?;
         Ok((
-            self.pi.forward(&f)?,
+            self.pi.mean(&f, obs)?,
             self.vf.forward(&f)?.squeeze(D::Minus1)?,
         ))
     }
@@ -242,6 +274,11 @@ impl ActorCritic {
     /// log σ.
     pub fn log_std(&self) -> &Tensor {
         &self.log_std
+    }
+
+    /// The policy mean's structure.
+    pub fn actor(&self) -> &Actor {
+        &self.pi
     }
 }
 
@@ -297,7 +334,11 @@ impl Ppo {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
         let act_dim = spec.action.dim();
-        let model = ActorCritic::new(&cfg, &encoder, act_dim, vb)?;
+        let model = ActorCritic::new(&cfg, &encoder, spec, vb)?;
+        let scale_bias = model
+            .actor()
+            .msvf()
+            .map_or(0.0, |m| m.initial_scale_bias() as f32);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let sqrt2 = std::f32::consts::SQRT_2;
         let ortho = cfg.ortho_init;
@@ -305,6 +346,8 @@ impl Ppo {
         reinit(&varmap, "", &mut rng, |name| {
             Some(if name == "log_std" {
                 Init::Const(log_std_init)
+            } else if name == "pi.msvf.scale.out.bias" {
+                Init::Const(scale_bias)
             } else if name.ends_with("bias") {
                 if ortho {
                     Init::Const(0.0)
@@ -313,7 +356,12 @@ impl Ppo {
                 }
             } else if !ortho {
                 Init::FanInUniform
-            } else if name.starts_with("pi.out") {
+            } else if name.starts_with("pi.out")
+                || name.starts_with("pi.msvf.ode.out")
+                || name.starts_with("pi.msvf.scale.out")
+            {
+                // Output heads start near 0: π_θ ≈ 0 (SB3), F_θ ≈ identity and S_ψ ≈ its
+                // bias (the MSVF's initial scale).
                 Init::Orthogonal { gain: 0.01 }
             } else if name.starts_with("vf.out") {
                 Init::Orthogonal { gain: 1.0 }
@@ -321,6 +369,9 @@ impl Ppo {
                 Init::Orthogonal { gain: sqrt2 }
             })
         })?;
+        if let Some(msvf) = model.actor().msvf() {
+            pretrain_fix_center(msvf, &varmap)?;
+        }
         let opt = Adam::new(named_vars(&varmap), cfg.learning_rate, cfg.adam_eps)?;
         let observer = Observer::new(encoder, cfg.normalize_obs.then_some(cfg.clip_obs));
         Ok(Self {
@@ -342,6 +393,11 @@ impl Ppo {
     /// The configuration.
     pub fn config(&self) -> &PpoConfig {
         &self.cfg
+    }
+
+    /// The networks.
+    pub fn model(&self) -> &ActorCritic {
+        &self.model
     }
 
     /// Actions for `rows` of normalised encoded observations: the mean (deterministic) or a
@@ -539,8 +595,11 @@ impl Ppo {
                 let v_loss = (&ret - &v_pred)?.sqr()?.mean_all()?;
                 let entropy = gaussian_entropy(self.model.log_std())?;
                 let ent_loss = entropy.neg()?;
-                let loss = ((&pg_loss + (&ent_loss * self.cfg.ent_coef as f64)?)?
+                let mut loss = ((&pg_loss + (&ent_loss * self.cfg.ent_coef as f64)?)?
                     + (&v_loss * self.cfg.vf_coef as f64)?)?;
+                if let Some(aux) = self.model.actor().aux_loss()? {
+                    loss = (loss + aux)?;
+                }
                 let approx_kl = ((&ratio - 1.0)? - &log_ratio)?
                     .mean_all()?
                     .to_scalar::<f32>()?;
@@ -587,6 +646,25 @@ impl Ppo {
             },
         })
     }
+}
+
+/// Seed 002 §4.4.1: "this loss is used to pre-train the diffeomorphism before starting to
+/// learn in the environment": Adam on H_θ (`pi.msvf.ode.*`) alone, minimising L_FCL.
+fn pretrain_fix_center(msvf: &Msvf, varmap: &VarMap) -> Result<()> {
+    let c = msvf.config();
+    if c.pretrain_steps == 0 {
+        return Ok(());
+    }
+    let vars: Vec<_> = named_vars(varmap)
+        .into_iter()
+        .filter(|(n, _)| n.starts_with("pi.msvf.ode."))
+        .collect();
+    let mut opt = Adam::new(vars, c.pretrain_lr, 1e-8)?;
+    for _ in 0..c.pretrain_steps {
+        let grads = msvf.fix_center_loss()?.backward()?;
+        opt.step(&grads)?;
+    }
+    Ok(())
 }
 
 /// 1 − Var(R − V)/Var(R) (NaN-free: 0 when Var(R) = 0).

@@ -1,0 +1,715 @@
+//! The manifold stable vector field policy of seed 002 §3.3.3 and §4.4, on candle.
+//!
+//! For a state x with the goal at the origin:
+//!
+//! 1. x̂ = LOGMAP(x) in the tangent space at the goal ([`tangent_of_observation`]);
+//! 2. z = F_θ(x̂) = x̂ + ∫₀¹ H_θ(s(t), t) dt (eq. 3), a neural ODE integrated with `K` Euler
+//!    steps s_{k+1} = s_k + h·H_θ(s_k, t_k), h = 1/K, H_θ an MLP of (s, t) with LeakyReLU
+//!    hidden layers (§4.4.1: 2 × 256);
+//! 3. ż = −s·z/‖z‖ with s = S_ψ(z) > 0 a softplus-headed MLP (eq. 4, §4.4.2);
+//! 4. back through the Jacobian: ẋ̂ = J_F(x̂)⁻¹·ż, then Δx̂ = ẋ̂·Δt.
+//!
+//! The Jacobian is carried along the Euler steps as ordinary tensor ops, J_{k+1} =
+//! (I + h·∂H/∂s(s_k, t_k))·J_k, J_0 = I, with ∂H/∂s of the MLP the product of its weights and
+//! the LeakyReLU slopes (reference/msvf-in-candle.md): candle's first-order autodiff then
+//! differentiates the whole map, ODE and Jacobian included. The solve J·v = ż is batched
+//! Gauss–Jordan elimination on the d × d matrices (d = 3 for se(2), 6 for se(3)), also in
+//! tensor ops; F is a perturbation of the identity (J_k = I + O(h)) so the pivots stay away
+//! from 0 and no pivoting is done.
+//!
+//! Two choices where the paper leaves the details to Hellwig (2023), both documented and
+//! configurable:
+//! - the tangent chart is the direct product ℝⁿ × so(n): x̂ = (p, log R), the coordinates the
+//!   action (Δp, Δr) is expressed in; a Δx̂ becomes the env's world-frame rotation vector
+//!   through the left Jacobian of SO(3), Δr = J_l(ω)·Δω (exact to first order; in the plane
+//!   Δθ itself);
+//! - the normalised field cannot step past the goal: in discrete time Δz = −z·min(1,
+//!   s·Δt/‖z‖) (for ‖z‖ ≥ s·Δt exactly eq. 4's step, −s·Δt·z/‖z‖; inside that ball straight
+//!   to z = 0), so the goal is a fixed point and ‖z‖ never grows by the policy's own step.
+//!
+//! The fix-center loss of §4.4.1 keeps the goal the field's centre: L_FCL = w·‖F_θ(0)‖² +
+//! v·log(‖F_θ(0)‖² + α) ([`Msvf::fix_center_loss`]); it pre-trains F_θ and is added to the
+//! learner's objective.
+
+use candle_core::{D, DType, Device, Result, Tensor};
+use candle_nn::VarBuilder;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use actuate_tasks::insertion::Pose;
+use actuate_tasks::insertion::pose::log_so3;
+
+/// MSVF hyperparameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MsvfConfig {
+    /// Hidden widths of H_θ (§4.4.1: 2 × 256).
+    pub ode_hidden: Vec<usize>,
+    /// Hidden widths of S_ψ (§4.4.2: "an FCNN of the already mentioned structures").
+    pub scale_hidden: Vec<usize>,
+    /// Euler steps over t ∈ [0, 1] (ours: 10; the paper names Euler, not the count).
+    pub euler_steps: usize,
+    /// Slope of LeakyReLU for x < 0 (PyTorch's default, 0.01).
+    pub negative_slope: f64,
+    /// Δt of Δx̂ = ẋ̂·Δt, seconds (§3.3.3: "Δt can be the policy frequency": 1/20 s).
+    pub dt: f64,
+    /// s = S_ψ(z) at initialisation (ours: 1, i.e. 5 cm per step at Δt = 0.05 s; the output
+    /// bias starts at softplus⁻¹ of it, the output weights near 0).
+    pub initial_scale: f64,
+    /// Fix-center loss w (§4.4.1).
+    pub fcl_w: f64,
+    /// Fix-center loss v.
+    pub fcl_v: f64,
+    /// Fix-center loss α.
+    pub fcl_alpha: f64,
+    /// Weight of L_FCL in the learner's loss (ours: 1).
+    pub fcl_coef: f64,
+    /// Adam steps of fix-center pre-training before learning (ours: 200).
+    pub pretrain_steps: usize,
+    /// Learning rate of the pre-training (ours: 1e-3).
+    pub pretrain_lr: f64,
+}
+
+impl Default for MsvfConfig {
+    fn default() -> Self {
+        Self {
+            ode_hidden: vec![256, 256],
+            scale_hidden: vec![256, 256],
+            euler_steps: 10,
+            negative_slope: 0.01,
+            dt: 0.05,
+            initial_scale: 1.0,
+            fcl_w: 1.0,
+            fcl_v: 1.0,
+            fcl_alpha: 1e-6,
+            fcl_coef: 1.0,
+            pretrain_steps: 200,
+            pretrain_lr: 1e-3,
+        }
+    }
+}
+
+impl MsvfConfig {
+    /// Checks the values, naming the first bad key under `prefix`.
+    pub fn validate(&self, prefix: &str) -> std::result::Result<(), (String, String)> {
+        let bad = |k: &str, m: String| Err((format!("{prefix}.{k}"), m));
+        if self.ode_hidden.is_empty() || self.ode_hidden.contains(&0) {
+            return bad(
+                "ode_hidden",
+                "needs at least one layer, each wider than 0".into(),
+            );
+        }
+        if self.scale_hidden.contains(&0) {
+            return bad("scale_hidden", "every layer must be wider than 0".into());
+        }
+        if !(1..=1000).contains(&self.euler_steps) {
+            return bad(
+                "euler_steps",
+                format!("must be in 1..=1000, got {}", self.euler_steps),
+            );
+        }
+        for (k, v, lo, hi) in [
+            ("negative_slope", self.negative_slope, 0.0, 1.0),
+            ("dt", self.dt, 1e-6, 100.0),
+            ("initial_scale", self.initial_scale, 1e-6, 1e3),
+            ("fcl_w", self.fcl_w, 0.0, 1e6),
+            ("fcl_v", self.fcl_v, 0.0, 1e6),
+            ("fcl_alpha", self.fcl_alpha, 1e-12, 1e3),
+            ("fcl_coef", self.fcl_coef, 0.0, 1e6),
+            ("pretrain_lr", self.pretrain_lr, 0.0, 1.0),
+        ] {
+            if !v.is_finite() || v < lo || v > hi {
+                return bad(k, format!("must be in [{lo}, {hi}], got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A dense layer's weight `[out, in]` and bias `[out]`.
+#[derive(Debug, Clone)]
+struct Dense {
+    w: Tensor,
+    b: Tensor,
+}
+
+impl Dense {
+    fn new(input: usize, output: usize, vb: VarBuilder) -> Result<Self> {
+        let bound = 1.0 / (input as f64).sqrt();
+        let init = candle_nn::Init::Uniform {
+            lo: -bound,
+            up: bound,
+        };
+        Ok(Self {
+            w: vb.get_with_hints((output, input), "weight", init)?,
+            b: vb.get_with_hints(output, "bias", init)?,
+        })
+    }
+
+    /// x·Wᵀ + b.
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        x.matmul(&self.w.t()?)?.broadcast_add(&self.b)
+    }
+}
+
+/// An MLP whose hidden layers are LeakyReLU; [`Self::forward_with_jacobian`] also returns
+/// the Jacobian of the output with respect to the first `wrt` inputs.
+#[derive(Debug, Clone)]
+struct LeakyMlp {
+    hidden: Vec<Dense>,
+    out: Dense,
+    slope: f64,
+}
+
+impl LeakyMlp {
+    fn new(
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        slope: f64,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        let mut layers = Vec::with_capacity(hidden.len());
+        let mut width = input;
+        for (i, &h) in hidden.iter().enumerate() {
+            layers.push(Dense::new(width, h, vb.pp(format!("l{i}")))?);
+            width = h;
+        }
+        Ok(Self {
+            hidden: layers,
+            out: Dense::new(width, output, vb.pp("out"))?,
+            slope,
+        })
+    }
+
+    fn leaky(&self, u: &Tensor) -> Result<Tensor> {
+        u.maximum(&(u * self.slope)?)
+    }
+
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mut a = x.clone();
+        for l in &self.hidden {
+            a = self.leaky(&l.forward(&a)?)?;
+        }
+        self.out.forward(&a)
+    }
+
+    /// (output `[B, out]`, ∂output/∂x[:, ..wrt] `[B, out, wrt]`).
+    ///
+    /// The Jacobian is carried transposed, `[B, wrt, width]`, so each layer is one plain
+    /// matmul of `[B·wrt, width]` by Wᵀ (no per-sample copies of W), then the LeakyReLU
+    /// slopes broadcast over the `wrt` rows.
+    fn forward_with_jacobian(&self, x: &Tensor, wrt: usize) -> Result<(Tensor, Tensor)> {
+        let b = x.dim(0)?;
+        let mut a = x.clone();
+        // Jᵀ of the current layer's input with respect to x[..wrt].
+        let mut jt: Option<Tensor> = None;
+        let through = |jt: &Option<Tensor>, w: &Tensor| -> Result<Tensor> {
+            let width = w.dim(0)?;
+            match jt {
+                None => w
+                    .narrow(1, 0, wrt)?
+                    .t()?
+                    .unsqueeze(0)?
+                    .broadcast_as((b, wrt, width))?
+                    .contiguous(),
+                Some(jt) => {
+                    let k = jt.dim(2)?;
+                    jt.reshape((b * wrt, k))?
+                        .matmul(&w.t()?)?
+                        .reshape((b, wrt, width))
+                }
+            }
+        };
+        for l in &self.hidden {
+            let u = l.forward(&a)?;
+            let slope = u.ge(0.0)?.to_dtype(u.dtype())?;
+            let slope = ((&slope * (1.0 - self.slope))? + self.slope)?;
+            jt = Some(through(&jt, &l.w)?.broadcast_mul(&slope.unsqueeze(1)?)?);
+            a = self.leaky(&u)?;
+        }
+        let y = self.out.forward(&a)?;
+        let jac = through(&jt, &self.out.w)?.transpose(1, 2)?.contiguous()?;
+        Ok((y, jac))
+    }
+}
+
+/// softplus(x) = log(1 + eˣ), stable for large |x|.
+fn softplus(x: &Tensor) -> Result<Tensor> {
+    // max(x, 0) + log(1 + e^{−|x|})
+    let relu = x.relu()?;
+    let tail = (x.abs()?.neg()?.exp()? + 1.0)?.log()?;
+    relu + tail
+}
+
+/// Solves A·v = b for every batch row by Gauss–Jordan elimination without pivoting
+/// (`a` `[B, d, d]`, `b` `[B, d]` → `[B, d]`), in differentiable tensor ops.
+pub fn batched_solve(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    let d = a.dim(1)?;
+    let aug = Tensor::cat(&[a, &b.unsqueeze(D::Minus1)?], D::Minus1)?;
+    let mut rows: Vec<Tensor> = (0..d)
+        .map(|i| aug.narrow(1, i, 1)?.squeeze(1))
+        .collect::<Result<_>>()?;
+    for i in 0..d {
+        let pivot = rows[i].narrow(1, i, 1)?;
+        let ri = rows[i].broadcast_div(&pivot)?;
+        for (r, row) in rows.iter_mut().enumerate() {
+            if r != i {
+                let f = row.narrow(1, i, 1)?;
+                *row = (&*row - ri.broadcast_mul(&f)?)?;
+            }
+        }
+        rows[i] = ri;
+    }
+    let cols: Vec<Tensor> = rows
+        .iter()
+        .map(|r| r.narrow(1, d, 1))
+        .collect::<Result<_>>()?;
+    Tensor::cat(&cols, 1)
+}
+
+/// The MSVF: H_θ (`ode.*`) and S_ψ (`scale.*`).
+#[derive(Debug, Clone)]
+pub struct Msvf {
+    cfg: MsvfConfig,
+    dim: usize,
+    ode: LeakyMlp,
+    scale: LeakyMlp,
+}
+
+/// What one forward pass produces, for the policy and for the checks.
+#[derive(Debug, Clone)]
+pub struct MsvfOutput {
+    /// z = F_θ(x̂), `[B, d]`.
+    pub z: Tensor,
+    /// J_F(x̂), `[B, d, d]`.
+    pub jacobian: Tensor,
+    /// s = S_ψ(z), `[B, 1]`.
+    pub scale: Tensor,
+    /// Δx̂ = J_F⁻¹·Δz in the tangent chart, `[B, d]`.
+    pub delta: Tensor,
+}
+
+impl Msvf {
+    /// The networks under `vb` for a tangent space of dimension `dim` (3: se(2), 6: se(3)).
+    pub fn new(cfg: &MsvfConfig, dim: usize, vb: VarBuilder) -> Result<Self> {
+        let ode = LeakyMlp::new(
+            dim + 1,
+            &cfg.ode_hidden,
+            dim,
+            cfg.negative_slope,
+            vb.pp("ode"),
+        )?;
+        let scale = LeakyMlp::new(
+            dim,
+            &cfg.scale_hidden,
+            1,
+            cfg.negative_slope,
+            vb.pp("scale"),
+        )?;
+        Ok(Self {
+            cfg: cfg.clone(),
+            dim,
+            ode,
+            scale,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MsvfConfig {
+        &self.cfg
+    }
+
+    /// The tangent dimension d.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// softplus⁻¹ of the initial scale: the bias `scale.out.bias` starts at.
+    pub fn initial_scale_bias(&self) -> f64 {
+        // softplus⁻¹(y) = log(eʸ − 1)
+        self.cfg.initial_scale.exp_m1().ln()
+    }
+
+    /// H_θ(s, t) input: [s, t].
+    fn ode_input(s: &Tensor, t: f64) -> Result<Tensor> {
+        let tcol = Tensor::full(t, (s.dim(0)?, 1), s.device())?.to_dtype(s.dtype())?;
+        Tensor::cat(&[s, &tcol], 1)
+    }
+
+    /// z = F_θ(x̂) by Euler, without the Jacobian.
+    pub fn flow(&self, x: &Tensor) -> Result<Tensor> {
+        let k = self.cfg.euler_steps;
+        let h = 1.0 / k as f64;
+        let mut s = x.clone();
+        for step in 0..k {
+            let ds = self.ode.forward(&Self::ode_input(&s, step as f64 * h)?)?;
+            s = (s + (ds * h)?)?;
+        }
+        Ok(s)
+    }
+
+    /// (z, J_F) by Euler, the Jacobian propagated alongside.
+    pub fn flow_with_jacobian(&self, x: &Tensor) -> Result<(Tensor, Tensor)> {
+        let (b, d) = x.dims2()?;
+        let k = self.cfg.euler_steps;
+        let h = 1.0 / k as f64;
+        let mut s = x.clone();
+        let mut jac = Tensor::eye(d, x.dtype(), x.device())?
+            .unsqueeze(0)?
+            .broadcast_as((b, d, d))?
+            .contiguous()?;
+        for step in 0..k {
+            let (ds, jh) = self
+                .ode
+                .forward_with_jacobian(&Self::ode_input(&s, step as f64 * h)?, d)?;
+            jac = (&jac + (jh.matmul(&jac)? * h)?)?;
+            s = (s + (ds * h)?)?;
+        }
+        Ok((s, jac))
+    }
+
+    /// The full pass of §3.3.3 for tangent vectors `x` `[B, d]`.
+    pub fn forward(&self, x: &Tensor) -> Result<MsvfOutput> {
+        let (z, jacobian) = self.flow_with_jacobian(x)?;
+        let scale = softplus(&self.scale.forward(&z)?)?;
+        // Δz = −z·min(1, s·Δt/‖z‖) (module docs).
+        let norm = (z.sqr()?.sum_keepdim(1)? + 1e-24)?.sqrt()?;
+        let factor = (&scale * self.cfg.dt)?
+            .broadcast_div(&norm)?
+            .clamp(0.0, 1.0)?;
+        let dz = z.broadcast_mul(&factor)?.neg()?;
+        let delta = batched_solve(&jacobian, &dz)?;
+        Ok(MsvfOutput {
+            z,
+            jacobian,
+            scale,
+            delta,
+        })
+    }
+
+    /// L_FCL = w·‖F_θ(0)‖² + v·log(‖F_θ(0)‖² + α) (§4.4.1), a scalar.
+    pub fn fix_center_loss(&self) -> Result<Tensor> {
+        let dev = self.ode.out.b.device();
+        let dtype = self.ode.out.b.dtype();
+        let zero = Tensor::zeros((1, self.dim), dtype, dev)?;
+        let zh = self.flow(&zero)?;
+        let sq = zh.sqr()?.sum_all()?;
+        let c = &self.cfg;
+        (&sq * c.fcl_w)? + ((&sq + c.fcl_alpha)?.log()? * c.fcl_v)?
+    }
+}
+
+/// The tangent vector x̂ of an insertion observation (position 3 + rotation matrix 9, goal at
+/// the origin) in the chart ℝⁿ × so(n): planar (x, y, θ), spatial (p, log R).
+pub fn tangent_of_observation(obs: &[f32], planar: bool) -> Vec<f64> {
+    let pose = Pose::from_observation(obs);
+    if planar {
+        vec![pose.p.x, pose.p.y, pose.theta()]
+    } else {
+        let w = log_so3(&pose.r);
+        vec![pose.p.x, pose.p.y, pose.p.z, w.x, w.y, w.z]
+    }
+}
+
+/// The left Jacobian of SO(3) at ω: J_l = I + (1 − cos θ)/θ²·[ω]× + (θ − sin θ)/θ³·[ω]×²,
+/// mapping a change of the rotation vector to the world-frame rotation it causes.
+pub fn so3_left_jacobian(w: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = w.norm();
+    let k = w.cross_matrix();
+    if theta < 1e-6 {
+        return Matrix3::identity() + 0.5 * k;
+    }
+    let t2 = theta * theta;
+    Matrix3::identity()
+        + (1.0 - theta.cos()) / t2 * k
+        + (theta - theta.sin()) / (t2 * theta) * k * k
+}
+
+/// The chart-to-action matrices `[B, d, d]` of a batch of observations: identity in the
+/// plane; blockdiag(I₃, J_l(ω)) in space (module docs).
+pub fn chart_to_action(
+    obs_rows: &[f32],
+    obs_dim: usize,
+    planar: bool,
+    dtype: DType,
+) -> Result<Tensor> {
+    let n = obs_rows.len() / obs_dim;
+    let d = if planar { 3 } else { 6 };
+    let mut m = vec![0.0f64; n * d * d];
+    for (i, row) in obs_rows.chunks_exact(obs_dim).enumerate() {
+        let base = i * d * d;
+        for j in 0..d {
+            m[base + j * d + j] = 1.0;
+        }
+        if !planar {
+            let x = tangent_of_observation(row, false);
+            let jl = so3_left_jacobian(&Vector3::new(x[3], x[4], x[5]));
+            for r in 0..3 {
+                for c in 0..3 {
+                    m[base + (3 + r) * d + 3 + c] = jl[(r, c)];
+                }
+            }
+        }
+    }
+    Tensor::from_vec(m, (n, d, d), &Device::Cpu)?.to_dtype(dtype)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_nn::VarMap;
+
+    /// A small MSVF in f64 with non-trivial weights (finite differences need f64).
+    fn msvf(dim: usize, seed: u64) -> (VarMap, Msvf) {
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F64, &Device::Cpu);
+        let cfg = MsvfConfig {
+            ode_hidden: vec![16, 16],
+            scale_hidden: vec![8],
+            euler_steps: 6,
+            ..MsvfConfig::default()
+        };
+        let m = Msvf::new(&cfg, dim, vb).unwrap();
+        // Overwrite candle's thread-RNG init with seeded values of a useful size.
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+        let data = varmap.data().lock().unwrap();
+        let mut names: Vec<_> = data.keys().cloned().collect();
+        names.sort();
+        for name in names {
+            let v = &data[&name];
+            let n = v.elem_count();
+            let vals: Vec<f64> = (0..n)
+                .map(|_| rand::Rng::random_range(&mut rng, -0.5..0.5))
+                .collect();
+            v.set(&Tensor::from_vec(vals, v.dims(), &Device::Cpu).unwrap())
+                .unwrap();
+        }
+        drop(data);
+        (varmap, m)
+    }
+
+    fn point(dim: usize) -> Tensor {
+        let v: Vec<f64> = (0..dim).map(|i| 0.1 * (i as f64 + 1.0) - 0.25).collect();
+        Tensor::from_vec(v, (1, dim), &Device::Cpu).unwrap()
+    }
+
+    #[test]
+    fn the_jacobian_matches_finite_differences_of_the_flow() {
+        for dim in [3, 6] {
+            let (_vm, m) = msvf(dim, 1);
+            let x = point(dim);
+            let (_, jac) = m.flow_with_jacobian(&x).unwrap();
+            let jac: Vec<Vec<f64>> = jac.squeeze(0).unwrap().to_vec2().unwrap();
+            let eps = 1e-6;
+            for j in 0..dim {
+                let mut dx = vec![0.0; dim];
+                dx[j] = eps;
+                let dx = Tensor::from_vec(dx, (1, dim), &Device::Cpu).unwrap();
+                let plus: Vec<f64> = m
+                    .flow(&(&x + &dx).unwrap())
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1()
+                    .unwrap();
+                let minus: Vec<f64> = m
+                    .flow(&(&x - &dx).unwrap())
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1()
+                    .unwrap();
+                for i in 0..dim {
+                    let fd = (plus[i] - minus[i]) / (2.0 * eps);
+                    assert!(
+                        (fd - jac[i][j]).abs() < 1e-6,
+                        "d={dim} J[{i}][{j}] {} vs fd {fd}",
+                        jac[i][j]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_solve_inverts_the_jacobian() {
+        let (_vm, m) = msvf(6, 2);
+        let x = Tensor::cat(&[point(6), (point(6) * -0.5).unwrap()], 0).unwrap();
+        let (_, jac) = m.flow_with_jacobian(&x).unwrap();
+        let b = Tensor::from_vec(
+            (0..12).map(|i| i as f64 * 0.1 - 0.5).collect::<Vec<_>>(),
+            (2, 6),
+            &Device::Cpu,
+        )
+        .unwrap();
+        let v = batched_solve(&jac, &b).unwrap();
+        let back = jac
+            .matmul(&v.unsqueeze(2).unwrap())
+            .unwrap()
+            .squeeze(2)
+            .unwrap();
+        let err = (back - &b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f64>()
+            .unwrap();
+        assert!(err < 1e-10, "J·J⁻¹b − b = {err}");
+    }
+
+    /// ∂L/∂θ by autodiff through the Euler solve, the Jacobian and its inverse agrees with
+    /// central differences, for a loss on the policy output Δx̂ and on L_FCL.
+    #[test]
+    fn gradients_flow_through_the_ode_the_jacobian_and_its_inverse() {
+        let (vm, m) = msvf(3, 3);
+        let x = Tensor::cat(&[point(3), (point(3) * 0.3).unwrap()], 0).unwrap();
+        let target = Tensor::from_vec(
+            vec![0.01, -0.02, 0.03, 0.0, 0.01, -0.01],
+            (2, 3),
+            &Device::Cpu,
+        )
+        .unwrap();
+        let loss = |m: &Msvf| -> Tensor {
+            let out = m.forward(&x).unwrap();
+            let l = (out.delta - &target)
+                .unwrap()
+                .sqr()
+                .unwrap()
+                .sum_all()
+                .unwrap();
+            (l + (m.fix_center_loss().unwrap() * 0.1).unwrap()).unwrap()
+        };
+        let grads = loss(&m).backward().unwrap();
+        let data = vm.data().lock().unwrap();
+        let mut checked = 0;
+        for name in [
+            "ode.l0.weight",
+            "ode.l1.bias",
+            "ode.out.weight",
+            "scale.l0.weight",
+            "scale.out.bias",
+        ] {
+            let var = &data[name];
+            let g: Vec<f64> = grads
+                .get(var)
+                .unwrap_or_else(|| panic!("no gradient for {name}"))
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap();
+            let orig: Vec<f64> = var.flatten_all().unwrap().to_vec1().unwrap();
+            for idx in [0, orig.len() / 2, orig.len() - 1] {
+                let eps = 1e-6;
+                let at = |delta: f64| {
+                    let mut v = orig.clone();
+                    v[idx] += delta;
+                    var.set(&Tensor::from_vec(v, var.dims(), &Device::Cpu).unwrap())
+                        .unwrap();
+                    loss(&m).to_scalar::<f64>().unwrap()
+                };
+                let fd = (at(eps) - at(-eps)) / (2.0 * eps);
+                at(0.0);
+                let tol = 1e-5 * (1.0 + fd.abs());
+                assert!(
+                    (fd - g[idx]).abs() < tol,
+                    "{name}[{idx}]: autodiff {} vs fd {fd}",
+                    g[idx]
+                );
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 15);
+    }
+
+    #[test]
+    fn the_goal_is_a_fixed_point_once_the_center_is_fixed() {
+        // With F(0) = 0 exactly (H ≡ 0: zero output layer) the field at the goal is zero and
+        // every step moves z toward 0 without passing it.
+        let (vm, m) = msvf(3, 4);
+        {
+            let data = vm.data().lock().unwrap();
+            for n in ["ode.out.weight", "ode.out.bias"] {
+                let v = &data[n];
+                v.set(&v.zeros_like().unwrap()).unwrap();
+            }
+        }
+        let zero = Tensor::zeros((1, 3), DType::F64, &Device::Cpu).unwrap();
+        let out = m.forward(&zero).unwrap();
+        let d: Vec<f64> = out.delta.flatten_all().unwrap().to_vec1().unwrap();
+        assert!(d.iter().all(|v| v.abs() < 1e-12), "{d:?}");
+        let x = point(3);
+        let out = m.forward(&x).unwrap();
+        let z: Vec<f64> = out.z.flatten_all().unwrap().to_vec1().unwrap();
+        let dz: Vec<f64> = out
+            .jacobian
+            .matmul(&out.delta.unsqueeze(2).unwrap())
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let before: f64 = z.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let after: f64 = z
+            .iter()
+            .zip(&dz)
+            .map(|(a, b)| (a + b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(after < before, "‖z‖ {before} → {after}");
+    }
+
+    #[test]
+    fn pretraining_on_the_fix_center_loss_drives_f0_to_zero() {
+        let (vm, m) = msvf(6, 5);
+        let f0_sq = |m: &Msvf| {
+            let z = m.flow(&Tensor::zeros((1, 6), DType::F64, &Device::Cpu).unwrap());
+            z.unwrap()
+                .sqr()
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .to_scalar::<f64>()
+                .unwrap()
+        };
+        let start = f0_sq(&m);
+        let vars: Vec<candle_core::Var> = {
+            let data = vm.data().lock().unwrap();
+            let mut names: Vec<_> = data
+                .keys()
+                .filter(|n| n.starts_with("ode."))
+                .cloned()
+                .collect();
+            names.sort();
+            names.iter().map(|n| data[n].clone()).collect()
+        };
+        use candle_nn::Optimizer;
+        let params = candle_nn::ParamsAdamW {
+            lr: 1e-2,
+            weight_decay: 0.0,
+            ..Default::default()
+        };
+        let mut opt = candle_nn::AdamW::new(vars, params).unwrap();
+        for _ in 0..300 {
+            opt.backward_step(&m.fix_center_loss().unwrap()).unwrap();
+        }
+        let end = f0_sq(&m);
+        assert!(end < 1e-3 * start, "‖F(0)‖² {start} → {end}");
+    }
+
+    #[test]
+    fn the_left_jacobian_maps_chart_steps_to_world_rotations() {
+        let w = Vector3::new(0.4, -0.7, 0.2);
+        let dw = Vector3::new(1e-6, 2e-6, -1e-6);
+        let r0 = nalgebra::Rotation3::from_scaled_axis(w);
+        let r1 = nalgebra::Rotation3::from_scaled_axis(w + dw);
+        let world = log_so3(&(r1 * r0.inverse()));
+        let predicted = so3_left_jacobian(&w) * dw;
+        assert!(
+            (world - predicted).norm() < 1e-11,
+            "{world:?} vs {predicted:?}"
+        );
+    }
+}
