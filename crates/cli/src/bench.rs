@@ -19,6 +19,57 @@ pub enum BenchCommand {
     Sim(SimArgs),
     /// Frames rendered per second (the frame of every step of a random rollout).
     Render(RenderArgs),
+    /// Physics steps per second of a reference scene, to compare with PyBullet's.
+    Physics(PhysicsArgs),
+}
+
+/// Flags of `actuate bench physics`.
+#[derive(Args)]
+pub struct PhysicsArgs {
+    /// Scene: box_on_plane (a 6 cm cube resting on a plane, 240 Hz).
+    #[arg(long, default_value = "box_on_plane")]
+    scene: String,
+    /// Physics steps to time.
+    #[arg(long, default_value_t = 200_000)]
+    steps: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn physics(args: PhysicsArgs) -> anyhow::Result<()> {
+    use actuate_tasks::insertion::reference::ReferenceScene;
+    use actuate_tasks::insertion::{ControlConfig, PhysicsConfig};
+    anyhow::ensure!(args.steps >= 1, "--steps: need at least 1");
+    let (physics, control) = (PhysicsConfig::default(), ControlConfig::default());
+    let mut scene = match args.scene.as_str() {
+        "box_on_plane" => ReferenceScene::box_on_plane(&physics, &control),
+        other => anyhow::bail!("--scene: unknown scene `{other}` (expected box_on_plane)"),
+    };
+    // Settle first: the timed steps are the resting contact's.
+    for _ in 0..240 {
+        scene.step();
+    }
+    let start = Instant::now();
+    for _ in 0..args.steps {
+        scene.step();
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let rate = args.steps as f64 / wall;
+    let v = json!({"scene": args.scene, "steps": args.steps, "wall_s": wall, "physics_steps_per_s": rate,
+                   "height_m": scene.height(), "hz": control.physics_hz, "machine": machine()});
+    if args.json {
+        println!("{v}");
+    } else {
+        println!(
+            "{} at {} Hz: {rate:.0} physics steps/s (box at {:.4} m)",
+            args.scene,
+            control.physics_hz,
+            scene.height()
+        );
+        println!("machine  {}", machine());
+    }
+    Ok(())
 }
 
 /// Flags of `actuate bench render`.
@@ -122,6 +173,7 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Sim(a) => sim(a),
         BenchCommand::Render(a) => render(a),
+        BenchCommand::Physics(a) => physics(a),
     }
 }
 

@@ -38,6 +38,12 @@ pub struct TrainArgs {
     /// One JSON line per progress point, and a final line with the checkpoint.
     #[arg(long)]
     json: bool,
+    /// Insertion environment (overrides the config's scenario).
+    #[arg(long, conflicts_with = "resume")]
+    env: Option<String>,
+    /// Insertion start region, T or G (overrides the config's scenario).
+    #[arg(long, conflicts_with = "resume")]
+    region: Option<String>,
 }
 
 /// Sets candle's CPU thread count for this process (candle reads `RAYON_NUM_THREADS` at each
@@ -78,7 +84,12 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
             }
             set_candle_threads(cfg.candle_threads);
             let dir = path.parent().unwrap_or(Path::new("."));
-            let (scenario, text) = scenario_of_config(&cfg, dir)?;
+            let (mut scenario, mut text) = scenario_of_config(&cfg, dir)?;
+            if args.env.is_some() || args.region.is_some() {
+                scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
+                // The manifest keeps the scenario trained on, overrides included.
+                text = scenario.to_toml()?;
+            }
             let stem = cfg.name.clone().unwrap_or_else(|| {
                 path.file_stem()
                     .map_or("run".into(), |s| s.to_string_lossy().into_owned())
@@ -159,6 +170,12 @@ pub struct EvalArgs {
     /// Include every episode in the JSON.
     #[arg(long)]
     per_episode: bool,
+    /// Insertion environment (overrides the scenario's).
+    #[arg(long)]
+    env: Option<String>,
+    /// Insertion start region, T or G (overrides the scenario's).
+    #[arg(long)]
+    region: Option<String>,
 }
 
 pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
@@ -166,10 +183,11 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let manifest = actuate_rl::checkpoint::load(&args.checkpoint)?.manifest;
     set_candle_threads(manifest.config.candle_threads);
     let mut policy = Policy::load(&args.checkpoint)?;
-    let scenario = match &args.scenario {
+    let mut scenario = match &args.scenario {
         Some(p) => load_scenario(&policy.manifest.task, Some(p))?,
         None => policy.scenario()?,
     };
+    scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
     let mut report = policy.evaluate(&scenario, args.episodes, args.seed)?;
     if !args.per_episode {
         report.per_episode.clear();

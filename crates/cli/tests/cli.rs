@@ -319,3 +319,69 @@ fn train_then_eval_then_refuse_a_foreign_env() {
     assert!(stderr.contains("ppo.learning_rate"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
+    let dir = std::env::temp_dir().join(format!("actuate-cli-ins-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "algorithm = \"ppo\"\ntotal_steps = 128\n[env]\ntask = \"insertion\"\nnum_envs = 2\n\
+         [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\npi_hidden = [16]\n\
+         [ppo.structure]\nkind = \"msvf\"\node_hidden = [16]\nscale_hidden = [8]\n\
+         euler_steps = 4\npretrain_steps = 10\n[eval]\nepisodes = 2\n",
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let (code, stdout, stderr) = actuate(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--env",
+        "lshape2d",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let last = json(stdout.lines().last().unwrap());
+    let ckpt = last["checkpoint"].as_str().unwrap().to_string();
+    let manifest =
+        std::fs::read_to_string(std::path::Path::new(&ckpt).join("manifest.json")).unwrap();
+    assert!(
+        manifest.contains("lshape2d") && manifest.contains("msvf"),
+        "{manifest}"
+    );
+    for region in ["T", "G"] {
+        let (code, stdout, stderr) = actuate(&[
+            "eval",
+            "--checkpoint",
+            &ckpt,
+            "--episodes",
+            "2",
+            "--region",
+            region,
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        let v = json(&stdout);
+        for k in ["success_rate", "steps_to_goal", "out_of_bounds"] {
+            assert!(
+                v["metrics"][k]["mean"].as_f64().is_some(),
+                "{k} missing: {v}"
+            );
+        }
+    }
+    // A structured policy on a task without a pose is refused by name.
+    std::fs::write(
+        &cfg,
+        "algorithm = \"ppo\"\ntotal_steps = 64\n[env]\ntask = \"pendulum\"\n[ppo.structure]\nkind = \"residual\"\n",
+    )
+    .unwrap();
+    let (code, _, stderr) = actuate(&["train", "--config", cfg.to_str().unwrap(), "--steps", "64"]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("ppo.structure"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

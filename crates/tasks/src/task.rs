@@ -85,6 +85,17 @@ impl Scenario {
         cfg.validate()
     }
 
+    /// The scenario as a TOML file that [`Scenario::from_toml`] reads back.
+    pub fn to_toml(&self) -> Result<String, TaskError> {
+        let text = match self {
+            Self::Singulation(c) => toml::to_string(c),
+            Self::Sorting(c) => toml::to_string(c),
+            Self::Insertion(c) => toml::to_string(c),
+            Self::Pendulum(c) => toml::to_string(c),
+        };
+        text.map_err(|e| TaskError::invalid("scenario", e.to_string()))
+    }
+
     /// A new env, reset with `seed`.
     pub fn build(&self, seed: u64) -> Result<Box<dyn Env>, TaskError> {
         Ok(match self {
@@ -101,5 +112,38 @@ fn unknown_task(name: &str) -> TaskError {
         field: "task".into(),
         value: name.into(),
         expected: TASKS.join(", "),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenarios_round_trip_through_toml_and_insertion_flags_apply() {
+        let mut s = Scenario::default_for("insertion").unwrap();
+        s.set_insertion(Some("lshape2d"), Some("G")).unwrap();
+        let back = Scenario::from_toml("insertion", &s.to_toml().unwrap()).unwrap();
+        assert_eq!(back, s);
+        for task in TASKS {
+            let s = Scenario::default_for(task).unwrap();
+            assert_eq!(
+                Scenario::from_toml(task, &s.to_toml().unwrap()).unwrap(),
+                s,
+                "{task}"
+            );
+        }
+        let mut p = Scenario::default_for("pendulum").unwrap();
+        assert_eq!(
+            p.set_insertion(None, Some("T")).unwrap_err().field(),
+            "region"
+        );
+        assert_eq!(
+            s.clone()
+                .set_insertion(Some("box9d"), None)
+                .unwrap_err()
+                .field(),
+            "env"
+        );
     }
 }

@@ -240,7 +240,10 @@ impl Default for PhysicsConfig {
 /// r(x) = −ω_p·c_POS(x) − ω_r·‖δr‖² − ω_q̇·‖q̇‖²,  c_POS = w·‖δp‖² + v·log(‖δp‖² + α),
 ///
 /// plus `goal_bonus` on reaching the goal and `out_of_bounds` on leaving the workspace.
-/// The paper gives the structure and "ω_r > ω_q̇ ≥ ω_p", no values: these are ours.
+/// The paper gives the structure and "ω_r > ω_q̇ ≥ ω_p", no values: these are ours, sized so
+/// that a whole episode of the largest step costs (≈ 0.56 at 15 cm from the goal) stays
+/// under the out-of-bounds penalty: otherwise flying out of the workspace at once is the
+/// best return an agent can get (PPO found that within 20k steps at ω_p = 1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
@@ -273,9 +276,9 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
-            omega_p: 1.0,
-            omega_r: 2.0,
-            omega_qdot: 1.0,
+            omega_p: 0.1,
+            omega_r: 0.2,
+            omega_qdot: 0.1,
             w: 10.0,
             v: 1.0,
             alpha: 1e-4,

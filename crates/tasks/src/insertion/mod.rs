@@ -43,6 +43,7 @@ pub mod env;
 pub mod geometry;
 pub mod planar;
 pub mod pose;
+pub mod reference;
 pub mod spatial;
 
 pub use config::{
