@@ -13,7 +13,13 @@ use candle_core::{Device, Tensor};
 fn msvf_ppo(env: &InsertionEnv) -> Ppo {
     let cfg = PpoConfig {
         pi_hidden: vec![64, 64],
-        structure: StructureConfig::Msvf(Default::default()),
+        n_steps: 128,
+        learning_rate: 1e-3,
+        structure: StructureConfig::Msvf(actuate_rl::msvf::MsvfConfig {
+            ode_hidden: vec![64, 64],
+            scale_hidden: vec![64, 64],
+            ..Default::default()
+        }),
         ..PpoConfig::default()
     };
     let encoder = StateEncoder::new(&StateConfig::Flat, env.spec()).unwrap();
@@ -47,59 +53,81 @@ fn commanded(obs: &Observation, a: &[f32], planar: bool) -> Observation {
     Observation::Vector(v)
 }
 
-#[test]
-fn the_goal_is_a_fixed_point_and_the_latent_norm_decreases_along_rollouts() {
-    for kind in [InsertionKind::Box2d, InsertionKind::Box3d] {
+/// The checks below on `ppo`'s current field.
+fn check_stability(kind: InsertionKind, ppo: &mut Ppo, when: &str) {
+    {
         let planar = kind.is_planar();
         let mut env = InsertionEnv::new(InsertionConfig::new(kind, Region::T), 0).unwrap();
         let top = env.geometry().top + env.geometry().peg_radius();
         let up = env.geometry().up();
-        let mut ppo = msvf_ppo(&env);
         // At the goal the policy asks for (almost) nothing.
         let mut goal = Vec::new();
         actuate_tasks::insertion::Pose::goal().observation(&mut goal);
         let a = ppo.act(&goal, true).unwrap();
         assert!(
             a.iter().all(|v| v.abs() < 2e-3),
-            "{kind:?}: action at the goal {a:?}"
+            "{kind:?} {when}: action at the goal {a:?}"
         );
         for seed in 0..5 {
             // The field itself, integrated without physics (x ← x + Δx): ‖z‖ falls at every
             // step and reaches the goal.
             let mut obs = env.reset(seed);
-            let mut last = latent_norm(&ppo, &obs, planar);
+            let mut last = latent_norm(ppo, &obs, planar);
             for t in 0..200 {
                 let a = ppo.act(obs.values(), true).unwrap();
                 obs = commanded(&obs, &a, planar);
-                let now = latent_norm(&ppo, &obs, planar);
+                let now = latent_norm(ppo, &obs, planar);
                 assert!(
                     now < last || now < 1e-4,
-                    "{kind:?} seed {seed} step {t}: ‖z‖ {last} → {now}"
+                    "{kind:?} {when} seed {seed} step {t}: ‖z‖ {last} → {now}"
                 );
                 last = now;
             }
             assert!(
                 last < 1e-3,
-                "{kind:?} seed {seed}: ‖z‖ = {last} after 200 steps"
+                "{kind:?} {when} seed {seed}: ‖z‖ = {last} after 200 steps"
             );
             // In the env, until the peg can touch the hole: the impedance controller lags
             // its target but never drives the peg away.
             let mut obs = env.reset(seed);
-            let mut last = latent_norm(&ppo, &obs, planar);
+            let mut last = latent_norm(ppo, &obs, planar);
             for t in 0..60 {
                 let a = ppo.act(obs.values(), true).unwrap();
                 let step = env.step(&a).unwrap();
                 if step.done() || env.pose().p[up] < top {
                     break;
                 }
-                let now = latent_norm(&ppo, &step.obs, planar);
+                let now = latent_norm(ppo, &step.obs, planar);
                 assert!(
                     now < last,
-                    "{kind:?} seed {seed} env step {t}: ‖z‖ {last} → {now}"
+                    "{kind:?} {when} seed {seed} env step {t}: ‖z‖ {last} → {now}"
                 );
                 last = now;
                 obs = step.obs;
             }
         }
+    }
+}
+
+#[test]
+fn the_goal_is_a_fixed_point_and_the_latent_norm_decreases_along_rollouts() {
+    for kind in [InsertionKind::Box2d, InsertionKind::Box3d] {
+        let env = InsertionEnv::new(InsertionConfig::new(kind, Region::T), 0).unwrap();
+        let mut ppo = msvf_ppo(&env);
+        check_stability(kind, &mut ppo, "after pre-training");
+        // A few PPO updates change θ and ψ; the structure keeps the guarantees.
+        let envs: Vec<Box<dyn Env>> = (0..1)
+            .map(|i| {
+                Box::new(InsertionEnv::new(InsertionConfig::new(kind, Region::T), i).unwrap())
+                    as Box<dyn Env>
+            })
+            .collect();
+        let mut vec = actuate_tasks::VecEnv::new(envs, 1).unwrap();
+        vec.reset(0);
+        let mut episodes = actuate_rl::rollout::EpisodeTracker::new(1);
+        for u in 0..3 {
+            ppo.update(&mut vec, &mut episodes, u as f64 / 3.0).unwrap();
+        }
+        check_stability(kind, &mut ppo, "after training");
     }
 }
