@@ -53,8 +53,65 @@ pub struct Scene<'a> {
     pub parcels: &'a [Parcel],
     /// Goal lines.
     pub goal_lines: &'a [GoalLine],
+    /// Filled convex polygons (projections of 3D parts), drawn over the surfaces in order.
+    pub polygons: &'a [Polygon],
     /// Speed drawn at full brightness, m/s.
     pub speed_scale_mps: f32,
+}
+
+/// A filled convex polygon in world coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    /// Corners in order (either winding), metres.
+    pub points: Vec<(f32, f32)>,
+    /// Fill colour.
+    pub colour: [u8; 3],
+}
+
+impl Polygon {
+    /// The convex hull of `points` (Andrew's monotone chain), filled with `colour`.
+    pub fn hull(mut points: Vec<(f32, f32)>, colour: [u8; 3]) -> Self {
+        points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        points.dedup();
+        if points.len() < 3 {
+            return Self { points, colour };
+        }
+        let cross = |o: (f32, f32), a: (f32, f32), b: (f32, f32)| {
+            (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+        };
+        let mut hull: Vec<(f32, f32)> = Vec::with_capacity(2 * points.len());
+        for pass in 0..2 {
+            let start = hull.len();
+            let iter: Box<dyn Iterator<Item = &(f32, f32)>> = if pass == 0 {
+                Box::new(points.iter())
+            } else {
+                Box::new(points.iter().rev())
+            };
+            for &p in iter {
+                while hull.len() >= start + 2
+                    && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+                {
+                    hull.pop();
+                }
+                hull.push(p);
+            }
+            hull.pop();
+        }
+        Self {
+            points: hull,
+            colour,
+        }
+    }
+
+    /// Whether (x, y) lies inside (counter-clockwise hull; edges included).
+    fn contains(&self, x: f32, y: f32) -> bool {
+        let n = self.points.len();
+        n >= 3
+            && (0..n).all(|i| {
+                let (a, b) = (self.points[i], self.points[(i + 1) % n]);
+                (b.0 - a.0) * (y - a.1) - (b.1 - a.1) * (x - a.0) >= 0.0
+            })
+    }
 }
 
 /// How a frame looks.
@@ -239,6 +296,9 @@ impl Renderer {
                 );
             }
         }
+        for poly in scene.polygons {
+            fill_polygon(img, &view, poly);
+        }
         for g in scene.goal_lines {
             let (a, b) = (view.to_px(g.from.0, g.from.1), view.to_px(g.to.0, g.to.1));
             draw_line(img, a, b, [220, 40, 40]);
@@ -326,6 +386,30 @@ impl Renderer {
     }
 }
 
+/// Fills `poly` (a counter-clockwise convex hull) pixel by pixel over its bounding box.
+fn fill_polygon(img: &mut RgbImage, view: &View, poly: &Polygon) {
+    if poly.points.len() < 3 {
+        return;
+    }
+    let px: Vec<(f32, f32)> = poly.points.iter().map(|&(x, y)| view.to_px(x, y)).collect();
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let fold = |f: fn(f32, f32) -> f32, i: usize, init: f32| {
+        px.iter()
+            .map(|p| if i == 0 { p.0 } else { p.1 })
+            .fold(init, f)
+    };
+    let (x0, x1) = (fold(f32::min, 0, f32::MAX), fold(f32::max, 0, f32::MIN));
+    let (y0, y1) = (fold(f32::min, 1, f32::MAX), fold(f32::max, 1, f32::MIN));
+    for iy in (y0.floor() as i64).max(0)..=(y1.ceil() as i64).min(h - 1) {
+        for ix in (x0.floor() as i64).max(0)..=(x1.ceil() as i64).min(w - 1) {
+            let (wx, wy) = view.to_world(ix as f32 + 0.5, iy as f32 + 0.5);
+            if poly.contains(wx, wy) {
+                img.put_pixel(ix as u32, iy as u32, Rgb(poly.colour));
+            }
+        }
+    }
+}
+
 fn fill_rect(img: &mut RgbImage, x0: f32, y0: f32, x1: f32, y1: f32, colour: [u8; 3]) {
     let (w, h) = (img.width() as i64, img.height() as i64);
     let (ix0, iy0) = ((x0.round() as i64).max(0), (y0.round() as i64).max(0));
@@ -402,6 +486,7 @@ mod tests {
             surfaces: &surfaces,
             parcels: std::slice::from_ref(&parcel),
             goal_lines: &[],
+            polygons: &[],
             speed_scale_mps: 0.3,
         };
         let r = Renderer::new(200, 100);

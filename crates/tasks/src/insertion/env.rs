@@ -13,7 +13,7 @@ use super::spatial::SpatialWorld;
 use crate::conveyor::{Parcel, ParcelDraw, ParcelKind};
 use crate::env::{BoxSpace, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step};
 use crate::error::TaskError;
-use crate::render::{Scene, Surface};
+use crate::render::{Polygon, Scene, Surface};
 
 /// What an insertion env needs from its physics: the peg's pose, one controlled substep.
 pub trait Physics: Send {
@@ -95,6 +95,7 @@ pub struct InsertionEnv {
     /// Render scratch: hole blocks and peg parts of the current frame.
     surfaces: Vec<Surface>,
     parts: Vec<Parcel>,
+    polygons: Vec<Polygon>,
 }
 
 impl InsertionEnv {
@@ -131,6 +132,7 @@ impl InsertionEnv {
             max_penetration: 0.0,
             surfaces: Vec::new(),
             parts: Vec::new(),
+            polygons: Vec::new(),
             cfg,
         };
         env.reset(seed);
@@ -411,23 +413,44 @@ impl Env for InsertionEnv {
         &[]
     }
 
-    /// The x–y plane (2D tasks): hole blocks as surfaces, peg parts as rotated boxes.
+    /// 2D tasks: the x–y plane, hole blocks as surfaces, peg parts as rotated boxes. 3D tasks:
+    /// an orthographic front view (x right, z up; looking along +y), the hole as its section
+    /// at y = 0 and each peg part as the convex hull of its projected corners, drawn over
+    /// the hole so the peg stays visible inside it.
     fn scene(&mut self) -> Scene<'_> {
         self.surfaces.clear();
-        self.surfaces.extend(self.geometry.hole.iter().map(|b| {
-            Surface::belt(
-                (
-                    b.min.x as f32,
-                    b.min.y as f32,
-                    b.max.x as f32,
-                    b.max.y as f32,
-                ),
-                0.0,
-                0.0,
-                false,
-            )
-        }));
         self.parts.clear();
+        self.polygons.clear();
+        if self.geometry.planar {
+            self.planar_scene();
+        } else {
+            self.front_view();
+        }
+        let s = &self.cfg.start;
+        let w = s.bounds_half_width_m.min(0.25) as f32;
+        let top = (s.low_m + s.height_m + s.g_shift_m + 0.05) as f32;
+        Scene {
+            bounds: (-w, -0.1, w, top),
+            surfaces: &self.surfaces,
+            parcels: &self.parts,
+            goal_lines: &[],
+            polygons: &self.polygons,
+            speed_scale_mps: 1.0,
+        }
+    }
+}
+
+impl InsertionEnv {
+    fn planar_scene(&mut self) {
+        self.surfaces.extend(self.geometry.hole.iter().map(|b| {
+            let r = (
+                b.min.x as f32,
+                b.min.y as f32,
+                b.max.x as f32,
+                b.max.y as f32,
+            );
+            Surface::belt(r, 0.0, 0.0, false)
+        }));
         let theta = self.pose.theta();
         for (i, b) in self.geometry.peg.iter().enumerate() {
             let c = self.pose.r * b.centre() + self.pose.p;
@@ -439,24 +462,47 @@ impl Env for InsertionEnv {
                 friction: self.cfg.physics.friction as f32,
                 kind: ParcelKind::Box,
             };
-            let mut part = Parcel::at_rest(
-                i as u64,
-                &draw,
-                (d.x as f32, d.y as f32),
-                (c.x as f32, c.y as f32),
-            );
+            let size = (d.x as f32, d.y as f32);
+            let mut part = Parcel::at_rest(i as u64, &draw, size, (c.x as f32, c.y as f32));
             part.angle_rad = theta as f32;
             self.parts.push(part);
         }
-        let s = &self.cfg.start;
-        let w = s.bounds_half_width_m.min(0.25) as f32;
-        let top = (s.low_m + s.height_m + s.g_shift_m + 0.05) as f32;
-        Scene {
-            bounds: (-w, -0.1, w, top),
-            surfaces: &self.surfaces,
-            parcels: &self.parts,
-            goal_lines: &[],
-            speed_scale_mps: 1.0,
+    }
+
+    fn front_view(&mut self) {
+        const HOLE: [u8; 3] = [70, 72, 80];
+        const PEG: [u8; 3] = [205, 160, 105];
+        // The hole as its section through the goal (y = 0), so the opening shows.
+        for b in self
+            .geometry
+            .hole
+            .iter()
+            .filter(|b| b.min.y <= 0.0 && 0.0 <= b.max.y)
+        {
+            let (x0, z0, x1, z1) = (
+                b.min.x as f32,
+                b.min.z as f32,
+                b.max.x as f32,
+                b.max.z as f32,
+            );
+            self.polygons.push(Polygon {
+                points: vec![(x0, z0), (x1, z0), (x1, z1), (x0, z1)],
+                colour: HOLE,
+            });
+        }
+        for b in &self.geometry.peg {
+            let corners: Vec<(f32, f32)> = (0..8)
+                .map(|k| {
+                    let c = Vector3::new(
+                        if k & 1 == 0 { b.min.x } else { b.max.x },
+                        if k & 2 == 0 { b.min.y } else { b.max.y },
+                        if k & 4 == 0 { b.min.z } else { b.max.z },
+                    );
+                    let w = self.pose.r * c + self.pose.p;
+                    (w.x as f32, w.z as f32)
+                })
+                .collect();
+            self.polygons.push(Polygon::hull(corners, PEG));
         }
     }
 }
@@ -563,6 +609,30 @@ mod tests {
         assert!(s.reward < -99.0);
         assert_eq!(e.outcome(), Outcome::OutOfBounds);
         assert!(matches!(e.step(&[0.0; 3]), Err(TaskError::NeedsReset)));
+    }
+
+    #[test]
+    fn frames_show_the_peg_where_it_is() {
+        use crate::render::Renderer;
+        for kind in [InsertionKind::Box2d, InsertionKind::Lshape2d, InsertionKind::Box3d] {
+            let mut e = env(kind);
+            let r = Renderer::new(200, 160);
+            let peg_pixels = |img: &image::RgbImage| {
+                let bg = img.get_pixel(0, 0).0;
+                let hole = img.get_pixel(100, 150).0;
+                img.pixels().filter(|p| p.0 != bg && p.0 != hole).count()
+            };
+            let before = r.render(&e.scene());
+            assert!(peg_pixels(&before) > 10, "{kind:?}: no peg drawn");
+            let dim = e.spec().action.dim();
+            let mut act = vec![0.0f32; dim];
+            act[0] = 0.05;
+            for _ in 0..5 {
+                e.step(&act).unwrap();
+            }
+            let after = r.render(&e.scene());
+            assert_ne!(before, after, "{kind:?}: the frame did not follow the peg");
+        }
     }
 
     #[test]

@@ -222,6 +222,7 @@ impl Env for PendulumEnv {
             surfaces: &[],
             parcels: &[],
             goal_lines: &[],
+            polygons: &[],
             speed_scale_mps: 1.0,
         }
     }

@@ -467,6 +467,7 @@ impl Env for SingulationEnv {
             surfaces: &self.surfaces,
             parcels: &self.parcels,
             goal_lines: &self.goal,
+            polygons: &[],
             speed_scale_mps: self.cfg.array.u_max_mps,
         }
     }

@@ -572,6 +572,7 @@ impl Env for SortingEnv {
             surfaces: &self.surfaces,
             parcels: &self.parcels,
             goal_lines: &self.goal,
+            polygons: &[],
             speed_scale_mps: self.cfg.module.speed_max_mps,
         }
     }
