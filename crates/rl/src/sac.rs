@@ -29,6 +29,7 @@ use crate::nets::{Activation, Mlp, MlpConfig};
 use crate::optim::Adam;
 use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::{Features, StateEncoder};
+use crate::structure::{InsertionLayout, StructureConfig};
 
 /// log σ bounds of the actor (SB3's `LOG_STD_MIN`, `LOG_STD_MAX`).
 const LOG_STD_MIN: f64 = -20.0;
@@ -67,6 +68,12 @@ pub struct SacConfig {
     pub hidden: Vec<usize>,
     /// Hidden nonlinearity (ReLU).
     pub activation: Activation,
+    /// The policy's structure (seed 002): `mlp` (the default) or `residual`, where the env
+    /// gets clip(π_BASE(s) + λ·a) with a the squashed sample scaled to the box (the replay
+    /// buffer and critics keep a: π_BASE is part of the residual agent's environment).
+    /// `msvf` is PPO's only (seed 002 §5 evaluates with PPO; a tanh-squashed MSVF mean is
+    /// not defined here).
+    pub structure: StructureConfig,
 }
 
 impl Default for SacConfig {
@@ -86,6 +93,7 @@ impl Default for SacConfig {
             target_entropy: None,
             hidden: vec![256, 256],
             activation: Activation::Relu,
+            structure: StructureConfig::Mlp,
         }
     }
 }
@@ -130,6 +138,13 @@ impl SacConfig {
             return Err(RlError::config(
                 k("hidden"),
                 "need at least one layer, none of width 0",
+            ));
+        }
+        self.structure.validate("sac.structure")?;
+        if let StructureConfig::Msvf(_) = self.structure {
+            return Err(RlError::config(
+                "sac.structure.kind",
+                "msvf is available with PPO only (algorithm = \"ppo\"); SAC takes mlp or residual",
             ));
         }
         if let Some(h) = self.target_entropy
@@ -388,6 +403,8 @@ pub struct Sac {
     low: Vec<f32>,
     high: Vec<f32>,
     act_dim: usize,
+    /// λ and π_BASE of the residual structure.
+    residual: Option<(f64, InsertionLayout)>,
     rng: ChaCha8Rng,
     obs: Vec<f32>,
     env_steps: u64,
@@ -399,6 +416,12 @@ impl Sac {
     /// A fresh learner for envs of `spec`, initialised from `seed`.
     pub fn new(cfg: SacConfig, spec: &EnvSpec, encoder: StateEncoder, seed: u64) -> Result<Self> {
         cfg.validate()?;
+        let residual = match cfg.structure {
+            StructureConfig::Residual { lambda } => {
+                Some((lambda, InsertionLayout::of(spec, "sac.structure")?))
+            }
+            _ => None,
+        };
         let dev = Device::Cpu;
         let act_dim = spec.action.dim();
         let varmap = VarMap::new();
@@ -466,6 +489,7 @@ impl Sac {
             low: spec.action.low.clone(),
             high: spec.action.high.clone(),
             act_dim,
+            residual,
             rng,
             obs: Vec::new(),
             env_steps: 0,
@@ -490,7 +514,27 @@ impl Sac {
     /// a sample.
     pub fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
         let squashed = self.act_squashed(rows, deterministic)?;
-        Ok(self.scale(&squashed))
+        Ok(self.to_env(rows, &squashed))
+    }
+
+    /// Squashed actions → env actions: scaled to the box; with the residual structure
+    /// clip(π_BASE(s) + λ·a), a scaled about the box's centre.
+    fn to_env(&self, rows: &[f32], squashed: &[f32]) -> Vec<f32> {
+        let Some((lambda, layout)) = &self.residual else {
+            return self.scale(squashed);
+        };
+        let base = layout.base_actions(rows);
+        squashed
+            .iter()
+            .zip(&base)
+            .enumerate()
+            .map(|(i, (&a, &b))| {
+                let d = i % self.act_dim;
+                let (lo, hi) = (self.low[d], self.high[d]);
+                let centred = 0.5 * (a + 1.0) * (hi - lo) + lo - 0.5 * (lo + hi);
+                (b + *lambda as f32 * centred).clamp(lo, hi)
+            })
+            .collect()
     }
 
     fn act_squashed(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
@@ -542,7 +586,7 @@ impl Sac {
             self.obs = rows;
             a
         };
-        envs.step(&self.scale(&squashed))?;
+        envs.step(&self.to_env(&self.obs, &squashed))?;
         self.env_steps += n as u64;
         let next = self.observer.observe_all(envs, &mut self.rng, false)?;
         let d = self.observer.dim();

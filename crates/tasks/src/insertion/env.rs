@@ -614,7 +614,11 @@ mod tests {
     #[test]
     fn frames_show_the_peg_where_it_is() {
         use crate::render::Renderer;
-        for kind in [InsertionKind::Box2d, InsertionKind::Lshape2d, InsertionKind::Box3d] {
+        for kind in [
+            InsertionKind::Box2d,
+            InsertionKind::Lshape2d,
+            InsertionKind::Box3d,
+        ] {
             let mut e = env(kind);
             let r = Renderer::new(200, 160);
             let peg_pixels = |img: &image::RgbImage| {

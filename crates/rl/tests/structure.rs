@@ -1,0 +1,109 @@
+//! The residual structure is π_BASE plus a learned correction, for PPO and SAC alike; MSVF is
+//! refused where it is not defined.
+
+use actuate_rl::ppo::{Ppo, PpoConfig};
+use actuate_rl::sac::{Sac, SacConfig};
+use actuate_rl::state::{StateConfig, StateEncoder};
+use actuate_rl::structure::StructureConfig;
+use actuate_tasks::Env;
+use actuate_tasks::insertion::pose::linear_attractor;
+use actuate_tasks::insertion::{
+    ControlConfig, InsertionConfig, InsertionEnv, InsertionKind, Pose, Region,
+};
+
+fn env(kind: InsertionKind) -> InsertionEnv {
+    InsertionEnv::new(InsertionConfig::new(kind, Region::T), 0).unwrap()
+}
+
+fn base(obs: &[f32], planar: bool) -> Vec<f32> {
+    let mut a = vec![0.0; if planar { 3 } else { 6 }];
+    linear_attractor(
+        &Pose::from_observation(obs),
+        planar,
+        &ControlConfig::default(),
+        &mut a,
+    );
+    a
+}
+
+#[test]
+fn residual_with_lambda_zero_is_the_linear_attractor_for_ppo_and_sac() {
+    for kind in [InsertionKind::Box2d, InsertionKind::Box3d] {
+        let mut e = env(kind);
+        let spec = e.spec().clone();
+        let encoder = || StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+        let structure = StructureConfig::Residual { lambda: 0.0 };
+        let mut ppo = Ppo::new(
+            PpoConfig {
+                structure: structure.clone(),
+                ..PpoConfig::default()
+            },
+            &spec,
+            encoder(),
+            1,
+            0,
+        )
+        .unwrap();
+        let mut sac = Sac::new(
+            SacConfig {
+                structure,
+                ..SacConfig::default()
+            },
+            &spec,
+            encoder(),
+            0,
+        )
+        .unwrap();
+        for seed in 0..5 {
+            let obs = e.reset(seed);
+            let want = base(obs.values(), kind.is_planar());
+            let a = ppo.act(obs.values(), true).unwrap();
+            let b = sac.act(obs.values(), true).unwrap();
+            for i in 0..want.len() {
+                assert!(
+                    (a[i] - want[i]).abs() < 1e-6,
+                    "{kind:?} PPO {a:?} vs {want:?}"
+                );
+                assert!(
+                    (b[i] - want[i]).abs() < 1e-6,
+                    "{kind:?} SAC {b:?} vs {want:?}"
+                );
+            }
+        }
+        // With λ = 1 the correction shows: a stochastic SAC action differs from π_BASE.
+        let mut sac = Sac::new(
+            SacConfig {
+                structure: StructureConfig::Residual { lambda: 1.0 },
+                ..SacConfig::default()
+            },
+            &spec,
+            encoder(),
+            0,
+        )
+        .unwrap();
+        let obs = e.reset(9);
+        assert_ne!(
+            sac.act(obs.values(), false).unwrap(),
+            base(obs.values(), kind.is_planar())
+        );
+    }
+}
+
+#[test]
+fn msvf_is_refused_for_sac_by_name() {
+    let e = env(InsertionKind::Box2d);
+    let spec = e.spec().clone();
+    let cfg = SacConfig {
+        structure: StructureConfig::Msvf(Default::default()),
+        ..SacConfig::default()
+    };
+    let err = Sac::new(
+        cfg,
+        &spec,
+        StateEncoder::new(&StateConfig::Flat, &spec).unwrap(),
+        0,
+    )
+    .err()
+    .expect("refused");
+    assert!(err.to_string().contains("sac.structure.kind"), "{err}");
+}
