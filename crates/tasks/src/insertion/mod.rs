@@ -41,6 +41,7 @@ macro_rules! insertion_world {
 pub mod config;
 pub mod env;
 pub mod geometry;
+pub mod panda;
 pub mod planar;
 pub mod pose;
 pub mod reference;
