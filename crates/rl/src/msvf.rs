@@ -325,6 +325,11 @@ impl Msvf {
         self.dim
     }
 
+    /// The dtype of its variables (f32 in training, f64 in the gradient checks).
+    pub fn dtype(&self) -> DType {
+        self.ode.out.b.dtype()
+    }
+
     /// softplus⁻¹ of the initial scale: the bias `scale.out.bias` starts at.
     pub fn initial_scale_bias(&self) -> f64 {
         // softplus⁻¹(y) = log(eʸ − 1)
@@ -391,7 +396,7 @@ impl Msvf {
     /// L_FCL = w·‖F_θ(0)‖² + v·log(‖F_θ(0)‖² + α) (§4.4.1), a scalar.
     pub fn fix_center_loss(&self) -> Result<Tensor> {
         let dev = self.ode.out.b.device();
-        let dtype = self.ode.out.b.dtype();
+        let dtype = self.dtype();
         let zero = Tensor::zeros((1, self.dim), dtype, dev)?;
         let zh = self.flow(&zero)?;
         let sq = zh.sqr()?.sum_all()?;
@@ -426,24 +431,18 @@ pub fn so3_left_jacobian(w: &Vector3<f64>) -> Matrix3<f64> {
         + (theta - theta.sin()) / (t2 * theta) * k * k
 }
 
-/// The chart-to-action matrices `[B, d, d]` of a batch of observations: identity in the
-/// plane; blockdiag(I₃, J_l(ω)) in space (module docs).
-pub fn chart_to_action(
-    obs_rows: &[f32],
-    obs_dim: usize,
-    planar: bool,
-    dtype: DType,
-) -> Result<Tensor> {
-    let n = obs_rows.len() / obs_dim;
-    let d = if planar { 3 } else { 6 };
+/// The chart-to-action matrices `[B, d, d]` of a batch of tangent vectors (`[B, d]` rows
+/// from [`tangent_of_observation`]): identity in the plane (d = 3); blockdiag(I₃, J_l(ω)) in
+/// space (d = 6; module docs).
+pub fn chart_to_action(tangents: &[f64], d: usize, dtype: DType) -> Result<Tensor> {
+    let n = tangents.len() / d;
     let mut m = vec![0.0f64; n * d * d];
-    for (i, row) in obs_rows.chunks_exact(obs_dim).enumerate() {
+    for (i, x) in tangents.chunks_exact(d).enumerate() {
         let base = i * d * d;
         for j in 0..d {
             m[base + j * d + j] = 1.0;
         }
-        if !planar {
-            let x = tangent_of_observation(row, false);
+        if d == 6 {
             let jl = so3_left_jacobian(&Vector3::new(x[3], x[4], x[5]));
             for r in 0..3 {
                 for c in 0..3 {

@@ -105,9 +105,14 @@ impl InsertionLayout {
         })
     }
 
+    /// Actions (and tangent dimensions): 3 in the plane, 6 in space.
+    pub fn dim(&self) -> usize {
+        if self.planar { 3 } else { 6 }
+    }
+
     /// π_BASE for every row of `obs` (`[n, 12]` host rows): `[n, act_dim]`.
     pub fn base_actions(&self, rows: &[f32]) -> Vec<f32> {
-        let dim = if self.planar { 3 } else { 6 };
+        let dim = self.dim();
         let mut out = vec![0.0f32; rows.len() / 12 * dim];
         for (row, o) in rows.chunks_exact(12).zip(out.chunks_exact_mut(dim)) {
             let pose = Pose::from_observation(row);
@@ -157,9 +162,8 @@ impl Actor {
             },
             StructureConfig::Msvf(c) => {
                 let layout = InsertionLayout::of(spec, key)?;
-                let dim = if layout.planar { 3 } else { 6 };
                 Self::Msvf {
-                    msvf: Msvf::new(c, dim, vb.pp("msvf"))?,
+                    msvf: Msvf::new(c, layout.dim(), vb.pp("msvf"))?,
                     layout,
                 }
             }
@@ -178,21 +182,22 @@ impl Actor {
             } => {
                 let rows = obs.flatten_all()?.to_vec1::<f32>()?;
                 let base = layout.base_actions(&rows);
-                let base = Tensor::from_vec(base, (obs.dim(0)?, mlp_out(layout)), &Device::Cpu)?;
+                let base = Tensor::from_vec(base, (obs.dim(0)?, layout.dim()), &Device::Cpu)?;
                 base + (mlp.forward(f)? * *lambda)?
             }
             Self::Msvf { msvf, layout } => {
                 let rows = obs.flatten_all()?.to_vec1::<f32>()?;
                 let n = obs.dim(0)?;
-                let tangent: Vec<f32> = rows
+                // One log map per row, for the MSVF's input and for its chart-to-action map.
+                let tangent: Vec<f64> = rows
                     .chunks_exact(12)
                     .flat_map(|r| tangent_of_observation(r, layout.planar))
-                    .map(|v| v as f32)
                     .collect();
                 let d = msvf.dim();
-                let x = Tensor::from_vec(tangent, (n, d), &Device::Cpu)?;
+                let x = Tensor::from_vec(tangent.clone(), (n, d), &Device::Cpu)?
+                    .to_dtype(msvf.dtype())?;
                 let out = msvf.forward(&x)?;
-                let chart = chart_to_action(&rows, 12, layout.planar, out.delta.dtype())?;
+                let chart = chart_to_action(&tangent, d, out.delta.dtype())?;
                 chart.matmul(&out.delta.unsqueeze(2)?)?.squeeze(2)
             }
         }
@@ -215,8 +220,4 @@ impl Actor {
             _ => None,
         }
     }
-}
-
-fn mlp_out(layout: &InsertionLayout) -> usize {
-    if layout.planar { 3 } else { 6 }
 }

@@ -17,14 +17,15 @@
 //! error until they land.
 
 /// A rapier world (2D or 3D: the crates' types share their names) with gravity off and the
-/// solver settings of `cfg.physics` at the controller rate; both backends start from it.
+/// solver settings of a [`PhysicsConfig`] at `hz`; both backends and the reference scenes
+/// start from it.
 macro_rules! insertion_world {
-    ($cfg:expr) => {{
-        let p = &$cfg.physics;
+    ($physics:expr, $hz:expr) => {{
+        let p: &$crate::insertion::PhysicsConfig = $physics;
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::ZERO;
         let ip = &mut world.integration_parameters;
-        ip.dt = (1.0 / $cfg.control.physics_hz) as f32;
+        ip.dt = (1.0 / $hz) as f32;
         ip.num_solver_iterations = p.solver_iterations;
         ip.length_unit = p.length_unit_m as f32;
         ip.normalized_prediction_distance = (p.prediction_distance_m / p.length_unit_m) as f32;

@@ -42,7 +42,7 @@ impl PlanarWorld {
     /// A world for `geometry` with the settings of `cfg`.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
         let p = &cfg.physics;
-        let mut world = insertion_world!(cfg);
+        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz);
 
         let hole = world.insert_body(RigidBodyBuilder::fixed());
         for b in &geometry.hole {

@@ -19,8 +19,7 @@ pub struct ReferenceScene {
 impl ReferenceScene {
     /// The 6 cm cube resting on a ground plane, at the controller rate of `control`.
     pub fn box_on_plane(physics: &PhysicsConfig, control: &ControlConfig) -> Self {
-        let cfg = ReferenceConfig { physics, control };
-        let mut world = insertion_world!(cfg);
+        let mut world = insertion_world!(physics, control.physics_hz);
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.insert(
             RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.5)),
@@ -48,12 +47,6 @@ impl ReferenceScene {
     pub fn height(&self) -> f64 {
         self.world.bodies[self.body].translation().z as f64
     }
-}
-
-/// The two config parts `insertion_world!` reads.
-struct ReferenceConfig<'a> {
-    physics: &'a PhysicsConfig,
-    control: &'a ControlConfig,
 }
 
 #[cfg(test)]

@@ -50,7 +50,7 @@ impl SpatialWorld {
     /// A world for `geometry` with the settings of `cfg`.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
         let p = &cfg.physics;
-        let mut world = insertion_world!(cfg);
+        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz);
 
         // The hole collides as one mesh (see `geometry::surface_around`).
         let hole = world.insert_body(RigidBodyBuilder::fixed());
