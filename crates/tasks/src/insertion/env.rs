@@ -154,13 +154,22 @@ impl InsertionEnv {
         self.pose
     }
 
-    /// Puts the peg at `pose`, at rest, in the running episode (custom starts, tests).
-    pub fn place(&mut self, pose: &Pose) {
+    /// Puts the peg at `pose`, at rest, in the running episode (custom starts, tests); a
+    /// non-finite pose is refused and changes nothing.
+    pub fn place(&mut self, pose: &Pose) -> Result<(), TaskError> {
+        if !(pose.p.iter().all(|v| v.is_finite()) && pose.r.matrix().iter().all(|v| v.is_finite()))
+        {
+            return Err(TaskError::invalid(
+                "pose",
+                "position and rotation must be finite",
+            ));
+        }
         self.physics.place(pose);
         self.pose = self.physics.pose();
         if let Observation::Vector(buf) = &mut self.obs {
             self.pose.observation(buf);
         }
+        Ok(())
     }
 
     /// How the episode ended so far.
@@ -590,6 +599,8 @@ mod tests {
         ));
         let err = e.step(&[0.0, f32::NAN, 0.0]).unwrap_err();
         assert_eq!(err.field(), "action[1]");
+        let nan = Pose::planar(f64::NAN, 0.0, 0.0);
+        assert_eq!(e.place(&nan).unwrap_err().field(), "pose");
         assert_eq!(e.pose(), before);
     }
 
