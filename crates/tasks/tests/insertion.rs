@@ -9,10 +9,12 @@ use actuate_tasks::insertion::{
 use actuate_tasks::vec_env::episode_seed;
 use actuate_tasks::{Env, Scenario, Step};
 
-const SIMULATED: [InsertionKind; 3] = [
+const SIMULATED: [InsertionKind; 5] = [
     InsertionKind::Box2d,
     InsertionKind::Lshape2d,
     InsertionKind::Box3d,
+    InsertionKind::PandaStick,
+    InsertionKind::PandaLshape,
 ];
 
 fn rollout(
@@ -99,6 +101,20 @@ fn downward_random_actions_never_push_the_peg_into_the_walls_2d() {
     for kind in [InsertionKind::Box2d, InsertionKind::Lshape2d] {
         let d = deepest_penetration(kind, 100, true);
         assert!(d <= 5e-4, "{kind:?}: penetration {:.3} mm", d * 1e3);
+    }
+}
+
+#[test]
+fn random_actions_never_push_the_held_peg_into_the_walls() {
+    for kind in [InsertionKind::PandaStick, InsertionKind::PandaLshape] {
+        for down in [false, true] {
+            let d = deepest_penetration(kind, 30, down);
+            assert!(
+                d <= 5e-4,
+                "{kind:?} (down: {down}): penetration {:.3} mm",
+                d * 1e3
+            );
+        }
     }
 }
 

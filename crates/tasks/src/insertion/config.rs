@@ -126,6 +126,9 @@ pub struct InsertionConfig {
     /// Start regions.
     #[serde(default)]
     pub start: StartConfig,
+    /// The Franka Panda (PandaStick, PandaLShape; ignored by the other envs).
+    #[serde(default)]
+    pub arm: ArmConfig,
 }
 
 fn default_region() -> Region {
@@ -188,7 +191,8 @@ pub struct PhysicsConfig {
     /// Peg mass, kg (ours: 0.1 kg, a 3D-printed part).
     pub peg_mass_kg: f64,
     /// Natural frequency of the contact constraint, Hz: higher is stiffer (§4.1: "modeled
-    /// as stiff"; ours: 1,000, rapier's default for contacts with fixed bodies is 60).
+    /// as stiff"; ours: 3,000 — at 1,000 the arm pressing PandaLShape's peg into the rim
+    /// sank it 1.3 mm; rapier's default for contacts with fixed bodies is 60).
     pub contact_natural_frequency: f64,
     /// Damping ratio of the contact constraint (rapier's default: 10).
     pub contact_damping_ratio: f64,
@@ -216,6 +220,21 @@ pub struct PhysicsConfig {
     /// distance that large makes every wall within 1 cm a contact and the peg sticks in
     /// the 1 mm clearance: the scripted insertion then fails.)
     pub soft_ccd_m: f64,
+    /// How the 3D hole collides (ours: `hulls`; see [`HoleCollision`]).
+    pub hole_collision: HoleCollision,
+}
+
+/// The 3D hole's collision shape. Both are the solid of `geometry::solid_around`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HoleCollision {
+    /// One convex polyhedron per block (default): a peg pressed tilted onto the opening's
+    /// rim stays within 0.5 mm of the surface (`tests/insertion.rs`; 0.3 mm over 30
+    /// pushed-down episodes on Box3D and PandaStick).
+    Hulls,
+    /// One watertight triangle mesh of the solid's surface (`FIX_INTERNAL_EDGES`): no seams
+    /// between blocks, but a box pressed tilted onto the rim sinks 2.5–4 mm into it.
+    Mesh,
 }
 
 impl Default for PhysicsConfig {
@@ -223,7 +242,7 @@ impl Default for PhysicsConfig {
         Self {
             friction: 0.4,
             peg_mass_kg: 0.1,
-            contact_natural_frequency: 1000.0,
+            contact_natural_frequency: 3000.0,
             contact_damping_ratio: 10.0,
             solver_iterations: 2,
             length_unit_m: 0.01,
@@ -231,6 +250,7 @@ impl Default for PhysicsConfig {
             max_travel_per_step_m: 0.0005,
             max_internal_steps: 16,
             soft_ccd_m: 0.01,
+            hole_collision: HoleCollision::Hulls,
         }
     }
 }
@@ -287,6 +307,27 @@ impl Default for RewardConfig {
             out_of_bounds: -100.0,
             success_position_m: 0.002,
             success_rotation_rad: 0.05,
+        }
+    }
+}
+
+/// The Franka Panda under operational-space control (seed 002 §3.1.1: τ = Jᵀ·u with
+/// u = M_x·ẍ, gravity off, no null-space task).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmConfig {
+    /// Clip the joint torques to Franka's limits τ_max (ours: on; the paper does not say).
+    pub limit_torques: bool,
+    /// Joint damping applied in the null space of the task, N·m·s/rad (§5.4: "the OSC was
+    /// kept as simple as possible without any null space task": 0).
+    pub null_space_damping: f64,
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        Self {
+            limit_torques: true,
+            null_space_damping: 0.0,
         }
     }
 }
@@ -348,6 +389,7 @@ impl InsertionConfig {
             physics: PhysicsConfig::default(),
             reward: RewardConfig::default(),
             start: StartConfig::default(),
+            arm: ArmConfig::default(),
         }
     }
 
@@ -461,6 +503,8 @@ impl InsertionConfig {
             1e-5,
             1.0,
         )?;
+        let a = &self.arm;
+        check_range("arm.null_space_damping", a.null_space_damping, 0.0, 1e3)?;
         let s = &self.start;
         check_range("start.half_width_m", s.half_width_m, 0.0, 1.0)?;
         check_range("start.low_m", s.low_m, 0.05, 1.0)?;

@@ -5,8 +5,10 @@ use rand_chacha::ChaCha8Rng;
 
 use nalgebra::{Rotation3, Vector3};
 
+use super::arm::{PandaWorld, Segment};
 use super::config::{InsertionConfig, InsertionKind, Region};
 use super::geometry::{Geometry, box_overlap};
+use super::panda::DOF;
 use super::planar::PlanarWorld;
 use super::pose::{Pose, action_delta, at_goal, shaped_reward};
 use super::spatial::SpatialWorld;
@@ -26,6 +28,12 @@ pub trait Physics: Send {
     /// ‖q̇‖² of the arm's joints, rad²/s² (0 without an arm).
     fn joint_speed_sq(&self) -> f64 {
         0.0
+    }
+    /// The arm's collision capsules in the goal frame, for drawing (none without an arm).
+    fn arm_segments(&self, _out: &mut Vec<Segment>) {}
+    /// The arm's joint angles, rad (`None` without an arm).
+    fn arm_joints(&self) -> Option<[f64; DOF]> {
+        None
     }
 }
 
@@ -102,19 +110,6 @@ impl InsertionEnv {
     /// An env for a checked configuration, reset with `seed`.
     pub fn new(cfg: InsertionConfig, seed: u64) -> Result<Self, TaskError> {
         cfg.validate()?;
-        if matches!(
-            cfg.env,
-            InsertionKind::PandaStick | InsertionKind::PandaLshape
-        ) {
-            return Err(TaskError::scenario(
-                "env",
-                format!(
-                    "`{}` is not simulated yet (the Franka Panda arm is still to come); \
-                     available: box2d, lshape2d, box3d",
-                    cfg.env.name()
-                ),
-            ));
-        }
         let geometry = Geometry::new(cfg.env, cfg.clearance());
         let spec = spec(&cfg);
         let physics = build_physics(&geometry, &cfg);
@@ -170,6 +165,11 @@ impl InsertionEnv {
             self.pose.observation(buf);
         }
         Ok(())
+    }
+
+    /// The Panda's joint angles, rad (`None` for the envs without an arm).
+    pub fn arm_joints(&self) -> Option<[f64; DOF]> {
+        self.physics.arm_joints()
     }
 
     /// How the episode ended so far.
@@ -286,10 +286,12 @@ impl InsertionEnv {
 const BELOW_GOAL_M: f64 = 0.1;
 
 fn build_physics(geometry: &Geometry, cfg: &InsertionConfig) -> Box<dyn Physics> {
-    if geometry.planar {
-        Box::new(PlanarWorld::new(geometry, cfg))
-    } else {
-        Box::new(SpatialWorld::new(geometry, cfg))
+    match cfg.env {
+        InsertionKind::Box2d | InsertionKind::Lshape2d => Box::new(PlanarWorld::new(geometry, cfg)),
+        InsertionKind::Box3d => Box::new(SpatialWorld::new(geometry, cfg)),
+        InsertionKind::PandaStick | InsertionKind::PandaLshape => {
+            Box::new(PandaWorld::new(geometry, cfg))
+        }
     }
 }
 
@@ -438,8 +440,16 @@ impl Env for InsertionEnv {
         let s = &self.cfg.start;
         let w = s.bounds_half_width_m.min(0.25) as f32;
         let top = (s.low_m + s.height_m + s.g_shift_m + 0.05) as f32;
+        let mut bounds: (f32, f32, f32, f32) = (-w, -0.1, w, top);
+        // The arm, if any, stays in the picture.
+        for p in self.polygons.iter().flat_map(|p| &p.points) {
+            bounds.0 = bounds.0.min(p.0 - 0.02);
+            bounds.1 = bounds.1.min(p.1 - 0.02);
+            bounds.2 = bounds.2.max(p.0 + 0.02);
+            bounds.3 = bounds.3.max(p.1 + 0.02);
+        }
         Scene {
-            bounds: (-w, -0.1, w, top),
+            bounds,
             surfaces: &self.surfaces,
             parcels: &self.parts,
             goal_lines: &[],
@@ -481,6 +491,23 @@ impl InsertionEnv {
     fn front_view(&mut self) {
         const HOLE: [u8; 3] = [70, 72, 80];
         const PEG: [u8; 3] = [205, 160, 105];
+        const ARM: [u8; 3] = [150, 170, 195];
+        // The arm first (behind the hole's section and the peg): each capsule as the hull
+        // of its end circles, projected.
+        let mut segments = Vec::new();
+        self.physics.arm_segments(&mut segments);
+        for (a, b, r) in segments {
+            let points = [a, b]
+                .iter()
+                .flat_map(|c| {
+                    (0..12).map(move |k| {
+                        let t = k as f64 * std::f64::consts::TAU / 12.0;
+                        ((c.x + r * t.cos()) as f32, (c.z + r * t.sin()) as f32)
+                    })
+                })
+                .collect();
+            self.polygons.push(Polygon::hull(points, ARM));
+        }
         // The hole as its section through the goal (y = 0), so the opening shows.
         for b in self
             .geometry
@@ -500,13 +527,10 @@ impl InsertionEnv {
             });
         }
         for b in &self.geometry.peg {
-            let corners: Vec<(f32, f32)> = (0..8)
-                .map(|k| {
-                    let c = Vector3::new(
-                        if k & 1 == 0 { b.min.x } else { b.max.x },
-                        if k & 2 == 0 { b.min.y } else { b.max.y },
-                        if k & 4 == 0 { b.min.z } else { b.max.z },
-                    );
+            let corners: Vec<(f32, f32)> = b
+                .corners()
+                .iter()
+                .map(|c| {
                     let w = self.pose.r * c + self.pose.p;
                     (w.x as f32, w.z as f32)
                 })
@@ -651,12 +675,27 @@ mod tests {
     }
 
     #[test]
-    fn panda_kinds_are_refused_until_simulated() {
-        let e = InsertionEnv::new(
-            InsertionConfig::new(InsertionKind::PandaStick, Region::T),
-            0,
+    fn panda_frames_show_the_arm_the_peg_and_the_hole() {
+        use crate::render::Renderer;
+        let mut e = env(InsertionKind::PandaLshape);
+        let r = Renderer::new(320, 320);
+        let count = |img: &image::RgbImage, c: [u8; 3]| img.pixels().filter(|p| p.0 == c).count();
+        let before = r.render(&e.scene());
+        for (what, colour) in [
+            ("arm", [150, 170, 195]),
+            ("peg", [205, 160, 105]),
+            ("hole", [70, 72, 80]),
+        ] {
+            assert!(count(&before, colour) > 20, "no {what} drawn");
+        }
+        for _ in 0..5 {
+            e.step(&[0.05, 0.0, 0.05, 0.0, 0.0, 0.0]).unwrap();
+        }
+        assert_ne!(
+            before,
+            r.render(&e.scene()),
+            "the frame did not follow the arm"
         );
-        assert_eq!(e.err().unwrap().field(), "env");
     }
 
     #[test]

@@ -41,6 +41,17 @@ impl Block {
         0.5 * (self.max - self.min)
     }
 
+    /// The eight corners (bit 0: x, bit 1: y, bit 2: z at max).
+    pub fn corners(&self) -> [Vector3<f64>; 8] {
+        std::array::from_fn(|k| {
+            Vector3::new(
+                if k & 1 == 0 { self.min.x } else { self.max.x },
+                if k & 2 == 0 { self.min.y } else { self.max.y },
+                if k & 4 == 0 { self.min.z } else { self.max.z },
+            )
+        })
+    }
+
     /// Volume (area × 1 for planar blocks, whose z extent is a unit slab).
     pub fn volume(&self) -> f64 {
         let d = self.max - self.min;

@@ -12,9 +12,9 @@
 //! - start regions 𝒯 and 𝒢 (§4.1.4, §5.4): [`StartConfig`];
 //! - π_BASE, the linear attractor (§4.2): [`pose::linear_attractor`].
 //!
-//! Physics: [`planar`] (rapier2d) for the 2D tasks, [`spatial`] (rapier3d) for Box3D. The
-//! Panda tasks (the Franka Panda under operational-space control) are refused with a clear
-//! error until they land.
+//! Physics: [`planar`] (rapier2d) for the 2D tasks, [`spatial`] (rapier3d) for Box3D, [`arm`]
+//! (a rapier3d multibody Franka Panda under operational-space control, [`panda`] for its
+//! parameters) for PandaStick and PandaLShape.
 
 /// A rapier world (2D or 3D: the crates' types share their names) with gravity off and the
 /// solver settings of a [`PhysicsConfig`] at `hz`; both backends and the reference scenes
@@ -39,6 +39,7 @@ macro_rules! insertion_world {
     }};
 }
 
+pub mod arm;
 pub mod config;
 pub mod env;
 pub mod geometry;
@@ -49,7 +50,8 @@ pub mod reference;
 pub mod spatial;
 
 pub use config::{
-    ControlConfig, InsertionConfig, InsertionKind, PhysicsConfig, Region, RewardConfig, StartConfig,
+    ArmConfig, ControlConfig, HoleCollision, InsertionConfig, InsertionKind, PhysicsConfig, Region,
+    RewardConfig, StartConfig,
 };
 pub use env::{InsertionEnv, Outcome, Physics};
 pub use geometry::{Block, Geometry};

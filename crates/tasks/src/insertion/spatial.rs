@@ -9,7 +9,7 @@
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
-use super::config::InsertionConfig;
+use super::config::{HoleCollision, InsertionConfig, PhysicsConfig};
 use super::env::{Physics, Stepping};
 use super::geometry::{Block, Geometry};
 use super::pose::{Pose, log_so3};
@@ -46,24 +46,43 @@ pub(crate) fn from_quat(q: &Rotation) -> Rotation3<f64> {
     .to_rotation_matrix()
 }
 
+/// The hole as one fixed collider in the goal frame: convex blocks or one mesh
+/// ([`HoleCollision`]).
+pub(crate) fn hole_collider(geometry: &Geometry, p: &PhysicsConfig) -> Collider {
+    let builder = match p.hole_collision {
+        HoleCollision::Hulls => {
+            let parts = geometry
+                .hole
+                .iter()
+                .map(|b| {
+                    let corners: Vec<Vector> = b.corners().iter().map(v3).collect();
+                    let hull = SharedShape::convex_hull(&corners)
+                        .expect("a box's corners span a convex polyhedron");
+                    (rapier3d::math::Pose::IDENTITY, hull)
+                })
+                .collect();
+            ColliderBuilder::compound(parts)
+        }
+        HoleCollision::Mesh => {
+            let mesh = &geometry.hole_mesh;
+            ColliderBuilder::trimesh_with_flags(
+                mesh.vertices.iter().map(v3).collect(),
+                mesh.triangles.clone(),
+                TriMeshFlags::FIX_INTERNAL_EDGES | TriMeshFlags::ORIENTED,
+            )
+            .expect("the hole surface is a valid closed mesh (geometry tests)")
+        }
+    };
+    builder.friction(p.friction as f32).restitution(0.0).build()
+}
+
 impl SpatialWorld {
     /// A world for `geometry` with the settings of `cfg`.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
         let p = &cfg.physics;
         let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz);
 
-        // The hole collides as one mesh (see `geometry::surface_around`).
-        let hole = world.insert_body(RigidBodyBuilder::fixed());
-        let mesh = &geometry.hole_mesh;
-        let collider = ColliderBuilder::trimesh_with_flags(
-            mesh.vertices.iter().map(v3).collect(),
-            mesh.triangles.clone(),
-            TriMeshFlags::FIX_INTERNAL_EDGES | TriMeshFlags::ORIENTED,
-        )
-        .expect("the hole surface is a valid closed mesh (geometry tests)")
-        .friction(p.friction as f32)
-        .restitution(0.0);
-        world.insert_collider(collider, Some(hole));
+        world.insert_collider(hole_collider(geometry, p), None);
         let volume: f64 = geometry.peg.iter().map(Block::volume).sum();
         let density = (p.peg_mass_kg / volume) as f32;
         let peg = world.insert_body(
