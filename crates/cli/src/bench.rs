@@ -26,7 +26,8 @@ pub enum BenchCommand {
 /// Flags of `actuate bench physics`.
 #[derive(Args)]
 pub struct PhysicsArgs {
-    /// Scene: box_on_plane (a 6 cm cube resting on a plane, 240 Hz).
+    /// Scene: box_on_plane (a 6 cm cube resting on a plane, 240 Hz) or panda_home (the
+    /// Franka Panda holding its ready pose over the plane with the cube).
     #[arg(long, default_value = "box_on_plane")]
     scene: String,
     /// Physics steps to time.
@@ -44,7 +45,10 @@ fn physics(args: PhysicsArgs) -> anyhow::Result<()> {
     let (physics, control) = (PhysicsConfig::default(), ControlConfig::default());
     let mut scene = match args.scene.as_str() {
         "box_on_plane" => ReferenceScene::box_on_plane(&physics, &control),
-        other => anyhow::bail!("--scene: unknown scene `{other}` (expected box_on_plane)"),
+        "panda_home" => ReferenceScene::panda_home(&physics, &control),
+        other => {
+            anyhow::bail!("--scene: unknown scene `{other}` (expected box_on_plane, panda_home)")
+        }
     };
     // Settle first: the timed steps are the resting contact's.
     for _ in 0..240 {
@@ -57,12 +61,18 @@ fn physics(args: PhysicsArgs) -> anyhow::Result<()> {
     let wall = start.elapsed().as_secs_f64();
     let rate = args.steps as f64 / wall;
     let v = json!({"scene": args.scene, "steps": args.steps, "wall_s": wall, "physics_steps_per_s": rate,
-                   "height_m": scene.height(), "hz": control.physics_hz, "machine": machine()});
+                   "height_m": scene.height(), "arm_deviation_rad": scene.arm_deviation(),
+                   "hz": control.physics_hz, "machine": machine()});
     if args.json {
         println!("{v}");
     } else {
+        let arm = if args.scene == "panda_home" {
+            format!(", arm {:.4} rad off its pose", scene.arm_deviation())
+        } else {
+            String::new()
+        };
         println!(
-            "{} at {} Hz: {rate:.0} physics steps/s (box at {:.4} m)",
+            "{} at {} Hz: {rate:.0} physics steps/s (box at {:.4} m{arm})",
             args.scene,
             control.physics_hz,
             scene.height()

@@ -24,7 +24,14 @@ fn every_training_config_builds() {
         new_learner(&cfg, &spec).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         seen.push(path.file_stem().unwrap().to_string_lossy().into_owned());
     }
-    for name in ["pendulum-ppo", "pendulum-sac"] {
+    // Seed 002's issue: one PPO config per (insertion env × policy structure).
+    let mut wanted: Vec<String> = vec!["pendulum-ppo".into(), "pendulum-sac".into()];
+    for env in ["box2d", "lshape2d", "box3d", "panda_stick", "panda_lshape"] {
+        for structure in ["mlp", "residual", "msvf"] {
+            wanted.push(format!("insertion-{env}-{structure}-ppo"));
+        }
+    }
+    for name in &wanted {
         assert!(
             seen.iter().any(|s| s == name),
             "configs/{name}.toml missing; found {seen:?}"

@@ -262,7 +262,7 @@ pub struct PandaWorld {
 impl PandaWorld {
     /// A world for `geometry` with the settings of `cfg`, the arm in its ready pose.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
-        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz);
+        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz, false);
         world.insert_collider(hole_collider(geometry, &cfg.physics), None);
         let (base, tool) = placement(geometry, cfg);
         let flange = {
@@ -429,7 +429,7 @@ impl Physics for PandaWorld {
         self.arm.apply_torques(&mut self.world, &axes, &torques);
         let n = self
             .stepping
-            .steps(v.norm(), w.norm(), a.norm(), alpha.norm());
+            .steps(&x.translation.vector, v.norm(), w.norm(), a.norm(), alpha.norm());
         self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();

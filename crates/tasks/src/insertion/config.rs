@@ -191,9 +191,12 @@ pub struct PhysicsConfig {
     /// Peg mass, kg (ours: 0.1 kg, a 3D-printed part).
     pub peg_mass_kg: f64,
     /// Natural frequency of the contact constraint, Hz: higher is stiffer (§4.1: "modeled
-    /// as stiff"; ours: 3,000 — at 1,000 the arm pressing PandaLShape's peg into the rim
-    /// sank it 1.3 mm; rapier's default for contacts with fixed bodies is 60).
-    pub contact_natural_frequency: f64,
+    /// as stiff"; rapier's default for contacts with fixed bodies is 60). Unset: ours, 1,000
+    /// in the plane and 3,000 in space — measured by the penetration tests of
+    /// `tests/insertion.rs`: LShape2D pushed down stays under 0.2 mm at 1,000 and reaches
+    /// 0.64 mm at 3,000; the arm pressing PandaLShape's peg into the rim sank it 1.3 mm at
+    /// 1,000 and 0.2 mm at 3,000.
+    pub contact_natural_frequency: Option<f64>,
     /// Damping ratio of the contact constraint (rapier's default: 10).
     pub contact_damping_ratio: f64,
     /// Solver iterations per physics step (rapier's default: 4; ours: 2, enough with the
@@ -224,6 +227,14 @@ pub struct PhysicsConfig {
     pub hole_collision: HoleCollision,
 }
 
+impl PhysicsConfig {
+    /// The contact natural frequency in force, Hz (see `contact_natural_frequency`).
+    pub fn contact_hz(&self, planar: bool) -> f64 {
+        self.contact_natural_frequency
+            .unwrap_or(if planar { 1000.0 } else { 3000.0 })
+    }
+}
+
 /// The 3D hole's collision shape. Both are the solid of `geometry::solid_around`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -242,7 +253,7 @@ impl Default for PhysicsConfig {
         Self {
             friction: 0.4,
             peg_mass_kg: 0.1,
-            contact_natural_frequency: 3000.0,
+            contact_natural_frequency: None,
             contact_damping_ratio: 10.0,
             solver_iterations: 2,
             length_unit_m: 0.01,
@@ -447,7 +458,7 @@ impl InsertionConfig {
         check_range("physics.peg_mass_kg", p.peg_mass_kg, 1e-4, 100.0)?;
         check_range(
             "physics.contact_natural_frequency",
-            p.contact_natural_frequency,
+            p.contact_hz(false),
             1.0,
             1e5,
         )?;

@@ -37,7 +37,7 @@ pub trait Physics: Send {
     }
 }
 
-/// What both physics backends share: the impedance gains and how a controller period is cut
+/// What the physics backends share: the impedance gains and how a controller period is cut
 /// into physics steps.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stepping {
@@ -49,27 +49,54 @@ pub struct Stepping {
     max_internal_steps: u32,
     /// The peg's farthest point from its origin, m.
     pub radius: f64,
+    /// The hole's bounding box in the goal frame (min, max).
+    hole_box: (Vector3<f64>, Vector3<f64>),
+    planar: bool,
 }
 
+/// Free space: with more than this between the peg and the hole's bounding box, beyond what
+/// the peg can travel in the period, one physics step per period is enough (ours).
+pub const FREE_SPACE_MARGIN_M: f64 = 0.005;
+
 impl Stepping {
-    /// The settings of `cfg` for the peg of `geometry`.
+    /// The settings of `cfg` for the peg and hole of `geometry`.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
         let c = &cfg.control;
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for b in &geometry.hole {
+            lo = lo.inf(&b.min);
+            hi = hi.sup(&b.max);
+        }
         Self {
             gains: [c.kp_position, c.kd_position, c.kp_rotation, c.kd_rotation],
             period: 1.0 / c.physics_hz,
             max_travel: cfg.physics.max_travel_per_step_m,
             max_internal_steps: cfg.physics.max_internal_steps,
             radius: geometry.peg_radius(),
+            hole_box: (lo, hi),
+            planar: geometry.planar,
         }
     }
 
-    /// Physics steps for a controller period that starts with linear speed `v` and angular
-    /// speed `w` under linear acceleration `a` and angular `alpha`: enough that the peg's
-    /// fastest point moves at most `max_travel_per_step_m` per step, at most
-    /// `max_internal_steps`.
-    pub fn steps(&self, v: f64, w: f64, a: f64, alpha: f64) -> u32 {
+    /// Physics steps for a controller period that starts with the peg's origin at `at`,
+    /// linear speed `v` and angular speed `w` under linear acceleration `a` and angular
+    /// `alpha`. Within reach of the hole: enough that the peg's fastest point moves at most
+    /// `max_travel_per_step_m` per step, at most `max_internal_steps`; in free space (no
+    /// point of the peg can come within [`FREE_SPACE_MARGIN_M`] of the hole's bounding box
+    /// in this period): one.
+    pub fn steps(&self, at: &Vector3<f64>, v: f64, w: f64, a: f64, alpha: f64) -> u32 {
         let speed = v + w * self.radius + self.period * (a + alpha * self.radius);
+        let (lo, hi) = &self.hole_box;
+        let outside = (lo - at).sup(&(at - hi)).sup(&Vector3::zeros());
+        let gap = if self.planar {
+            outside.x.hypot(outside.y)
+        } else {
+            outside.norm()
+        } - self.radius;
+        if gap > speed * self.period + FREE_SPACE_MARGIN_M {
+            return 1;
+        }
         ((speed * self.period / self.max_travel).ceil() as u32).clamp(1, self.max_internal_steps)
     }
 }
@@ -547,6 +574,22 @@ mod tests {
 
     fn env(kind: InsertionKind) -> InsertionEnv {
         InsertionEnv::new(InsertionConfig::new(kind, Region::T), 7).unwrap()
+    }
+
+    #[test]
+    fn free_space_takes_one_physics_step_and_the_hole_s_surroundings_many() {
+        let cfg = InsertionConfig::new(InsertionKind::Box3d, Region::T);
+        let g = Geometry::new(cfg.env, cfg.clearance());
+        let s = Stepping::new(&g, &cfg);
+        // 30 cm above the block, fast: one step. Just above the opening, as fast: the
+        // travel limit (2 m/s over 1/240 s at 0.5 mm per step: 17, capped at 16).
+        assert_eq!(s.steps(&Vector3::new(0.0, 0.0, 0.3), 2.0, 0.0, 0.0, 0.0), 1);
+        assert_eq!(s.steps(&Vector3::new(0.0, 0.0, 0.05), 2.0, 0.0, 0.0, 0.0), 16);
+        // Fast enough to reach the block within the period: split even from afar.
+        assert!(s.steps(&Vector3::new(0.0, 0.0, 0.3), 80.0, 0.0, 0.0, 0.0) > 1);
+        // Beside the block counts too, not only above it.
+        assert_eq!(s.steps(&Vector3::new(0.6, 0.0, 0.0), 2.0, 0.0, 0.0, 0.0), 1);
+        assert!(s.steps(&Vector3::new(0.18, 0.0, 0.0), 2.0, 0.0, 0.0, 0.0) > 1);
     }
 
     #[test]

@@ -16,11 +16,11 @@
 //! (a rapier3d multibody Franka Panda under operational-space control, [`panda`] for its
 //! parameters) for PandaStick and PandaLShape.
 
-/// A rapier world (2D or 3D: the crates' types share their names) with gravity off and the
-/// solver settings of a [`PhysicsConfig`] at `hz`; both backends and the reference scenes
-/// start from it.
+/// A rapier world (2D or 3D: the crates' types share their names; `planar` says which) with
+/// gravity off and the solver settings of a [`PhysicsConfig`] at `hz`; every backend and
+/// the reference scenes start from it.
 macro_rules! insertion_world {
-    ($physics:expr, $hz:expr) => {{
+    ($physics:expr, $hz:expr, $planar:expr) => {{
         let p: &$crate::insertion::PhysicsConfig = $physics;
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::ZERO;
@@ -30,7 +30,7 @@ macro_rules! insertion_world {
         ip.length_unit = p.length_unit_m as f32;
         ip.normalized_prediction_distance = (p.prediction_distance_m / p.length_unit_m) as f32;
         let soft = SpringCoefficients::new(
-            p.contact_natural_frequency as f32,
+            p.contact_hz($planar) as f32,
             p.contact_damping_ratio as f32,
         );
         ip.contact_softness = soft;

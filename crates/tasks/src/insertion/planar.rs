@@ -42,7 +42,7 @@ impl PlanarWorld {
     /// A world for `geometry` with the settings of `cfg`.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
         let p = &cfg.physics;
-        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz);
+        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz, true);
 
         let hole = world.insert_body(RigidBodyBuilder::fixed());
         for b in &geometry.hole {
@@ -128,6 +128,7 @@ impl Physics for PlanarWorld {
         );
         body.add_torque((self.inertia * alpha) as f32, true);
         let n = self.stepping.steps(
+            &nalgebra::Vector3::new(t.x as f64, t.y as f64, 0.0),
             v.x.hypot(v.y) as f64,
             body.angvel().abs() as f64,
             ax.hypot(ay),

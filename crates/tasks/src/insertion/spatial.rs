@@ -80,7 +80,7 @@ impl SpatialWorld {
     /// A world for `geometry` with the settings of `cfg`.
     pub fn new(geometry: &Geometry, cfg: &InsertionConfig) -> Self {
         let p = &cfg.physics;
-        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz);
+        let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz, false);
 
         world.insert_collider(hole_collider(geometry, p), None);
         let volume: f64 = geometry.peg.iter().map(Block::volume).sum();
@@ -153,7 +153,7 @@ impl Physics for SpatialWorld {
         body.add_torque(torque, true);
         let n = self
             .stepping
-            .steps(v.norm(), w.norm(), a.norm(), alpha.norm());
+            .steps(&pose.p, v.norm(), w.norm(), a.norm(), alpha.norm());
         self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();
