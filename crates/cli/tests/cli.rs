@@ -189,6 +189,9 @@ fn insertion_rollouts_report_success_steps_and_bounds() {
     let v = run("lshape2d", "T", "linear_attractor");
     assert_eq!(v["success_rate"], 0.0);
     assert!(v["mean_steps_to_goal"].is_null());
+    let v = run("panda_lshape", "T", "scripted");
+    assert_eq!(v["env"].as_str(), Some("panda_lshape"));
+    assert_eq!(v["success_rate"], 1.0);
     // Flags that do not fit are refused by name.
     let (code, _, err) = actuate(&[
         "rollout",
@@ -212,6 +215,24 @@ fn insertion_rollouts_report_success_steps_and_bounds() {
     ]);
     assert_eq!(code, 2);
     assert!(err.contains("region"), "{err}");
+}
+
+#[test]
+fn bench_physics_runs_both_reference_scenes() {
+    for scene in ["box_on_plane", "panda_home"] {
+        let (code, out, err) = actuate(&[
+            "bench", "physics", "--scene", scene, "--steps", "500", "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let v = json(&out);
+        assert!(v["physics_steps_per_s"].as_f64().unwrap() > 0.0);
+        // The cube rests on the plane; the arm holds its pose.
+        assert!((v["height_m"].as_f64().unwrap() - 0.03).abs() < 1e-3, "{v}");
+        assert!(v["arm_deviation_rad"].as_f64().unwrap() < 0.02, "{v}");
+    }
+    let (code, _, err) = actuate(&["bench", "physics", "--scene", "moon"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--scene"), "{err}");
 }
 
 #[test]

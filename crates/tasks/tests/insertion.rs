@@ -116,19 +116,22 @@ fn random_actions_never_push_a_3d_peg_more_than_a_millimetre_and_a_half_into_the
     ] {
         for down in [false, true] {
             let d = deepest_penetration(kind, 30, down);
-            assert!(d <= 1.5e-3, "{kind:?} (down: {down}): penetration {:.3} mm", d * 1e3);
+            assert!(
+                d <= 1.5e-3,
+                "{kind:?} (down: {down}): penetration {:.3} mm",
+                d * 1e3
+            );
         }
     }
 }
 
 /// The full check of seed 002's issue: 1,000 uniform random-action episodes per env, and
 /// 1,000 pushed downward (`cargo test --release -p actuate-tasks --test insertion --
-/// --ignored --nocapture`). The 3D envs do not pass yet (BENCHMARKS.md, "Insertion").
-#[test]
-#[ignore]
-fn a_thousand_random_episodes_never_tunnel() {
+/// --ignored --nocapture`; one test per group of envs). The 3D envs do not pass yet
+/// (BENCHMARKS.md, "Insertion").
+fn thousand_random_episodes(kinds: &[InsertionKind]) {
     let mut failed = Vec::new();
-    for kind in SIMULATED {
+    for &kind in kinds {
         for down in [false, true] {
             let d = deepest_penetration(kind, 1000, down);
             let how = if down { "pushed down" } else { "uniform" };
@@ -142,4 +145,22 @@ fn a_thousand_random_episodes_never_tunnel() {
         }
     }
     assert!(failed.is_empty(), "{failed:?}");
+}
+
+#[test]
+#[ignore]
+fn a_thousand_random_episodes_never_tunnel_2d() {
+    thousand_random_episodes(&[InsertionKind::Box2d, InsertionKind::Lshape2d]);
+}
+
+#[test]
+#[ignore]
+fn a_thousand_random_episodes_never_tunnel_box3d() {
+    thousand_random_episodes(&[InsertionKind::Box3d]);
+}
+
+#[test]
+#[ignore]
+fn a_thousand_random_episodes_never_tunnel_panda() {
+    thousand_random_episodes(&[InsertionKind::PandaStick, InsertionKind::PandaLshape]);
 }

@@ -24,7 +24,7 @@ use super::env::{Physics, Stepping};
 use super::geometry::{Block, Geometry};
 use super::panda::{self, DOF, Inertial};
 use super::pose::{Pose, log_so3};
-use super::spatial::{from_quat, hole_collider, to_quat};
+use super::spatial::{hole_collider, to_quat};
 
 /// A capsule in the goal frame: end points and radius (for drawing the arm).
 pub type Segment = (Vector3<f64>, Vector3<f64>, f64);
@@ -44,6 +44,9 @@ const ARM_GROUPS: InteractionGroups = InteractionGroups::new(
     Group::ALL.difference(Group::GROUP_1),
     InteractionTestMode::And,
 );
+
+/// Friction of the arm's capsules against the hole (ours: the parts' μ = 0.4 of §4.1).
+const ARM_FRICTION: f32 = 0.4;
 
 fn v3(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
@@ -129,7 +132,7 @@ pub fn build_arm(
                 r as f32,
             )
             .density(0.0)
-            .friction(0.4)
+            .friction(ARM_FRICTION)
             .collision_groups(ARM_GROUPS),
             Some(links[k]),
         );
@@ -265,11 +268,7 @@ impl PandaWorld {
         let mut world = insertion_world!(&cfg.physics, cfg.control.physics_hz, false);
         world.insert_collider(hole_collider(geometry, &cfg.physics), None);
         let (base, tool) = placement(geometry, cfg);
-        let flange = {
-            let (a, d, alpha) = panda::DH[DOF];
-            panda::link(a, d, alpha, 0.0)
-        };
-        let peg_in_link7 = flange * tool;
+        let peg_in_link7 = panda::flange() * tool;
         let payload = peg_inertial(&geometry.peg, cfg.physics.peg_mass_kg, &peg_in_link7);
         let arm = build_arm(&mut world, &base, &panda::Q_HOME, Some(&payload), None, 0.0);
         for b in &geometry.peg {
@@ -297,7 +296,7 @@ impl PandaWorld {
             tool,
             payload,
             arm_cfg: cfg.arm.clone(),
-            stepping: Stepping::new(geometry, cfg),
+            stepping: Stepping::new(geometry, cfg).without_free_space(),
         }
     }
 
@@ -403,18 +402,17 @@ impl Physics for PandaWorld {
         let alpha = kpr * e - kdr * w;
         let acc = Vector6::new(a.x, a.y, a.z, alpha.x, alpha.y, alpha.z);
         let m = panda::mass_matrix(&q, Some(&self.payload));
+        let mx = panda::task_mass(&j, &m);
         // Near a singularity M_x does not exist: fall back to τ = Jᵀ·ẍ (unit task mass).
-        let u = panda::task_mass(&j, &m).map_or(acc, |mx| mx * acc);
+        let u = mx.map_or(acc, |mx| mx * acc);
         let mut tau = j.transpose() * u;
         let d = self.arm_cfg.null_space_damping;
-        if d > 0.0 {
+        if let (true, Some(mx), Some(chol)) = (d > 0.0, mx, m.cholesky()) {
             // τ₀ = −d·q̇ projected by (I − Jᵀ·J̄ᵀ), J̄ = M⁻¹·Jᵀ·M_x (Khatib's dynamically
             // consistent null space).
-            if let (Some(mx), Some(chol)) = (panda::task_mass(&j, &m), m.cholesky()) {
-                let jbar = chol.solve(&j.transpose()) * mx;
-                let n = SMatrix::<f64, DOF, DOF>::identity() - j.transpose() * jbar.transpose();
-                tau += n * (-d * qd);
-            }
+            let jbar = chol.solve(&j.transpose()) * mx;
+            let n = SMatrix::<f64, DOF, DOF>::identity() - j.transpose() * jbar.transpose();
+            tau += n * (-d * qd);
         }
         let mut torques = [0.0; DOF];
         for (k, t) in torques.iter_mut().enumerate() {
@@ -427,9 +425,13 @@ impl Physics for PandaWorld {
         let axes: [Vector3<f64>; DOF] =
             std::array::from_fn(|k| self.base.rotation * (f[k].rotation * Vector3::z()));
         self.arm.apply_torques(&mut self.world, &axes, &torques);
-        let n = self
-            .stepping
-            .steps(&x.translation.vector, v.norm(), w.norm(), a.norm(), alpha.norm());
+        let n = self.stepping.steps(
+            &x.translation.vector,
+            v.norm(),
+            w.norm(),
+            a.norm(),
+            alpha.norm(),
+        );
         self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();
@@ -450,30 +452,27 @@ impl Physics for PandaWorld {
     }
 }
 
-/// The peg pose the physics world holds for link 7 (tests: the rapier body agrees with the
-/// model's forward kinematics).
-pub fn link7_pose(world: &PandaWorld) -> Pose {
-    let body = &world.world.bodies[world.arm.links[DOF]];
-    let t = body.translation();
-    let flange = {
-        let (a, d, alpha) = panda::DH[DOF];
-        panda::link(a, d, alpha, 0.0)
-    };
-    let iso = Isometry3::from_parts(
-        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
-        UnitQuaternion::from_rotation_matrix(&from_quat(body.rotation())),
-    ) * flange
-        * world.tool;
-    Pose {
-        p: iso.translation.vector,
-        r: iso.rotation.to_rotation_matrix(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::insertion::config::{InsertionKind, Region};
+    use crate::insertion::spatial::from_quat;
+
+    /// The peg pose the physics world holds for link 7 (tests: the rapier body agrees with the
+    /// model's forward kinematics).
+    fn link7_pose(world: &PandaWorld) -> Pose {
+        let body = &world.world.bodies[world.arm.links[DOF]];
+        let t = body.translation();
+        let iso = Isometry3::from_parts(
+            Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+            UnitQuaternion::from_rotation_matrix(&from_quat(body.rotation())),
+        ) * panda::flange()
+            * world.tool;
+        Pose {
+            p: iso.translation.vector,
+            r: iso.rotation.to_rotation_matrix(),
+        }
+    }
 
     fn world(kind: InsertionKind) -> (PandaWorld, InsertionConfig) {
         let cfg = InsertionConfig::new(kind, Region::T);

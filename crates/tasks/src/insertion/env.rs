@@ -52,6 +52,7 @@ pub struct Stepping {
     /// The hole's bounding box in the goal frame (min, max).
     hole_box: (Vector3<f64>, Vector3<f64>),
     planar: bool,
+    free_space: bool,
 }
 
 /// Free space: with more than this between the peg and the hole's bounding box, beyond what
@@ -76,7 +77,17 @@ impl Stepping {
             radius: geometry.peg_radius(),
             hole_box: (lo, hi),
             planar: geometry.planar,
+            free_space: true,
         }
+    }
+
+    /// Without the free-space shortcut: every period is split by the travel limit. The arm
+    /// needs it: with one physics step per period away from the hole, PandaStick's deepest
+    /// penetration over 1,000 pushed-down random episodes went from 1.3 mm to 5.0 mm (its
+    /// links, not only the peg, move fast and meet the hole's block).
+    pub fn without_free_space(mut self) -> Self {
+        self.free_space = false;
+        self
     }
 
     /// Physics steps for a controller period that starts with the peg's origin at `at`,
@@ -94,7 +105,7 @@ impl Stepping {
         } else {
             outside.norm()
         } - self.radius;
-        if gap > speed * self.period + FREE_SPACE_MARGIN_M {
+        if self.free_space && gap > speed * self.period + FREE_SPACE_MARGIN_M {
             return 1;
         }
         ((speed * self.period / self.max_travel).ceil() as u32).clamp(1, self.max_internal_steps)
@@ -584,7 +595,10 @@ mod tests {
         // 30 cm above the block, fast: one step. Just above the opening, as fast: the
         // travel limit (2 m/s over 1/240 s at 0.5 mm per step: 17, capped at 16).
         assert_eq!(s.steps(&Vector3::new(0.0, 0.0, 0.3), 2.0, 0.0, 0.0, 0.0), 1);
-        assert_eq!(s.steps(&Vector3::new(0.0, 0.0, 0.05), 2.0, 0.0, 0.0, 0.0), 16);
+        assert_eq!(
+            s.steps(&Vector3::new(0.0, 0.0, 0.05), 2.0, 0.0, 0.0, 0.0),
+            16
+        );
         // Fast enough to reach the block within the period: split even from afar.
         assert!(s.steps(&Vector3::new(0.0, 0.0, 0.3), 80.0, 0.0, 0.0, 0.0) > 1);
         // Beside the block counts too, not only above it.

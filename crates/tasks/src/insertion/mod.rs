@@ -29,10 +29,8 @@ macro_rules! insertion_world {
         ip.num_solver_iterations = p.solver_iterations;
         ip.length_unit = p.length_unit_m as f32;
         ip.normalized_prediction_distance = (p.prediction_distance_m / p.length_unit_m) as f32;
-        let soft = SpringCoefficients::new(
-            p.contact_hz($planar) as f32,
-            p.contact_damping_ratio as f32,
-        );
+        let soft =
+            SpringCoefficients::new(p.contact_hz($planar) as f32, p.contact_damping_ratio as f32);
         ip.contact_softness = soft;
         ip.static_contact_softness = soft;
         world

@@ -197,6 +197,12 @@ pub fn link(a: f64, d: f64, alpha: f64, theta: f64) -> Isometry3<f64> {
     rx * tx * rz * tz
 }
 
+/// The flange in link 7's frame (0.107 m along joint 7's axis).
+pub fn flange() -> Isometry3<f64> {
+    let (a, d, alpha) = DH[DOF];
+    link(a, d, alpha, 0.0)
+}
+
 /// The frames of joints 1..7 (their z axes are the joint axes) and of the flange, in the
 /// base frame.
 pub fn frames(q: &[f64; DOF]) -> [Isometry3<f64>; DOF + 1] {
