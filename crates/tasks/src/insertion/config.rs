@@ -282,7 +282,11 @@ pub struct RewardConfig {
     pub omega_p: f64,
     /// ω_r (1/rad²).
     pub omega_r: f64,
-    /// ω_q̇ (s²/rad²; Panda tasks only).
+    /// ω_q̇ (s²/rad²; Panda tasks only; ours: 0.005). Below the paper's "ω_q̇ ≥ ω_p" on
+    /// purpose (§4.1.3: "depending on the number of degrees-of-freedom and number of robot
+    /// joints, individual adaptations are needed"): at 0.1 a fast Panda episode costs ~11
+    /// per step (‖q̇‖² ≈ 100 rad²/s² when π_BASE moves 0.1 m per step), so leaving the
+    /// workspace at once (−100) pays better than trying; 0.005 keeps the worst step under 1.
     pub omega_qdot: f64,
     /// w, the L2 weight of c_POS (1/m²).
     pub w: f64,
@@ -309,7 +313,7 @@ impl Default for RewardConfig {
         Self {
             omega_p: 0.1,
             omega_r: 0.2,
-            omega_qdot: 0.1,
+            omega_qdot: 0.005,
             w: 10.0,
             v: 1.0,
             alpha: 1e-4,

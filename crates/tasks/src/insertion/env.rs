@@ -756,6 +756,29 @@ mod tests {
     }
 
     #[test]
+    fn a_panda_step_costs_less_than_leaving_the_workspace_per_step() {
+        // The reward trap of `RewardConfig`: if an episode of step costs exceeded the −100
+        // out-of-bounds penalty, flying out at once would pay best. π_BASE moves the arm as
+        // fast as the action box allows; no step of it may cost 1 (= 100 / 100 steps).
+        let mut e = env(InsertionKind::PandaStick);
+        let limit = -e.cfg.reward.out_of_bounds / e.cfg.max_episode_steps as f64;
+        for seed in 0..3 {
+            let mut obs = e.reset(seed);
+            let mut act = [0.0f32; 6];
+            loop {
+                let pose = Pose::from_observation(obs.values());
+                crate::insertion::pose::linear_attractor(&pose, false, &e.cfg.control, &mut act);
+                let s = e.step(&act).unwrap();
+                if s.done() {
+                    break;
+                }
+                assert!(f64::from(s.reward) > -limit, "a step cost {}", -s.reward);
+                obs = s.obs;
+            }
+        }
+    }
+
+    #[test]
     fn box3d_starts_on_the_surfaces_of_its_region() {
         let cfg = InsertionConfig::new(InsertionKind::Box3d, Region::T);
         let s = cfg.start.clone();
