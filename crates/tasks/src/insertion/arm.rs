@@ -1,6 +1,6 @@
 //! The Panda insertion world in rapier3d (PandaStick, PandaLShape): a 7-DoF Franka Panda as a
 //! rapier multibody (reduced coordinates, [`panda`] for every number) with the peg fixed to
-//! its flange, the hole the fixed mesh of [`super::spatial`].
+//! its flange, the hole the fixed collider of [`super::spatial`].
 //!
 //! Operational-space control every 240 Hz substep (seed 002 §3.1.1–3.1.2, eqs. 1–3):
 //! ẍ = K_P·(x_DES − x) − K_D·ẋ (orientation error the axis-angle feedback log(R_DES·Rᵀ)),
@@ -24,7 +24,7 @@ use super::env::{Physics, Stepping};
 use super::geometry::{Block, Geometry};
 use super::panda::{self, DOF, Inertial};
 use super::pose::{Pose, log_so3};
-use super::spatial::{hole_collider, to_quat};
+use super::spatial::{hole_collider, to_quat, v3};
 
 /// A capsule in the goal frame: end points and radius (for drawing the arm).
 pub type Segment = (Vector3<f64>, Vector3<f64>, f64);
@@ -48,10 +48,6 @@ const ARM_GROUPS: InteractionGroups = InteractionGroups::new(
 /// Friction of the arm's capsules against the hole (ours: the parts' μ = 0.4 of §4.1).
 const ARM_FRICTION: f32 = 0.4;
 
-fn v3(v: &Vector3<f64>) -> Vector {
-    Vector::new(v.x as f32, v.y as f32, v.z as f32)
-}
-
 fn pose_of(t: &Isometry3<f64>) -> rapier3d::math::Pose {
     rapier3d::math::Pose::from_parts(
         v3(&t.translation.vector),
@@ -60,18 +56,9 @@ fn pose_of(t: &Isometry3<f64>) -> rapier3d::math::Pose {
 }
 
 fn mass_properties(i: &Inertial) -> MassProperties {
-    let t = i.tensor();
-    let m = rapier3d::math::Matrix::from_cols_array(&[
-        t[(0, 0)] as f32,
-        t[(1, 0)] as f32,
-        t[(2, 0)] as f32,
-        t[(0, 1)] as f32,
-        t[(1, 1)] as f32,
-        t[(2, 1)] as f32,
-        t[(0, 2)] as f32,
-        t[(1, 2)] as f32,
-        t[(2, 2)] as f32,
-    ]);
+    // nalgebra and glam both store matrices column by column.
+    let columns: Vec<f32> = i.tensor().iter().map(|&v| v as f32).collect();
+    let m = rapier3d::math::Matrix::from_cols_slice(&columns);
     MassProperties::with_inertia_matrix(v3(&i.centre()), i.mass as f32, m)
 }
 

@@ -22,7 +22,7 @@ pub struct SpatialWorld {
     stepping: Stepping,
 }
 
-fn v3(v: &Vector3<f64>) -> Vector {
+pub(crate) fn v3(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
 }
 
