@@ -125,6 +125,20 @@ mod tests {
         s.set_insertion(Some("lshape2d"), Some("G")).unwrap();
         let back = Scenario::from_toml("insertion", &s.to_toml().unwrap()).unwrap();
         assert_eq!(back, s);
+        // The Panda with every optional setting away from its default.
+        let mut panda = crate::insertion::InsertionConfig::new(
+            crate::insertion::InsertionKind::PandaLshape,
+            crate::insertion::Region::G,
+        );
+        panda.physics.contact_natural_frequency = Some(2000.0);
+        panda.physics.hole_collision = crate::insertion::HoleCollision::Mesh;
+        panda.arm.null_space_damping = 1.5;
+        panda.arm.limit_torques = false;
+        let s = Scenario::Insertion(panda);
+        assert_eq!(
+            Scenario::from_toml("insertion", &s.to_toml().unwrap()).unwrap(),
+            s
+        );
         for task in TASKS {
             let s = Scenario::default_for(task).unwrap();
             assert_eq!(
