@@ -7,7 +7,7 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 /// How one variable starts.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Init {
     /// An orthogonal matrix times `gain` (Saxe et al. 2014; PyTorch's `orthogonal_`, SB3's
     /// PPO with gains √2 for hidden layers, 0.01 for the policy head, 1 for the value head).
@@ -19,6 +19,8 @@ pub enum Init {
     FanInUniform,
     /// Every value `v`.
     Const(f32),
+    /// These values, in order (their number must be the variable's size).
+    Values(Vec<f32>),
 }
 
 /// Overwrites the variables of `varmap` whose names start with `prefix`, in name order, with
@@ -39,6 +41,10 @@ pub fn reinit(
         let n: usize = dims.iter().product();
         let values = match how {
             Init::Const(v) => vec![v; n],
+            Init::Values(v) if v.len() == n => v,
+            Init::Values(v) => {
+                candle_core::bail!("{name}: {} initial values for {n} entries", v.len())
+            }
             Init::FanInUniform => {
                 let fan_in = if dims.len() >= 2 {
                     dims[1]

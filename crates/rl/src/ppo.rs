@@ -35,6 +35,26 @@ use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::{Features, StateEncoder};
 use crate::structure::{Actor, StructureConfig};
 
+/// The initial log σ of the Gaussian policy: one value for all dimensions or one each.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum LogStdInit {
+    /// The same for every dimension.
+    All(f32),
+    /// One per action dimension.
+    PerDimension(Vec<f32>),
+}
+
+impl LogStdInit {
+    /// The values for an action of `dim` dimensions (`None`: as written).
+    pub fn values(&self, dim: Option<usize>) -> Vec<f32> {
+        match self {
+            Self::All(v) => vec![*v; dim.unwrap_or(1)],
+            Self::PerDimension(v) => v.clone(),
+        }
+    }
+}
+
 /// PPO hyperparameters; defaults are Stable-Baselines3's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -67,8 +87,12 @@ pub struct PpoConfig {
     pub max_grad_norm: f64,
     /// Stop an update's epochs early when the approximate KL exceeds 1.5× this (none).
     pub target_kl: Option<f32>,
-    /// Initial log σ (0).
-    pub log_std_init: f32,
+    /// Initial log σ (0): one value for every action dimension, or one per dimension (ours:
+    /// a precise dimension can start with less exploration noise than a coarse one).
+    pub log_std_init: LogStdInit,
+    /// Gain of the policy head's orthogonal initialisation (SB3: 0.01, so π_θ starts near
+    /// 0). 0 starts π_θ at exactly 0: a residual policy then starts as π_BASE itself.
+    pub policy_head_gain: f32,
     /// Orthogonal initialisation (true).
     pub ortho_init: bool,
     /// Policy MLP hidden widths (SB3: [64, 64]).
@@ -115,7 +139,8 @@ impl Default for PpoConfig {
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             target_kl: None,
-            log_std_init: 0.0,
+            log_std_init: LogStdInit::All(0.0),
+            policy_head_gain: 0.01,
             ortho_init: true,
             pi_hidden: vec![64, 64],
             vf_hidden: vec![64, 64],
@@ -177,8 +202,11 @@ impl PpoConfig {
         if let Some(t) = self.target_kl {
             positive("target_kl", t as f64)?;
         }
-        if !self.log_std_init.is_finite() {
+        if !self.log_std_init.values(None).iter().all(|v| v.is_finite()) {
             return Err(RlError::config(k("log_std_init"), "must be finite"));
+        }
+        if !(self.policy_head_gain.is_finite() && self.policy_head_gain >= 0.0) {
+            return Err(RlError::config(k("policy_head_gain"), "must be ≥ 0"));
         }
         for (f, h) in [
             ("pi_hidden", &self.pi_hidden),
@@ -249,11 +277,7 @@ impl ActorCritic {
             vb.pp("pi"),
         )?;
         let vf = Mlp::new(&mlp(&cfg.vf_hidden, 1), vb.pp("vf"))?;
-        let log_std = vb.get_with_hints(
-            act_dim,
-            "log_std",
-            candle_nn::Init::Const(cfg.log_std_init as f64),
-        )?;
+        let log_std = vb.get_with_hints(act_dim, "log_std", candle_nn::Init::Const(0.0))?;
         Ok(Self {
             features,
             pi,
@@ -342,10 +366,20 @@ impl Ppo {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let sqrt2 = std::f32::consts::SQRT_2;
         let ortho = cfg.ortho_init;
-        let log_std_init = cfg.log_std_init;
+        let log_std_init = cfg.log_std_init.values(Some(act_dim));
+        if log_std_init.len() != act_dim {
+            return Err(RlError::config(
+                "ppo.log_std_init",
+                format!(
+                    "has {} values, the action has {act_dim} dimensions",
+                    log_std_init.len()
+                ),
+            ));
+        }
+        let head_gain = cfg.policy_head_gain;
         reinit(&varmap, "", &mut rng, |name| {
             Some(if name == "log_std" {
-                Init::Const(log_std_init)
+                Init::Values(log_std_init.clone())
             } else if name == "pi.msvf.scale.out.bias" {
                 Init::Const(scale_bias)
             } else if name.ends_with("bias") {
@@ -356,12 +390,12 @@ impl Ppo {
                 }
             } else if !ortho {
                 Init::FanInUniform
-            } else if name.starts_with("pi.out")
-                || name.starts_with("pi.msvf.ode.out")
-                || name.starts_with("pi.msvf.scale.out")
-            {
-                // Output heads start near 0: π_θ ≈ 0 (SB3), F_θ ≈ identity and S_ψ ≈ its
-                // bias (the MSVF's initial scale).
+            } else if name.starts_with("pi.out") {
+                // The policy head: π_θ ≈ 0 (SB3's 0.01) or exactly 0.
+                Init::Orthogonal { gain: head_gain }
+            } else if name.starts_with("pi.msvf.ode.out") || name.starts_with("pi.msvf.scale.out") {
+                // The MSVF's heads start near 0: F_θ ≈ identity and S_ψ ≈ its bias (the
+                // initial scale).
                 Init::Orthogonal { gain: 0.01 }
             } else if name.starts_with("vf.out") {
                 Init::Orthogonal { gain: 1.0 }

@@ -107,3 +107,53 @@ fn msvf_is_refused_for_sac_by_name() {
     .expect("refused");
     assert!(err.to_string().contains("sac.structure.kind"), "{err}");
 }
+
+#[test]
+fn a_zero_policy_head_starts_the_residual_at_the_linear_attractor_with_per_dimension_noise() {
+    use actuate_rl::ppo::LogStdInit;
+    let mut e = env(InsertionKind::Box2d);
+    let spec = e.spec().clone();
+    let cfg = PpoConfig {
+        structure: StructureConfig::Residual { lambda: 1.0 },
+        policy_head_gain: 0.0,
+        log_std_init: LogStdInit::PerDimension(vec![-8.0, -2.3, -5.0]),
+        ..PpoConfig::default()
+    };
+    let new = |cfg: PpoConfig| {
+        Ppo::new(
+            cfg,
+            &spec,
+            StateEncoder::new(&StateConfig::Flat, &spec).unwrap(),
+            1,
+            0,
+        )
+    };
+    let mut ppo = new(cfg.clone()).unwrap();
+    let mut y_moved = 0;
+    for seed in 0..5 {
+        let obs = e.reset(seed);
+        let want = base(obs.values(), true);
+        // Deterministic: π_BASE exactly (λ = 1, π_θ = 0).
+        assert_eq!(ppo.act(obs.values(), true).unwrap(), want);
+        // Stochastic: x barely moves (σ = e⁻⁸ ≈ 0.3 mm), y does (σ ≈ 0.1 m).
+        let a = ppo.act(obs.values(), false).unwrap();
+        assert!((a[0] - want[0]).abs() < 3e-3, "{a:?} vs {want:?}");
+        if (a[1] - want[1]).abs() > 1e-3 {
+            y_moved += 1;
+        }
+    }
+    assert!(y_moved > 0, "the y noise never showed");
+    // A list of the wrong length is refused, naming the key.
+    let err = new(PpoConfig {
+        log_std_init: LogStdInit::PerDimension(vec![-1.0, -1.0]),
+        ..cfg.clone()
+    })
+    .err()
+    .expect("refused");
+    assert!(err.to_string().contains("ppo.log_std_init"), "{err}");
+    // Both spellings parse from TOML.
+    for text in ["log_std_init = -2.3", "log_std_init = [-8.0, -2.3, -5.0]"] {
+        let c: PpoConfig = toml::from_str(text).unwrap();
+        assert!(c.log_std_init.values(Some(3)).len() == 3, "{text}");
+    }
+}

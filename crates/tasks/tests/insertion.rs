@@ -63,6 +63,45 @@ fn the_linear_attractor_fails_lshape2d_as_in_the_paper() {
     assert!(b.success_rate > 0.0, "{b:?}");
 }
 
+/// The policy the learners would need on Box2D is linear: π_BASE's full correction across and
+/// in rotation, but only `vertical_gain` of the way down per step (a residual of
+/// (0, (1 − gain)·y, 0) on π_BASE). The success rate from 𝒯 over `episodes`.
+fn slow_descent(kind: InsertionKind, vertical_gain: f64, episodes: u64) -> f64 {
+    use actuate_tasks::insertion::Pose;
+    use actuate_tasks::insertion::pose::toward;
+    let cfg = InsertionConfig::new(kind, Region::T);
+    let control = cfg.control.clone();
+    let mut env = InsertionEnv::new(cfg, 0).unwrap();
+    let mut step = Step::empty();
+    let mut metrics = InsertionMetrics::new();
+    for e in 0..episodes {
+        let mut obs = env.reset(episode_seed(0, 0, e));
+        loop {
+            let pose = Pose::from_observation(obs.values());
+            let mut target = Pose::goal();
+            target.p.y = pose.p.y * (1.0 - vertical_gain);
+            let mut action = [0.0f32; 3];
+            toward(&pose, &target, true, &control, &mut action);
+            env.step_into(&action, &mut step).unwrap();
+            metrics.record(&step);
+            if step.done() {
+                break;
+            }
+            std::mem::swap(&mut obs, &mut step.obs);
+        }
+    }
+    metrics.summary().success_rate
+}
+
+#[test]
+fn a_linear_policy_that_descends_slowly_solves_box2d_but_not_lshape2d() {
+    // π_BASE itself (gain 1) jams on the rim; a third of the way down per step aligns first.
+    assert!(slow_descent(InsertionKind::Box2d, 1.0, 100) < 0.1);
+    assert_eq!(slow_descent(InsertionKind::Box2d, 0.3, 100), 1.0);
+    // The L needs the sideways move at the bottom, which no such field makes.
+    assert_eq!(slow_descent(InsertionKind::Lshape2d, 0.3, 50), 0.0);
+}
+
 /// Random actions for `episodes` episodes (pushed downward when `down`); the deepest
 /// peg–hole penetration seen, metres.
 fn deepest_penetration(kind: InsertionKind, episodes: u64, down: bool) -> f64 {
