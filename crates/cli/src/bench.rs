@@ -66,11 +66,10 @@ fn physics(args: PhysicsArgs) -> anyhow::Result<()> {
     if args.json {
         println!("{v}");
     } else {
-        let arm = if args.scene == "panda_home" {
-            format!(", arm {:.4} rad off its pose", scene.arm_deviation())
-        } else {
-            String::new()
-        };
+        let arm = scene
+            .arm_deviation()
+            .map(|d| format!(", arm {d:.4} rad off its pose"))
+            .unwrap_or_default();
         println!(
             "{} at {} Hz: {rate:.0} physics steps/s (box at {:.4} m{arm})",
             args.scene,

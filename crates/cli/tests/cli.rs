@@ -228,7 +228,11 @@ fn bench_physics_runs_both_reference_scenes() {
         assert!(v["physics_steps_per_s"].as_f64().unwrap() > 0.0);
         // The cube rests on the plane; the arm holds its pose.
         assert!((v["height_m"].as_f64().unwrap() - 0.03).abs() < 1e-3, "{v}");
-        assert!(v["arm_deviation_rad"].as_f64().unwrap() < 0.02, "{v}");
+        // Only the Panda scene has an arm.
+        match scene {
+            "panda_home" => assert!(v["arm_deviation_rad"].as_f64().unwrap() < 0.02, "{v}"),
+            _ => assert!(v["arm_deviation_rad"].is_null(), "{v}"),
+        }
     }
     let (code, _, err) = actuate(&["bench", "physics", "--scene", "moon"]);
     assert_ne!(code, 0);

@@ -33,6 +33,8 @@ pub type Segment = (Vector3<f64>, Vector3<f64>, f64);
 pub struct Arm {
     /// Link 0 (fixed) to link 7.
     pub links: [RigidBodyHandle; DOF + 1],
+    /// Links 1–7's indices in the multibody.
+    ids: [usize; DOF],
     /// The joint of link 7 (the multibody is reached through it).
     pub joint: MultibodyJointHandle,
 }
@@ -62,14 +64,14 @@ fn mass_properties(i: &Inertial) -> MassProperties {
     MassProperties::with_inertia_matrix(v3(&i.centre()), i.mass as f32, m)
 }
 
-/// Builds a Panda with its base at `base` in `world`, joints at `q`, link 7 carrying
-/// `payload` (in link 7's frame) in addition to its own mass. `motors`: position motors
+/// Builds a Panda with its base at `base` in `world`, joints at `q`, links 1–7 with the
+/// mass properties `links` ([`panda::links_with`]). `motors`: position motors
 /// (stiffness, damping) holding `q` on every joint, as a position-controlled robot would.
 pub fn build_arm(
     world: &mut PhysicsWorld,
     base: &Isometry3<f64>,
     q: &[f64; DOF],
-    payload: Option<&Inertial>,
+    links_inertial: &[Inertial; DOF],
     motors: Option<(f64, f64)>,
     gravity_scale: f64,
 ) -> Arm {
@@ -83,14 +85,10 @@ pub fn build_arm(
     );
     let mut joint = None;
     for k in 1..=DOF {
-        let inertial = match (k == DOF, payload) {
-            (true, Some(p)) => panda::LINKS[k - 1].combined(p),
-            _ => panda::LINKS[k - 1],
-        };
         links[k] = world.insert_body(
             RigidBodyBuilder::dynamic()
                 .pose(pose_of(&(base * frames[k - 1])))
-                .additional_mass_properties(mass_properties(&inertial))
+                .additional_mass_properties(mass_properties(&links_inertial[k - 1]))
                 .gravity_scale(gravity_scale as f32)
                 .can_sleep(false),
         );
@@ -124,8 +122,16 @@ pub fn build_arm(
             Some(links[k]),
         );
     }
+    let ids = std::array::from_fn(|k| {
+        world
+            .multibody_joints
+            .rigid_body_link(links[k + 1])
+            .expect("every link is in the multibody")
+            .id
+    });
     let arm = Arm {
         links,
+        ids,
         joint: joint.expect("a serial chain from a fixed base is a valid multibody"),
     };
     // No hidden joint damping (rapier adds 0.1 N·m·s/rad per revolute joint by default):
@@ -144,11 +150,10 @@ impl Arm {
             .get(self.joint)
             .expect("the arm's joints are never removed");
         let (mut q, mut qd) = ([0.0; DOF], [0.0; DOF]);
-        for (k, handle) in self.links.iter().enumerate().skip(1) {
-            let id = world.multibody_joints.rigid_body_link(*handle).unwrap().id;
-            let link = mb.link(id).unwrap();
-            q[k - 1] = link.joint().coords()[3] as f64;
-            qd[k - 1] = mb.joint_velocity(link)[0] as f64;
+        for (k, &id) in self.ids.iter().enumerate() {
+            let link = mb.link(id).expect("the arm's links are never removed");
+            q[k] = link.joint().coords()[3] as f64;
+            qd[k] = mb.joint_velocity(link)[0] as f64;
         }
         (q, qd)
     }
@@ -156,17 +161,10 @@ impl Arm {
     /// Puts the joints at `q`, at rest.
     pub fn set_joints(&self, world: &mut PhysicsWorld, q: &[f64; DOF]) {
         let (now, _) = self.joints(world);
-        let ids: [usize; DOF] = std::array::from_fn(|k| {
-            world
-                .multibody_joints
-                .rigid_body_link(self.links[k + 1])
-                .expect("every link is in the multibody")
-                .id
-        });
         let (mb, _) = world.multibody_joints.get_mut(self.joint).unwrap();
         let mut disp = vec![0.0f32; mb.ndofs()];
-        for (k, id) in ids.iter().enumerate() {
-            disp[mb.link(*id).unwrap().assembly_id()] = (q[k] - now[k]) as f32;
+        for (k, &id) in self.ids.iter().enumerate() {
+            disp[mb.link(id).unwrap().assembly_id()] = (q[k] - now[k]) as f32;
         }
         mb.apply_displacements(&disp);
         mb.generalized_velocity_mut().fill(0.0);
@@ -219,18 +217,7 @@ fn peg_inertial(peg: &[Block], mass: f64, peg_in_link7: &Isometry3<f64>) -> Iner
             let c = peg_in_link7
                 .transform_point(&Point3::from(b.centre()))
                 .coords;
-            Inertial {
-                mass: m,
-                com: [c.x, c.y, c.z],
-                inertia: [
-                    t[(0, 0)],
-                    t[(1, 1)],
-                    t[(2, 2)],
-                    t[(0, 1)],
-                    t[(0, 2)],
-                    t[(1, 2)],
-                ],
-            }
+            Inertial::from_tensor(m, &c, &t)
         })
         .reduce(|a, b| a.combined(&b))
         .expect("a peg has at least one part")
@@ -244,7 +231,8 @@ pub struct PandaWorld {
     base: Isometry3<f64>,
     /// The peg frame in the flange frame.
     tool: Isometry3<f64>,
-    payload: Inertial,
+    /// Links 1–7 with the peg on link 7 (the model of the OSC's mass matrix).
+    links: [Inertial; DOF],
     arm_cfg: ArmConfig,
     stepping: Stepping,
 }
@@ -257,7 +245,8 @@ impl PandaWorld {
         let (base, tool) = placement(geometry, cfg);
         let peg_in_link7 = panda::flange() * tool;
         let payload = peg_inertial(&geometry.peg, cfg.physics.peg_mass_kg, &peg_in_link7);
-        let arm = build_arm(&mut world, &base, &panda::Q_HOME, Some(&payload), None, 0.0);
+        let links = panda::links_with(Some(&payload));
+        let arm = build_arm(&mut world, &base, &panda::Q_HOME, &links, None, 0.0);
         for b in &geometry.peg {
             let at = peg_in_link7
                 * Isometry3::from_parts(Translation3::from(b.centre()), UnitQuaternion::identity());
@@ -281,9 +270,9 @@ impl PandaWorld {
             arm,
             base,
             tool,
-            payload,
+            links,
             arm_cfg: cfg.arm.clone(),
-            stepping: Stepping::new(geometry, cfg).without_free_space(),
+            stepping: Stepping::new(geometry, cfg),
         }
     }
 
@@ -388,7 +377,7 @@ impl Physics for PandaWorld {
         let e = log_so3(&(target.r * x.rotation.to_rotation_matrix().inverse()));
         let alpha = kpr * e - kdr * w;
         let acc = Vector6::new(a.x, a.y, a.z, alpha.x, alpha.y, alpha.z);
-        let m = panda::mass_matrix(&q, Some(&self.payload));
+        let m = panda::mass_matrix(&f, &self.links);
         let mx = panda::task_mass(&j, &m);
         // Near a singularity M_x does not exist: fall back to τ = Jᵀ·ẍ (unit task mass).
         let u = mx.map_or(acc, |mx| mx * acc);
@@ -412,13 +401,16 @@ impl Physics for PandaWorld {
         let axes: [Vector3<f64>; DOF] =
             std::array::from_fn(|k| self.base.rotation * (f[k].rotation * Vector3::z()));
         self.arm.apply_torques(&mut self.world, &axes, &torques);
-        let n = self.stepping.steps(
-            &x.translation.vector,
+        // The travel limit in every period, with no free-space shortcut: with one physics
+        // step per period away from the hole, PandaStick's deepest penetration over 1,000
+        // pushed-down random episodes went from 1.3 mm to 5.0 mm (the links, not only the
+        // peg, move fast and meet the hole's block).
+        let n = self.stepping.travel_steps(self.stepping.peg_speed(
             v.norm(),
             w.norm(),
             a.norm(),
             alpha.norm(),
-        );
+        ));
         self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();
@@ -500,7 +492,7 @@ mod tests {
         let q = panda::Q_HOME;
         w.set_joints(&q);
         let want = SMatrix::<f64, DOF, 1>::from([0.5, -0.3, 0.4, 0.6, -0.8, 0.7, 1.0]);
-        let tau = panda::mass_matrix(&q, Some(&w.payload)) * want;
+        let tau = panda::mass_matrix(&panda::frames(&q), &w.links) * want;
         let f = panda::frames(&q);
         let axes: [Vector3<f64>; DOF] =
             std::array::from_fn(|k| w.base.rotation * (f[k].rotation * Vector3::z()));

@@ -52,7 +52,6 @@ pub struct Stepping {
     /// The hole's bounding box in the goal frame (min, max).
     hole_box: (Vector3<f64>, Vector3<f64>),
     planar: bool,
-    free_space: bool,
 }
 
 /// Free space: with more than this between the peg and the hole's bounding box, beyond what
@@ -77,27 +76,16 @@ impl Stepping {
             radius: geometry.peg_radius(),
             hole_box: (lo, hi),
             planar: geometry.planar,
-            free_space: true,
         }
     }
 
-    /// Without the free-space shortcut: every period is split by the travel limit. The arm
-    /// needs it: with one physics step per period away from the hole, PandaStick's deepest
-    /// penetration over 1,000 pushed-down random episodes went from 1.3 mm to 5.0 mm (its
-    /// links, not only the peg, move fast and meet the hole's block).
-    pub fn without_free_space(mut self) -> Self {
-        self.free_space = false;
-        self
-    }
-
-    /// Physics steps for a controller period that starts with the peg's origin at `at`,
-    /// linear speed `v` and angular speed `w` under linear acceleration `a` and angular
-    /// `alpha`. Within reach of the hole: enough that the peg's fastest point moves at most
-    /// `max_travel_per_step_m` per step, at most `max_internal_steps`; in free space (no
-    /// point of the peg can come within [`FREE_SPACE_MARGIN_M`] of the hole's bounding box
-    /// in this period): one.
+    /// Physics steps for a controller period of a free peg that starts with its origin at
+    /// `at`, linear speed `v` and angular speed `w` under linear acceleration `a` and angular
+    /// `alpha`: one in free space (no point of the peg can come within
+    /// [`FREE_SPACE_MARGIN_M`] of the hole's bounding box in this period), else
+    /// [`travel_steps`](Self::travel_steps).
     pub fn steps(&self, at: &Vector3<f64>, v: f64, w: f64, a: f64, alpha: f64) -> u32 {
-        let speed = v + w * self.radius + self.period * (a + alpha * self.radius);
+        let speed = self.peg_speed(v, w, a, alpha);
         let (lo, hi) = &self.hole_box;
         let outside = (lo - at).sup(&(at - hi)).sup(&Vector3::zeros());
         let gap = if self.planar {
@@ -105,9 +93,21 @@ impl Stepping {
         } else {
             outside.norm()
         } - self.radius;
-        if self.free_space && gap > speed * self.period + FREE_SPACE_MARGIN_M {
-            return 1;
+        if gap > speed * self.period + FREE_SPACE_MARGIN_M {
+            1
+        } else {
+            self.travel_steps(speed)
         }
+    }
+
+    /// A bound on the speed of the peg's fastest point over the period.
+    pub fn peg_speed(&self, v: f64, w: f64, a: f64, alpha: f64) -> f64 {
+        v + w * self.radius + self.period * (a + alpha * self.radius)
+    }
+
+    /// Enough physics steps that a point moving at `speed` travels at most
+    /// `max_travel_per_step_m` per step, at most `max_internal_steps`.
+    pub fn travel_steps(&self, speed: f64) -> u32 {
         ((speed * self.period / self.max_travel).ceil() as u32).clamp(1, self.max_internal_steps)
     }
 }

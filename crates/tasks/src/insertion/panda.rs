@@ -4,9 +4,10 @@
 //! Sources of every number:
 //! - the Denavit–Hartenberg parameters (Craig's modified convention,
 //!   T_i = Rot_x(α_{i−1})·Trans_x(a_{i−1})·Rot_z(θ_i)·Trans_z(d_i)), the joint position and
-//!   velocity limits and the joint torque limits are Franka's published robot parameters
+//!   torque limits are Franka's published robot parameters
 //!   ("Control parameters" / "Limits for Panda" of the Franka Control Interface
-//!   documentation, frankaemika.github.io/docs);
+//!   documentation, frankaemika.github.io/docs). The joint velocity limits are not modelled:
+//!   the reward's ‖q̇‖² term (§4.1.3) is what discourages fast joints;
 //! - the link masses, centres of mass and inertia tensors ([`LINKS`]) are those of MuJoCo
 //!   Menagerie's `franka_emika_panda/panda.xml` (google-deepmind/mujoco_menagerie), given in
 //!   the same link frames as the DH frames here (its body offsets are the DH offsets; the
@@ -53,9 +54,6 @@ pub const Q_LIMITS: [(f64, f64); DOF] = [
     (-2.8973, 2.8973),
 ];
 
-/// Joint velocity limits, rad/s.
-pub const QDOT_LIMITS: [f64; DOF] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
-
 /// Joint torque limits, N·m ("Limits for Panda": τ_max).
 pub const TAU_LIMITS: [f64; DOF] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
 
@@ -82,19 +80,11 @@ impl Inertial {
         Vector3::from(self.com)
     }
 
-    /// The union of two bodies fixed to one another, in the same frame (parallel-axis
-    /// theorem).
-    pub fn combined(&self, other: &Inertial) -> Inertial {
-        let m = self.mass + other.mass;
-        let c = (self.mass * self.centre() + other.mass * other.centre()) / m;
-        let shifted = |b: &Inertial| {
-            let d = b.centre() - c;
-            b.tensor() + b.mass * (d.norm_squared() * Matrix3::identity() - d * d.transpose())
-        };
-        let t = shifted(self) + shifted(other);
+    /// From a mass, a centre of mass and a (symmetric) inertia tensor about it.
+    pub fn from_tensor(mass: f64, com: &Vector3<f64>, t: &Matrix3<f64>) -> Inertial {
         Inertial {
-            mass: m,
-            com: [c.x, c.y, c.z],
+            mass,
+            com: [com.x, com.y, com.z],
             inertia: [
                 t[(0, 0)],
                 t[(1, 1)],
@@ -104,6 +94,18 @@ impl Inertial {
                 t[(1, 2)],
             ],
         }
+    }
+
+    /// The union of two bodies fixed to one another, in the same frame (parallel-axis
+    /// theorem).
+    pub fn combined(&self, other: &Inertial) -> Inertial {
+        let m = self.mass + other.mass;
+        let c = (self.mass * self.centre() + other.mass * other.centre()) / m;
+        let shifted = |b: &Inertial| {
+            let d = b.centre() - c;
+            b.tensor() + b.mass * (d.norm_squared() * Matrix3::identity() - d * d.transpose())
+        };
+        Inertial::from_tensor(m, &c, &(shifted(self) + shifted(other)))
     }
 }
 
@@ -221,12 +223,6 @@ pub fn forward(q: &[f64; DOF]) -> Isometry3<f64> {
     frames(q)[DOF]
 }
 
-/// The flange's geometric Jacobian (6 × 7: linear velocity over angular velocity, base frame).
-pub fn jacobian(q: &[f64; DOF]) -> SMatrix<f64, 6, DOF> {
-    let f = frames(q);
-    point_jacobian(&f, DOF, &f[DOF].translation.vector)
-}
-
 /// The geometric Jacobian (6 × 7, base frame) of the point `point` fixed to link `k`
 /// (1–7) for the joint frames `f` ([`frames`]): joints beyond `k` do not move it.
 pub fn point_jacobian(
@@ -243,19 +239,26 @@ pub fn point_jacobian(
     j
 }
 
-/// The joint-space mass matrix M(q) of links 1–7, `payload` (in link 7's frame) added to
-/// link 7 (Siciliano et al. eq. 7.32).
-pub fn mass_matrix(q: &[f64; DOF], payload: Option<&Inertial>) -> SMatrix<f64, DOF, DOF> {
-    let f = frames(q);
+/// Links 1–7 with `payload` (in link 7's frame) fixed to link 7.
+pub fn links_with(payload: Option<&Inertial>) -> [Inertial; DOF] {
+    let mut links = LINKS;
+    if let Some(p) = payload {
+        links[DOF - 1] = links[DOF - 1].combined(p);
+    }
+    links
+}
+
+/// The joint-space mass matrix M(q) of `links` at the joint frames `f` ([`frames`];
+/// Siciliano et al. eq. 7.32).
+pub fn mass_matrix(
+    f: &[Isometry3<f64>; DOF + 1],
+    links: &[Inertial; DOF],
+) -> SMatrix<f64, DOF, DOF> {
     let mut m = SMatrix::<f64, DOF, DOF>::zeros();
-    for (k, link) in LINKS.iter().enumerate() {
-        let body = match (k + 1 == DOF, payload) {
-            (true, Some(p)) => link.combined(p),
-            _ => *link,
-        };
+    for (k, body) in links.iter().enumerate() {
         let frame = &f[k];
         let com = frame.transform_point(&Point3::from(body.centre())).coords;
-        let j = point_jacobian(&f, k + 1, &com);
+        let j = point_jacobian(f, k + 1, &com);
         let jv = j.fixed_rows::<3>(0);
         let jw = j.fixed_rows::<3>(3);
         let r = frame.rotation.to_rotation_matrix();
@@ -350,7 +353,7 @@ mod tests {
     #[test]
     fn the_mass_matrix_is_symmetric_positive_definite_and_gives_the_kinetic_energy() {
         let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, -0.6];
-        let m = mass_matrix(&q, None);
+        let m = mass_matrix(&frames(&q), &LINKS);
         assert!((m - m.transpose()).norm() < 1e-12);
         assert!(m.cholesky().is_some());
         // ½·q̇ᵀMq̇ equals the links' kinetic energy by finite differences of their poses.
@@ -445,7 +448,8 @@ mod tests {
     #[test]
     fn the_jacobian_matches_finite_differences() {
         let q = [0.3, -0.5, 0.2, -2.0, 0.4, 1.8, -0.6];
-        let j = jacobian(&q);
+        let f = frames(&q);
+        let j = point_jacobian(&f, DOF, &f[DOF].translation.vector);
         let t0 = forward(&q);
         let eps = 1e-7;
         for i in 0..DOF {

@@ -48,7 +48,7 @@ impl ReferenceScene {
             &mut world,
             &Isometry3::identity(),
             &panda::Q_HOME,
-            None,
+            &panda::LINKS,
             Some(PANDA_MOTOR),
             1.0,
         );
@@ -59,9 +59,9 @@ impl ReferenceScene {
         }
     }
 
-    /// The largest joint deviation from the ready pose, rad (0 without an arm).
-    pub fn arm_deviation(&self) -> f64 {
-        self.arm.as_ref().map_or(0.0, |arm| {
+    /// The largest joint deviation from the ready pose, rad (`None` without an arm).
+    pub fn arm_deviation(&self) -> Option<f64> {
+        self.arm.as_ref().map(|arm| {
             let (q, _) = arm.joints(&self.world);
             q.iter()
                 .zip(&panda::Q_HOME)
@@ -133,9 +133,9 @@ mod tests {
             s.step();
         }
         assert!(
-            s.arm_deviation() < 0.01,
+            s.arm_deviation().unwrap() < 0.01,
             "deviation {} rad",
-            s.arm_deviation()
+            s.arm_deviation().unwrap()
         );
         let end = s.flange_height().unwrap();
         assert!((end - start).abs() < 5e-3, "flange {start} → {end}");
