@@ -96,6 +96,13 @@ fn slow_descent(kind: InsertionKind, vertical_gain: f64, episodes: u64) -> f64 {
 #[test]
 fn a_linear_policy_that_descends_slowly_solves_box2d_but_not_lshape2d() {
     // π_BASE itself (gain 1) jams on the rim; a third of the way down per step aligns first.
+    // BENCHMARKS.md quotes the printed sweep (`-- --nocapture`).
+    for gain in [1.0, 0.5, 0.3, 0.2, 0.1] {
+        println!(
+            "Box2D, vertical gain {gain}: success {:.2}",
+            slow_descent(InsertionKind::Box2d, gain, 100)
+        );
+    }
     assert!(slow_descent(InsertionKind::Box2d, 1.0, 100) < 0.1);
     assert_eq!(slow_descent(InsertionKind::Box2d, 0.3, 100), 1.0);
     // The L needs the sideways move at the bottom, which no such field makes.
@@ -105,7 +112,11 @@ fn a_linear_policy_that_descends_slowly_solves_box2d_but_not_lshape2d() {
 /// Random actions for `episodes` episodes (pushed downward when `down`); the deepest
 /// peg–hole penetration seen, metres.
 fn deepest_penetration(kind: InsertionKind, episodes: u64, down: bool) -> f64 {
-    let cfg = InsertionConfig::new(kind, Region::T);
+    deepest_penetration_with(InsertionConfig::new(kind, Region::T), episodes, down)
+}
+
+fn deepest_penetration_with(cfg: InsertionConfig, episodes: u64, down: bool) -> f64 {
+    let kind = cfg.env;
     let scenario = Scenario::Insertion(cfg.clone());
     let mut env = InsertionEnv::new(cfg, 0).unwrap();
     env.track_penetration(true);
@@ -144,8 +155,9 @@ fn downward_random_actions_never_push_the_peg_into_the_walls_2d() {
 }
 
 /// A regression bound, not the target: the 3D envs do not meet seed 002's issue's 0.5 mm
-/// yet (about 1 % of episodes sink a tilted, wedged peg 0.5–1.3 mm into the rim; the full
-/// check below and BENCHMARKS.md, "Insertion"). The old mesh hole sank it 4 mm here.
+/// yet (about 1 % of episodes sink a tilted, wedged peg 0.5–2.6 mm into the rim; the full
+/// check below and BENCHMARKS.md, "Insertion"). The mesh hole sinks PandaStick 5.2 mm in
+/// 30 such episodes (`convex_blocks_sink_less_than_the_mesh`).
 #[test]
 fn random_actions_never_push_a_3d_peg_more_than_a_millimetre_and_a_half_into_the_walls() {
     for kind in [
@@ -161,6 +173,66 @@ fn random_actions_never_push_a_3d_peg_more_than_a_millimetre_and_a_half_into_the
                 d * 1e3
             );
         }
+    }
+}
+
+/// What the hole's collision shape does to the 3D tail: 30 pushed-down episodes with each
+/// `physics.hole_collision` (BENCHMARKS.md quotes the printed lines; `-- --ignored
+/// --nocapture`).
+#[test]
+#[ignore]
+fn convex_blocks_sink_less_than_the_mesh() {
+    use actuate_tasks::insertion::HoleCollision;
+    for kind in [InsertionKind::Box3d, InsertionKind::PandaStick] {
+        let mut depth = [0.0; 2];
+        for (i, shape) in [HoleCollision::Mesh, HoleCollision::Hulls]
+            .into_iter()
+            .enumerate()
+        {
+            let mut cfg = InsertionConfig::new(kind, Region::T);
+            cfg.physics.hole_collision = shape;
+            depth[i] = deepest_penetration_with(cfg, 30, true);
+            println!("{kind:?} {shape:?}: {:.3} mm", depth[i] * 1e3);
+        }
+        assert!(depth[1] < depth[0], "{kind:?}: {depth:?}");
+    }
+}
+
+/// From 𝒢 the scripted controller fails the Panda tasks only where the arm meets its joint
+/// limits (seed 002 §5.4: the paper's Panda failures "got all stuck in the joint limits").
+#[test]
+fn the_scripted_panda_fails_from_g_only_at_its_joint_limits() {
+    use actuate_tasks::insertion::panda::Q_LIMITS;
+    for kind in [InsertionKind::PandaStick, InsertionKind::PandaLshape] {
+        let cfg = InsertionConfig::new(kind, Region::G);
+        let scenario = Scenario::Insertion(cfg.clone());
+        let mut env = InsertionEnv::new(cfg, 0).unwrap();
+        let mut ctl = make_controller("scripted", &scenario, &env.spec().clone(), 0).unwrap();
+        let mut action = vec![0.0f32; 6];
+        let mut step = Step::empty();
+        let mut failures = 0;
+        for e in 0..100 {
+            let mut obs = env.reset(episode_seed(0, 0, e));
+            let mut at_limit = false;
+            loop {
+                ctl.act(&obs, &mut action);
+                env.step_into(&action, &mut step).unwrap();
+                let q = env.arm_joints().unwrap();
+                at_limit |= q
+                    .iter()
+                    .zip(&Q_LIMITS)
+                    .any(|(v, (lo, hi))| (v - lo).abs() < 0.02 || (v - hi).abs() < 0.02);
+                if step.done() {
+                    break;
+                }
+                std::mem::swap(&mut obs, &mut step.obs);
+            }
+            if !step.info.goal_reached {
+                failures += 1;
+                assert!(at_limit, "{kind:?} episode {e} failed away from the limits");
+            }
+        }
+        assert!(failures <= 2, "{kind:?}: {failures} failures from 𝒢");
     }
 }
 

@@ -527,6 +527,13 @@ mod tests {
             w.substep(&target);
         }
         let (dp, dr) = w.pose().error_to(&target);
+        // BENCHMARKS.md quotes this line (`cargo test -p actuate-tasks --lib tracks --
+        // --nocapture`).
+        println!(
+            "tracking error after 2 s: {:.4} mm, {:.5}°",
+            dp.norm() * 1e3,
+            dr.norm().to_degrees()
+        );
         assert!(dp.norm() < 1e-3, "position error {} m", dp.norm());
         assert!(
             dr.norm().to_degrees() < 0.5,
