@@ -188,7 +188,9 @@ impl InsertionEnv {
     }
 
     /// Puts the peg at `pose`, at rest, in the running episode (custom starts, tests); a
-    /// non-finite pose is refused and changes nothing.
+    /// non-finite pose is refused and changes nothing. The Panda envs solve the inverse
+    /// kinematics: a pose out of the arm's reach gets the closest one within its joint
+    /// limits ([`pose`](Self::pose) says where the peg went).
     pub fn place(&mut self, pose: &Pose) -> Result<(), TaskError> {
         if !(pose.p.iter().all(|v| v.is_finite()) && pose.r.matrix().iter().all(|v| v.is_finite()))
         {
