@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Reruns the insertion learning diagnostics of BENCHMARKS.md ("Learning"): PPO variants on
-# Box2D, each a copy of a committed config with the values named changed, trained for
-# STEPS (default 50,000) and evaluated every 10k steps (10 episodes from 𝒯, deterministic);
-# and π_BASE under compliant impedance gains. Prints one line per run.
+# Box2D (LShape2D where the name says), each a copy of a committed config with the values
+# named changed, trained for STEPS (default 50,000; a variant may name its own) and evaluated
+# every 10k steps (10 episodes from 𝒯, deterministic); and π_BASE under compliant impedance
+# gains. Prints one line per run. ONLY=regex runs the variants whose names match.
 # Usage: bench/insertion-variants.sh [ppo|gains] (default: both).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,7 +13,15 @@ OUT=${OUT:-/tmp/actuate-insertion-variants}
 mkdir -p "$OUT"
 what=${1:-all}
 
-# name | structure | sed expressions applied to configs/insertion-box2d-<structure>-ppo.toml
+# The committed residual config is tuned (lr 3e-5, head 0, per-dimension σ); the variants
+# below start from the shared setting of the mlp and msvf configs, so they restore it first.
+SHARED='s/^learning_rate = .*/learning_rate = 3e-4/;/^policy_head_gain/d;/^# ours, per action/,/^log_std_init/c\
+log_std_init = -2.3'
+TUNED='s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]\npolicy_head_gain = 0.0/'
+SD='state_dependent_std = true'
+
+# name | structure | sed expressions applied to configs/insertion-<env>-<structure>-ppo.toml
+# | env (default box2d) | steps (default STEPS)
 variants=(
   "residual-logstd-4.6|residual|s/^log_std_init = .*/log_std_init = -4.6/"
   "residual-logstd-6.9|residual|s/^log_std_init = .*/log_std_init = -6.9/"
@@ -25,16 +34,31 @@ variants=(
   "mlp-logstd-4.6|mlp|s/^log_std_init = .*/log_std_init = -4.6/"
   "mlp-logstd-6.9|mlp|s/^log_std_init = .*/log_std_init = -6.9/"
   "msvf-logstd-4.6|msvf|s/^log_std_init = .*/log_std_init = -4.6/"
+  "residual-tuned-lr1e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 1e-5/||50000"
+  "residual-tuned-lr3e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 3e-5/||100000"
+  "residual-tuned-lr1e-4|residual|$TUNED;s/^learning_rate = .*/learning_rate = 1e-4/||100000"
+  "residual-statestd-lr3e-4|residual|s/^log_std_init = .*/log_std_init = -2.3\npolicy_head_gain = 0.0\n$SD/||100000"
+  "residual-tuned-statestd-lr1e-4|residual|$TUNED;s/^learning_rate = .*/learning_rate = 1e-4\n$SD/||100000"
+  "mlp-lr3e-5|mlp|s/^learning_rate = .*/learning_rate = 3e-5/||100000"
+  "mlp-perdim-lr3e-5|mlp|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5/||100000"
+  "mlp-statestd-lr1e-4|mlp|s/^log_std_init = .*/log_std_init = -2.3\n$SD/;s/^learning_rate = .*/learning_rate = 1e-4/||200000"
+  "msvf-perdim-lr3e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5/||300000"
+  "lshape2d-residual-tuned-lr3e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
+  "lshape2d-residual-x4.6-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
 )
 
 if [[ $what == all || $what == ppo ]]; then
   for v in "${variants[@]}"; do
-    IFS='|' read -r name structure edit <<< "$v"
+    IFS='|' read -r name structure edit env steps <<< "$v"
+    [[ -n ${ONLY:-} && ! $name =~ $ONLY ]] && continue
+    env=${env:-box2d}
     cfg=$OUT/$name.toml
-    sed -e "$edit" -e "s|^scenario = \"insertion-box2d.toml\"|scenario = \"$PWD/configs/insertion-box2d.toml\"|" \
-      "configs/insertion-box2d-$structure-ppo.toml" > "$cfg"
+    base=configs/insertion-$env-$structure-ppo.toml
+    shared=$([[ $structure == residual ]] && echo "$SHARED" || echo "")
+    sed -e "$shared" "$base" | sed -e "$edit" \
+      -e "s|^scenario = \"insertion-$env.toml\"|scenario = \"$PWD/configs/insertion-$env.toml\"|" > "$cfg"
     rm -rf "$OUT/$name"
-    $A train --config "$cfg" --steps "${STEPS:-50000}" --out "$OUT/$name" --json > "$OUT/$name.log"
+    $A train --config "$cfg" --steps "${steps:-${STEPS:-50000}}" --out "$OUT/$name" --json > "$OUT/$name.log"
     python3 - "$name" "$OUT/$name.log" <<'PY'
 import json, sys
 name, log = sys.argv[1], sys.argv[2]

@@ -112,6 +112,15 @@ fn ppo_resume_continues_the_same_run() {
 }
 
 #[test]
+fn ppo_with_a_state_dependent_std_resumes_the_same_run() {
+    let text = PPO.replace(
+        "[ppo]",
+        "[ppo]\nstate_dependent_std = true\npi_hidden = [16]",
+    );
+    check_resume_equals_straight(&text, "ppo-state-std");
+}
+
+#[test]
 fn sac_resume_continues_the_same_run() {
     check_resume_equals_straight(SAC, "sac");
 }
