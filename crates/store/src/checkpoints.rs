@@ -1,0 +1,172 @@
+//! Checkpoints: where a run's saved state lies and the hash it had when saved.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::{Store, StoreError, checkpoint_digest, from_db, now_ms, to_db};
+
+/// A checkpoint to record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewCheckpoint {
+    /// The run it belongs to.
+    pub run_id: i64,
+    /// The training step it holds.
+    pub step: u64,
+    /// Its directory; relative paths are taken relative to the data directory.
+    pub path: String,
+    /// [`checkpoint_digest`] of its files.
+    pub sha256: String,
+    /// Their total size.
+    pub bytes: u64,
+}
+
+/// A recorded checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Checkpoint {
+    /// Row id.
+    pub id: i64,
+    /// Its run.
+    pub run_id: i64,
+    /// Training step.
+    pub step: u64,
+    /// Directory (relative to the data directory, or absolute).
+    pub path: String,
+    /// sha256 of its files when recorded.
+    pub sha256: String,
+    /// Their total size.
+    pub bytes: u64,
+    /// When recorded, Unix ms.
+    pub created_ms: i64,
+}
+
+impl Checkpoint {
+    /// Its directory, resolved against `data_dir`.
+    pub fn resolve(&self, data_dir: &Path) -> PathBuf {
+        data_dir.join(&self.path)
+    }
+
+    /// The checkpoint's directory, after checking that its files still hash to what was
+    /// recorded; a file changed, added or removed since is refused.
+    pub fn verify(&self, data_dir: &Path) -> Result<PathBuf, StoreError> {
+        let path = self.resolve(data_dir);
+        let (actual, _) = checkpoint_digest(&path)?;
+        if actual == self.sha256 {
+            Ok(path)
+        } else {
+            Err(StoreError::HashMismatch {
+                id: self.id,
+                path,
+                expected: self.sha256.clone(),
+                actual,
+            })
+        }
+    }
+}
+
+struct CheckpointRow {
+    id: i64,
+    run_id: i64,
+    step: i64,
+    path: String,
+    sha256: String,
+    bytes: i64,
+    created_ms: i64,
+}
+
+impl From<CheckpointRow> for Checkpoint {
+    fn from(row: CheckpointRow) -> Self {
+        Self {
+            id: row.id,
+            run_id: row.run_id,
+            step: from_db(row.step),
+            path: row.path,
+            sha256: row.sha256,
+            bytes: from_db(row.bytes),
+            created_ms: row.created_ms,
+        }
+    }
+}
+
+impl Store {
+    /// Records a checkpoint. Recording the same (run, step) again (a resumed run saving the
+    /// step it replayed) replaces the earlier record's path and hash and keeps its id.
+    pub async fn record_checkpoint(&self, new: &NewCheckpoint) -> Result<Checkpoint, StoreError> {
+        if new.sha256.len() != 64 || !new.sha256.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Err(StoreError::invalid("sha256", "must be 64 hex digits"));
+        }
+        let (step, bytes, now) = (to_db(new.step), to_db(new.bytes), now_ms());
+        let row = sqlx::query_as!(
+            CheckpointRow,
+            r#"INSERT INTO checkpoints (run_id, step, path, sha256, bytes, created_ms)
+               VALUES (?, ?, ?, ?, ?, ?)
+               ON CONFLICT (run_id, step) DO UPDATE
+                 SET path = excluded.path, sha256 = excluded.sha256, bytes = excluded.bytes
+               RETURNING id AS "id!", run_id, step, path, sha256, bytes, created_ms"#,
+            new.run_id,
+            step,
+            new.path,
+            new.sha256,
+            bytes,
+            now
+        )
+        .fetch_one(&self.pool)
+        .await
+        .map_err(|e| StoreError::or_missing(e, "run", new.run_id))?;
+        Ok(row.into())
+    }
+
+    /// The checkpoint `id`.
+    pub async fn get_checkpoint(&self, id: i64) -> Result<Checkpoint, StoreError> {
+        sqlx::query_as!(
+            CheckpointRow,
+            "SELECT id, run_id, step, path, sha256, bytes, created_ms FROM checkpoints WHERE id = ?",
+            id
+        )
+        .fetch_optional(&self.pool)
+        .await?
+        .map(Checkpoint::from)
+        .ok_or(StoreError::NotFound {
+            what: "checkpoint",
+            id,
+        })
+    }
+
+    /// Checkpoints of run `run_id` (every run's with `None`), newest first, `limit` at most,
+    /// older than `before_id` when given.
+    pub async fn list_checkpoints(
+        &self,
+        run_id: Option<i64>,
+        before_id: Option<i64>,
+        limit: u32,
+    ) -> Result<Vec<Checkpoint>, StoreError> {
+        let limit = i64::from(limit.clamp(1, crate::runs::MAX_PAGE));
+        Ok(sqlx::query_as!(
+            CheckpointRow,
+            r#"SELECT id, run_id, step, path, sha256, bytes, created_ms FROM checkpoints
+               WHERE (?1 IS NULL OR run_id = ?1) AND (?2 IS NULL OR id < ?2)
+               ORDER BY id DESC LIMIT ?3"#,
+            run_id,
+            before_id,
+            limit
+        )
+        .fetch_all(&self.pool)
+        .await?
+        .into_iter()
+        .map(Checkpoint::from)
+        .collect())
+    }
+
+    /// The run's checkpoint with the highest step, if any.
+    pub async fn latest_checkpoint(&self, run_id: i64) -> Result<Option<Checkpoint>, StoreError> {
+        Ok(sqlx::query_as!(
+            CheckpointRow,
+            r#"SELECT id, run_id, step, path, sha256, bytes, created_ms FROM checkpoints
+               WHERE run_id = ? ORDER BY step DESC LIMIT 1"#,
+            run_id
+        )
+        .fetch_optional(&self.pool)
+        .await?
+        .map(Checkpoint::from))
+    }
+}

@@ -1,0 +1,191 @@
+//! Evaluations: a checkpoint run for N episodes from fixed seeds on a scenario; the task's
+//! main metrics are columns (to sort and filter by), every metric is in the JSON.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Store, StoreError, from_db, now_ms, to_db};
+
+/// A metric over episodes: mean and the half-width of its 95 % confidence interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MetricSummary {
+    /// Mean.
+    pub mean: f64,
+    /// Half-width of the 95 % interval.
+    pub ci95: f64,
+    /// Samples.
+    pub n: u32,
+}
+
+/// The metrics stored as columns when the task reports them.
+const COLUMNS: [&str; 4] = ["pass_rate", "accuracy", "success_rate", "pph"];
+
+/// An evaluation to record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewEvaluation {
+    /// The checkpoint evaluated.
+    pub checkpoint_id: i64,
+    /// The scenario's name or path.
+    pub scenario: String,
+    /// Episodes run (> 0).
+    pub episodes: u32,
+    /// First episode seed.
+    pub seed: u64,
+    /// Every metric by name; must hold `mean_return`.
+    pub metrics: BTreeMap<String, MetricSummary>,
+}
+
+/// A recorded evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Evaluation {
+    /// Row id.
+    pub id: i64,
+    /// The checkpoint evaluated.
+    pub checkpoint_id: i64,
+    /// The scenario.
+    pub scenario: String,
+    /// Episodes run.
+    pub episodes: u32,
+    /// First episode seed.
+    pub seed: u64,
+    /// Every metric by name.
+    pub metrics: BTreeMap<String, MetricSummary>,
+    /// When recorded, Unix ms.
+    pub created_ms: i64,
+}
+
+impl Evaluation {
+    /// The task's main metric: `pass_rate` (singulation), `accuracy` (sorting),
+    /// `success_rate` (insertion), else `mean_return`.
+    pub fn main_metric(&self) -> (&str, MetricSummary) {
+        COLUMNS[..3]
+            .iter()
+            .chain(&["mean_return"])
+            .find_map(|&name| self.metrics.get(name).map(|m| (name, *m)))
+            .unwrap_or((
+                "mean_return",
+                MetricSummary {
+                    mean: 0.0,
+                    ci95: 0.0,
+                    n: 0,
+                },
+            ))
+    }
+}
+
+struct EvaluationRow {
+    id: i64,
+    checkpoint_id: i64,
+    scenario: String,
+    episodes: i64,
+    seed: i64,
+    metrics_json: String,
+    created_ms: i64,
+}
+
+impl TryFrom<EvaluationRow> for Evaluation {
+    type Error = StoreError;
+
+    fn try_from(row: EvaluationRow) -> Result<Self, StoreError> {
+        let metrics = serde_json::from_str(&row.metrics_json).map_err(|e| {
+            StoreError::invalid("metrics_json", format!("evaluation {}: {e}", row.id))
+        })?;
+        Ok(Self {
+            id: row.id,
+            checkpoint_id: row.checkpoint_id,
+            scenario: row.scenario,
+            episodes: u32::try_from(row.episodes).unwrap_or(u32::MAX),
+            seed: from_db(row.seed),
+            metrics,
+            created_ms: row.created_ms,
+        })
+    }
+}
+
+impl Store {
+    /// Records an evaluation.
+    pub async fn record_evaluation(&self, new: &NewEvaluation) -> Result<Evaluation, StoreError> {
+        if new.episodes == 0 {
+            return Err(StoreError::invalid("episodes", "must be at least 1"));
+        }
+        let Some(ret) = new.metrics.get("mean_return") else {
+            return Err(StoreError::invalid("metrics", "must hold mean_return"));
+        };
+        if let Some((name, _)) = new
+            .metrics
+            .iter()
+            .find(|(_, m)| !m.mean.is_finite() || !m.ci95.is_finite())
+        {
+            return Err(StoreError::invalid(
+                &format!("metrics.{name}"),
+                "is not finite",
+            ));
+        }
+        let column = |name: &str| new.metrics.get(name).map(|m| m.mean);
+        let [pass_rate, accuracy, success_rate, pph] = COLUMNS.map(column);
+        let metrics_json = serde_json::to_string(&new.metrics)
+            .map_err(|e| StoreError::invalid("metrics", e.to_string()))?;
+        let (episodes, seed, now) = (i64::from(new.episodes), to_db(new.seed), now_ms());
+        let row = sqlx::query_as!(
+            EvaluationRow,
+            r#"INSERT INTO evaluations (checkpoint_id, scenario, episodes, seed, mean_return,
+                   mean_return_ci95, pass_rate, accuracy, success_rate, pph, metrics_json,
+                   created_ms)
+               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)
+               RETURNING id AS "id!", checkpoint_id, scenario, episodes, seed, metrics_json,
+                         created_ms"#,
+            new.checkpoint_id,
+            new.scenario,
+            episodes,
+            seed,
+            ret.mean,
+            ret.ci95,
+            pass_rate,
+            accuracy,
+            success_rate,
+            pph,
+            metrics_json,
+            now
+        )
+        .fetch_one(&self.pool)
+        .await
+        .map_err(|e| StoreError::or_missing(e, "checkpoint", new.checkpoint_id))?;
+        row.try_into()
+    }
+
+    /// The evaluations of checkpoint `checkpoint_id`, oldest first.
+    pub async fn evaluations_of_checkpoint(
+        &self,
+        checkpoint_id: i64,
+    ) -> Result<Vec<Evaluation>, StoreError> {
+        sqlx::query_as!(
+            EvaluationRow,
+            r#"SELECT id, checkpoint_id, scenario, episodes, seed, metrics_json, created_ms
+               FROM evaluations WHERE checkpoint_id = ? ORDER BY id"#,
+            checkpoint_id
+        )
+        .fetch_all(&self.pool)
+        .await?
+        .into_iter()
+        .map(Evaluation::try_from)
+        .collect()
+    }
+
+    /// The evaluations of every checkpoint of run `run_id`, oldest first.
+    pub async fn evaluations_of_run(&self, run_id: i64) -> Result<Vec<Evaluation>, StoreError> {
+        sqlx::query_as!(
+            EvaluationRow,
+            r#"SELECT e.id, e.checkpoint_id, e.scenario, e.episodes, e.seed, e.metrics_json,
+                      e.created_ms
+               FROM evaluations e JOIN checkpoints c ON c.id = e.checkpoint_id
+               WHERE c.run_id = ? ORDER BY e.id"#,
+            run_id
+        )
+        .fetch_all(&self.pool)
+        .await?
+        .into_iter()
+        .map(Evaluation::try_from)
+        .collect()
+    }
+}

@@ -1,0 +1,369 @@
+//! Runs: one per training job, from queued to a final status.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Store, StoreError, from_db, now_ms, to_db};
+
+/// Where a run is in its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunStatus {
+    /// Waiting for a training slot.
+    Queued,
+    /// Training (or, after a crash, to be resumed).
+    Running,
+    /// Trained to its step budget.
+    Succeeded,
+    /// Stopped by an error (the run's `error` says which).
+    Failed,
+    /// Stopped on request.
+    Cancelled,
+}
+
+impl RunStatus {
+    /// The name stored and sent (`queued`, `running`, ...).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Queued => "queued",
+            Self::Running => "running",
+            Self::Succeeded => "succeeded",
+            Self::Failed => "failed",
+            Self::Cancelled => "cancelled",
+        }
+    }
+
+    /// The status named `name`.
+    pub fn parse(name: &str) -> Option<Self> {
+        [
+            Self::Queued,
+            Self::Running,
+            Self::Succeeded,
+            Self::Failed,
+            Self::Cancelled,
+        ]
+        .into_iter()
+        .find(|s| s.as_str() == name)
+    }
+
+    /// No change follows.
+    pub fn is_final(self) -> bool {
+        matches!(self, Self::Succeeded | Self::Failed | Self::Cancelled)
+    }
+}
+
+impl std::fmt::Display for RunStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A run to record, queued.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewRun {
+    /// Display name.
+    pub name: String,
+    /// Task family.
+    pub task: String,
+    /// `ppo`, `sac`.
+    pub algorithm: String,
+    /// The job spec as submitted, JSON.
+    pub spec_json: String,
+    /// Training seed.
+    pub seed: u64,
+    /// Free-form group label ("" for none).
+    pub group: String,
+    /// Step budget, > 0.
+    pub total_steps: u64,
+}
+
+/// A recorded run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Run {
+    /// Row id.
+    pub id: i64,
+    /// Display name.
+    pub name: String,
+    /// Task family.
+    pub task: String,
+    /// Algorithm.
+    pub algorithm: String,
+    /// The job spec, JSON.
+    pub spec_json: String,
+    /// Training seed.
+    pub seed: u64,
+    /// Group label.
+    pub group: String,
+    /// Status now.
+    pub status: RunStatus,
+    /// Step budget.
+    pub total_steps: u64,
+    /// When it was submitted, Unix ms.
+    pub created_ms: i64,
+    /// When it first started training.
+    pub started_ms: Option<i64>,
+    /// When it reached a final status.
+    pub finished_ms: Option<i64>,
+    /// Why it failed.
+    pub error: Option<String>,
+}
+
+/// Which runs to list; `None` matches all.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunFilter {
+    /// Only this status.
+    pub status: Option<RunStatus>,
+    /// Only this task.
+    pub task: Option<String>,
+    /// Only this algorithm.
+    pub algorithm: Option<String>,
+    /// Only this group.
+    pub group: Option<String>,
+}
+
+/// One page of runs, newest first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunPage {
+    /// The runs.
+    pub runs: Vec<Run>,
+    /// Pass as `before_id` for the next page; `None` on the last.
+    pub next_before_id: Option<i64>,
+    /// How many runs match the filter in all.
+    pub total: u64,
+}
+
+/// The row as sqlite returns it.
+struct RunRow {
+    id: i64,
+    name: String,
+    task: String,
+    algorithm: String,
+    spec_json: String,
+    seed: i64,
+    run_group: String,
+    status: String,
+    total_steps: i64,
+    created_ms: i64,
+    started_ms: Option<i64>,
+    finished_ms: Option<i64>,
+    error: Option<String>,
+}
+
+impl From<RunRow> for Run {
+    fn from(row: RunRow) -> Self {
+        Self {
+            id: row.id,
+            name: row.name,
+            task: row.task,
+            algorithm: row.algorithm,
+            spec_json: row.spec_json,
+            seed: from_db(row.seed),
+            group: row.run_group,
+            // The CHECK constraint admits only the five names.
+            status: RunStatus::parse(&row.status).unwrap_or(RunStatus::Failed),
+            total_steps: from_db(row.total_steps),
+            created_ms: row.created_ms,
+            started_ms: row.started_ms,
+            finished_ms: row.finished_ms,
+            error: row.error,
+        }
+    }
+}
+
+/// The most runs one page holds.
+pub const MAX_PAGE: u32 = 1000;
+
+impl Store {
+    /// Records a queued run.
+    pub async fn create_run(&self, run: &NewRun) -> Result<Run, StoreError> {
+        if run.total_steps == 0 || run.total_steps > i64::MAX as u64 {
+            return Err(StoreError::invalid("total_steps", "must be in 1..=2^63-1"));
+        }
+        if run.name.trim().is_empty() {
+            return Err(StoreError::invalid("name", "must not be empty"));
+        }
+        let seed = to_db(run.seed);
+        let total_steps = to_db(run.total_steps);
+        let now = now_ms();
+        let row = sqlx::query_as!(
+            RunRow,
+            r#"INSERT INTO runs (name, task, algorithm, spec_json, seed, run_group, status,
+                                 total_steps, created_ms)
+               VALUES (?, ?, ?, ?, ?, ?, 'queued', ?, ?)
+               RETURNING id AS "id!", name, task, algorithm, spec_json, seed, run_group,
+                         status, total_steps, created_ms, started_ms, finished_ms, error"#,
+            run.name,
+            run.task,
+            run.algorithm,
+            run.spec_json,
+            seed,
+            run.group,
+            total_steps,
+            now
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(row.into())
+    }
+
+    /// The run `id`.
+    pub async fn get_run(&self, id: i64) -> Result<Run, StoreError> {
+        sqlx::query_as!(
+            RunRow,
+            r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
+                      created_ms, started_ms, finished_ms, error
+               FROM runs WHERE id = ?"#,
+            id
+        )
+        .fetch_optional(&self.pool)
+        .await?
+        .map(Run::from)
+        .ok_or(StoreError::NotFound { what: "run", id })
+    }
+
+    /// Runs matching `filter`, newest first, `limit` (≤ [`MAX_PAGE`]) at most, older than
+    /// `before_id` when given.
+    pub async fn list_runs(
+        &self,
+        filter: &RunFilter,
+        before_id: Option<i64>,
+        limit: u32,
+    ) -> Result<RunPage, StoreError> {
+        if limit == 0 || limit > MAX_PAGE {
+            return Err(StoreError::invalid(
+                "page_size",
+                format!("must be in 1..={MAX_PAGE}"),
+            ));
+        }
+        let status = filter.status.map(RunStatus::as_str);
+        let (task, algorithm, group) = (&filter.task, &filter.algorithm, &filter.group);
+        // One more than asked, to know whether a next page exists.
+        let fetch = i64::from(limit) + 1;
+        let mut runs: Vec<Run> = sqlx::query_as!(
+            RunRow,
+            r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
+                      created_ms, started_ms, finished_ms, error
+               FROM runs
+               WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
+                 AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
+                 AND (?5 IS NULL OR id < ?5)
+               ORDER BY id DESC
+               LIMIT ?6"#,
+            status,
+            task,
+            algorithm,
+            group,
+            before_id,
+            fetch
+        )
+        .fetch_all(&self.pool)
+        .await?
+        .into_iter()
+        .map(Run::from)
+        .collect();
+        let total = sqlx::query_scalar!(
+            r#"SELECT COUNT(*) AS "n!: i64" FROM runs
+               WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
+                 AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)"#,
+            status,
+            task,
+            algorithm,
+            group
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        let next_before_id = if runs.len() > limit as usize {
+            runs.truncate(limit as usize);
+            runs.last().map(|r| r.id)
+        } else {
+            None
+        };
+        Ok(RunPage {
+            runs,
+            next_before_id,
+            total: from_db(total),
+        })
+    }
+
+    /// Every run with `status`, oldest first (recovery after a restart: queued and running
+    /// runs go back on the queue).
+    pub async fn runs_with_status(&self, status: RunStatus) -> Result<Vec<Run>, StoreError> {
+        let status = status.as_str();
+        Ok(sqlx::query_as!(
+            RunRow,
+            r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
+                      created_ms, started_ms, finished_ms, error
+               FROM runs WHERE status = ? ORDER BY id"#,
+            status
+        )
+        .fetch_all(&self.pool)
+        .await?
+        .into_iter()
+        .map(Run::from)
+        .collect())
+    }
+
+    /// Marks a queued (or, resuming, a running) run running; the first start time stays.
+    pub async fn start_run(&self, id: i64) -> Result<Run, StoreError> {
+        let now = now_ms();
+        let row = sqlx::query_as!(
+            RunRow,
+            r#"UPDATE runs SET status = 'running', started_ms = COALESCE(started_ms, ?)
+               WHERE id = ? AND status IN ('queued', 'running')
+               RETURNING id AS "id!", name, task, algorithm, spec_json, seed, run_group,
+                         status, total_steps, created_ms, started_ms, finished_ms, error"#,
+            now,
+            id
+        )
+        .fetch_optional(&self.pool)
+        .await?;
+        match row {
+            Some(row) => Ok(row.into()),
+            None => Err(self.transition_error(id, RunStatus::Running).await),
+        }
+    }
+
+    /// Moves a queued or running run to the final `status` (with `error` for failures).
+    pub async fn finish_run(
+        &self,
+        id: i64,
+        status: RunStatus,
+        error: Option<&str>,
+    ) -> Result<Run, StoreError> {
+        if !status.is_final() {
+            return Err(StoreError::invalid(
+                "status",
+                format!("{status} is not final"),
+            ));
+        }
+        let now = now_ms();
+        let name = status.as_str();
+        let row = sqlx::query_as!(
+            RunRow,
+            r#"UPDATE runs SET status = ?, finished_ms = ?, error = ?
+               WHERE id = ? AND status IN ('queued', 'running')
+               RETURNING id AS "id!", name, task, algorithm, spec_json, seed, run_group,
+                         status, total_steps, created_ms, started_ms, finished_ms, error"#,
+            name,
+            now,
+            error,
+            id
+        )
+        .fetch_optional(&self.pool)
+        .await?;
+        match row {
+            Some(row) => Ok(row.into()),
+            None => Err(self.transition_error(id, status).await),
+        }
+    }
+
+    async fn transition_error(&self, id: i64, to: RunStatus) -> StoreError {
+        match self.get_run(id).await {
+            Ok(run) => StoreError::Transition {
+                id,
+                from: run.status.to_string(),
+                to: to.to_string(),
+            },
+            Err(error) => error,
+        }
+    }
+}

@@ -1,0 +1,397 @@
+//! The store against a real sqlite database: run lifecycle, paging, metric replay,
+//! checkpoint hashes, evaluations, and that refused input leaves no row behind.
+
+use std::collections::BTreeMap;
+
+use actuate_store::{
+    MetricSummary, NewCheckpoint, NewEvaluation, NewRun, RunFilter, RunStatus, Store, StoreError,
+    checkpoint_digest,
+};
+
+fn new_run(name: &str, task: &str) -> NewRun {
+    NewRun {
+        name: name.into(),
+        task: task.into(),
+        algorithm: "ppo".into(),
+        spec_json: r#"{"config_toml":"..."}"#.into(),
+        seed: u64::MAX - 1,
+        group: "g".into(),
+        total_steps: 4096,
+    }
+}
+
+async fn run_count(store: &Store) -> u64 {
+    store
+        .list_runs(&RunFilter::default(), None, 1)
+        .await
+        .unwrap()
+        .total
+}
+
+#[tokio::test]
+async fn a_run_goes_from_queued_to_running_to_a_final_status_and_no_further() {
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store.create_run(&new_run("a", "sorting")).await.unwrap();
+    assert_eq!(run.status, RunStatus::Queued);
+    assert_eq!(
+        run.seed,
+        u64::MAX - 1,
+        "u64 seeds survive the signed column"
+    );
+    assert_eq!(store.get_run(run.id).await.unwrap(), run);
+
+    let started = store.start_run(run.id).await.unwrap();
+    assert_eq!(started.status, RunStatus::Running);
+    let first_start = started.started_ms;
+    // Resuming after a restart starts it again and keeps the first start time.
+    assert_eq!(
+        store.start_run(run.id).await.unwrap().started_ms,
+        first_start
+    );
+
+    let done = store
+        .finish_run(run.id, RunStatus::Succeeded, None)
+        .await
+        .unwrap();
+    assert_eq!(done.status, RunStatus::Succeeded);
+    assert!(done.finished_ms.is_some());
+    let again = store.finish_run(run.id, RunStatus::Cancelled, None).await;
+    assert!(
+        matches!(again, Err(StoreError::Transition { ref from, .. }) if from == "succeeded"),
+        "{again:?}"
+    );
+    assert!(matches!(
+        store.start_run(run.id).await,
+        Err(StoreError::Transition { .. })
+    ));
+    assert!(matches!(
+        store.get_run(999).await,
+        Err(StoreError::NotFound {
+            what: "run",
+            id: 999
+        })
+    ));
+    assert!(matches!(
+        store.finish_run(999, RunStatus::Failed, Some("x")).await,
+        Err(StoreError::NotFound { .. })
+    ));
+}
+
+#[tokio::test]
+async fn refused_runs_leave_no_row() {
+    let store = Store::open_in_memory().await.unwrap();
+    let mut bad = new_run("a", "sorting");
+    bad.total_steps = 0;
+    let error = store.create_run(&bad).await.unwrap_err();
+    assert!(error.to_string().starts_with("total_steps:"), "{error}");
+    bad.total_steps = 10;
+    bad.name = " ".into();
+    assert!(
+        store
+            .create_run(&bad)
+            .await
+            .unwrap_err()
+            .to_string()
+            .starts_with("name:")
+    );
+    assert_eq!(run_count(&store).await, 0);
+}
+
+#[tokio::test]
+async fn runs_page_newest_first_with_filters_and_totals() {
+    let store = Store::open_in_memory().await.unwrap();
+    let mut ids = Vec::new();
+    for i in 0..7 {
+        let task = if i % 2 == 0 { "sorting" } else { "singulation" };
+        ids.push(
+            store
+                .create_run(&new_run(&format!("r{i}"), task))
+                .await
+                .unwrap()
+                .id,
+        );
+    }
+    store.start_run(ids[6]).await.unwrap();
+
+    let all = RunFilter::default();
+    let first = store.list_runs(&all, None, 3).await.unwrap();
+    assert_eq!(first.total, 7);
+    assert_eq!(
+        first.runs.iter().map(|r| r.id).collect::<Vec<_>>(),
+        [ids[6], ids[5], ids[4]]
+    );
+    let second = store
+        .list_runs(&all, first.next_before_id, 3)
+        .await
+        .unwrap();
+    assert_eq!(
+        second.runs.iter().map(|r| r.id).collect::<Vec<_>>(),
+        [ids[3], ids[2], ids[1]]
+    );
+    let third = store
+        .list_runs(&all, second.next_before_id, 3)
+        .await
+        .unwrap();
+    assert_eq!(
+        third.runs.iter().map(|r| r.id).collect::<Vec<_>>(),
+        [ids[0]]
+    );
+    assert_eq!(third.next_before_id, None);
+
+    let sorting = RunFilter {
+        task: Some("sorting".into()),
+        ..RunFilter::default()
+    };
+    let page = store.list_runs(&sorting, None, 100).await.unwrap();
+    assert_eq!((page.total, page.runs.len()), (4, 4));
+    assert!(page.runs.iter().all(|r| r.task == "sorting"));
+    let running = RunFilter {
+        status: Some(RunStatus::Running),
+        ..sorting.clone()
+    };
+    let page = store.list_runs(&running, None, 100).await.unwrap();
+    assert_eq!(page.runs.iter().map(|r| r.id).collect::<Vec<_>>(), [ids[6]]);
+    assert_eq!(
+        store
+            .runs_with_status(RunStatus::Queued)
+            .await
+            .unwrap()
+            .len(),
+        6
+    );
+
+    let error = store.list_runs(&all, None, 0).await.unwrap_err();
+    assert!(error.to_string().starts_with("page_size:"), "{error}");
+}
+
+#[tokio::test]
+async fn a_replayed_step_overwrites_and_discarded_steps_go() {
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
+    for step in [2048u64, 4096, 6144] {
+        let values = [("mean_return", step as f64), ("train/loss", 1.0)];
+        store.record_metrics(run, step, 1, &values).await.unwrap();
+    }
+    // A crash after 6144 with the last checkpoint at 4096: the resumed run discards past
+    // 4096 and records 6144 again (once).
+    assert_eq!(store.discard_metrics_after(run, 4096).await.unwrap(), 2);
+    store
+        .record_metrics(run, 6144, 2, &[("mean_return", 6144.0)])
+        .await
+        .unwrap();
+    store
+        .record_metrics(run, 6144, 3, &[("mean_return", 6144.5)])
+        .await
+        .unwrap();
+    let series = store.metric_series(run, "mean_return", 0).await.unwrap();
+    assert_eq!(series, [(2048, 2048.0), (4096, 4096.0), (6144, 6144.5)]);
+    assert_eq!(
+        store.metric_keys(run).await.unwrap(),
+        ["mean_return", "train/loss"]
+    );
+    let after = store.metrics_after(run, Some(2048)).await.unwrap();
+    assert_eq!(
+        after
+            .iter()
+            .map(|p| (p.step, p.key.as_str()))
+            .collect::<Vec<_>>(),
+        [
+            (4096, "mean_return"),
+            (4096, "train/loss"),
+            (6144, "mean_return")
+        ]
+    );
+    assert_eq!(store.metrics_after(run, None).await.unwrap().len(), 5);
+}
+
+#[tokio::test]
+async fn a_batch_with_a_non_finite_value_or_an_unknown_run_writes_nothing() {
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
+    let error = store
+        .record_metrics(run, 10, 1, &[("a", 1.0), ("b", f64::NAN)])
+        .await
+        .unwrap_err();
+    assert!(error.to_string().starts_with("metrics.b:"), "{error}");
+    assert!(store.metrics_after(run, None).await.unwrap().is_empty());
+    let error = store
+        .record_metrics(run + 1, 10, 1, &[("a", 1.0)])
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(error, StoreError::NotFound { what: "run", .. }),
+        "{error:?}"
+    );
+}
+
+#[tokio::test]
+async fn checkpoint_hashes_are_checked_and_a_re_recorded_step_keeps_its_id() {
+    let data = tempfile::tempdir().unwrap();
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
+    let dir = data.path().join("runs/1/step-0000004096");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("model.safetensors"), b"weights").unwrap();
+    std::fs::write(dir.join("manifest.json"), b"{}").unwrap();
+    let (sha256, bytes) = checkpoint_digest(&dir).unwrap();
+    let new = NewCheckpoint {
+        run_id: run,
+        step: 4096,
+        path: "runs/1/step-0000004096".into(),
+        sha256,
+        bytes,
+    };
+    let checkpoint = store.record_checkpoint(&new).await.unwrap();
+    assert_eq!(checkpoint.bytes, 9);
+    assert_eq!(checkpoint.verify(data.path()).unwrap(), dir);
+    assert_eq!(
+        store.record_checkpoint(&new).await.unwrap().id,
+        checkpoint.id
+    );
+    assert_eq!(
+        store.latest_checkpoint(run).await.unwrap(),
+        Some(checkpoint.clone())
+    );
+    assert_eq!(
+        store
+            .list_checkpoints(Some(run), None, 10)
+            .await
+            .unwrap()
+            .len(),
+        1
+    );
+
+    std::fs::write(dir.join("model.safetensors"), b"tampered").unwrap();
+    let error = checkpoint.verify(data.path()).unwrap_err();
+    assert!(
+        matches!(error, StoreError::HashMismatch { .. }),
+        "{error:?}"
+    );
+
+    let error = store
+        .record_checkpoint(&NewCheckpoint {
+            sha256: "xyz".into(),
+            ..new.clone()
+        })
+        .await
+        .unwrap_err();
+    assert!(error.to_string().starts_with("sha256:"), "{error}");
+    let error = store
+        .record_checkpoint(&NewCheckpoint { run_id: 77, ..new })
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(
+            error,
+            StoreError::NotFound {
+                what: "run",
+                id: 77
+            }
+        ),
+        "{error:?}"
+    );
+    assert_eq!(
+        store.list_checkpoints(None, None, 10).await.unwrap().len(),
+        1
+    );
+}
+
+#[tokio::test]
+async fn evaluations_keep_every_metric_and_the_main_one_as_a_column() {
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
+    let checkpoint = store
+        .record_checkpoint(&NewCheckpoint {
+            run_id: run,
+            step: 1,
+            path: "/abs/ckpt".into(),
+            sha256: "0".repeat(64),
+            bytes: 0,
+        })
+        .await
+        .unwrap();
+    let summary = |mean| MetricSummary {
+        mean,
+        ci95: 0.1,
+        n: 10,
+    };
+    let metrics: BTreeMap<_, _> = [
+        ("mean_return".to_string(), summary(-3.0)),
+        ("accuracy".to_string(), summary(0.9)),
+        ("pph".to_string(), summary(5900.0)),
+    ]
+    .into();
+    let new = NewEvaluation {
+        checkpoint_id: checkpoint.id,
+        scenario: "sorting-5x5.toml".into(),
+        episodes: 10,
+        seed: 0,
+        metrics,
+    };
+    let evaluation = store.record_evaluation(&new).await.unwrap();
+    assert_eq!(evaluation.main_metric(), ("accuracy", summary(0.9)));
+    assert_eq!(
+        store
+            .evaluations_of_checkpoint(checkpoint.id)
+            .await
+            .unwrap(),
+        std::slice::from_ref(&evaluation)
+    );
+    assert_eq!(store.evaluations_of_run(run).await.unwrap(), [evaluation]);
+    let accuracy: Option<f64> = sqlx::query_scalar("SELECT accuracy FROM evaluations")
+        .fetch_one(store.pool())
+        .await
+        .unwrap();
+    assert_eq!(accuracy, Some(0.9));
+
+    let mut missing = new.clone();
+    missing.metrics.remove("mean_return");
+    assert!(
+        store
+            .record_evaluation(&missing)
+            .await
+            .unwrap_err()
+            .to_string()
+            .starts_with("metrics:")
+    );
+    let error = store
+        .record_evaluation(&NewEvaluation {
+            checkpoint_id: 99,
+            ..new
+        })
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(
+            error,
+            StoreError::NotFound {
+                what: "checkpoint",
+                ..
+            }
+        ),
+        "{error:?}"
+    );
+    assert_eq!(store.evaluations_of_run(run).await.unwrap().len(), 1);
+}
+
+#[tokio::test]
+async fn a_file_database_is_wal_survives_a_reopen_and_opens_read_only() {
+    let data = tempfile::tempdir().unwrap();
+    let path = data.path().join("nested/actuate.db");
+    let store = Store::open(&path).await.unwrap();
+    let id = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
+    let mode: String = sqlx::query_scalar("PRAGMA journal_mode")
+        .fetch_one(store.pool())
+        .await
+        .unwrap();
+    assert_eq!(mode, "wal");
+
+    let reader = Store::open_read_only(&path).await.unwrap();
+    assert_eq!(reader.get_run(id).await.unwrap().name, "a");
+    assert!(reader.create_run(&new_run("b", "sorting")).await.is_err());
+    reader.close().await;
+    store.close().await;
+
+    let again = Store::open(&path).await.unwrap();
+    assert_eq!(run_count(&again).await, 1);
+}

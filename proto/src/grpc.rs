@@ -1,0 +1,48 @@
+//! What every Actuate gRPC server carries besides its own service: the standard health
+//! service (`grpc.health.v1.Health`) and server reflection over [`FILE_DESCRIPTOR_SET`], so
+//! `grpcurl` and health probes work against any of them.
+
+use tonic_health::server::HealthReporter;
+use tonic_reflection::server::v1::{ServerReflection, ServerReflectionServer};
+
+use crate::FILE_DESCRIPTOR_SET;
+
+/// The reflection service for every Actuate proto (and the health proto).
+pub fn reflection() -> ServerReflectionServer<impl ServerReflection> {
+    tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .expect("the descriptor set compiled by build.rs is valid")
+}
+
+/// A health service and its reporter; the server marks its service serving once it is.
+pub fn health() -> (
+    HealthReporter,
+    tonic_health::pb::health_server::HealthServer<impl tonic_health::pb::health_server::Health>,
+) {
+    tonic_health::server::health_reporter()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reflection_builds_from_the_descriptor_set_of_every_service() {
+        let _ = reflection();
+        let _ = health();
+        for package in [
+            "actuate.common.v1",
+            "actuate.sim.v1",
+            "actuate.policy.v1",
+            "actuate.training.v1",
+            "actuate.vision.v1",
+        ] {
+            let found = FILE_DESCRIPTOR_SET
+                .windows(package.len())
+                .any(|w| w == package.as_bytes());
+            assert!(found, "{package} is not in the descriptor set");
+        }
+    }
+}
