@@ -2,10 +2,47 @@
 //! service (`grpc.health.v1.Health`) and server reflection over [`FILE_DESCRIPTOR_SET`], so
 //! `grpcurl` and health probes work against any of them.
 
+use std::convert::Infallible;
+use std::future::Future;
+
+use tokio::net::TcpListener;
+use tokio_stream::wrappers::TcpListenerStream;
+use tonic::body::Body;
+use tonic::server::NamedService;
+use tonic::transport::Server;
 use tonic_health::server::HealthReporter;
 use tonic_reflection::server::v1::{ServerReflection, ServerReflectionServer};
 
 use crate::FILE_DESCRIPTOR_SET;
+
+/// Serves `service` with health (reported serving) and reflection on `listener` until
+/// `shutdown` resolves; in-flight calls finish first.
+pub async fn serve<S>(
+    listener: TcpListener,
+    service: S,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), tonic::transport::Error>
+where
+    S: tower_service::Service<
+            http::Request<Body>,
+            Response = http::Response<Body>,
+            Error = Infallible,
+        > + NamedService
+        + Clone
+        + Send
+        + Sync
+        + 'static,
+    S::Future: Send + 'static,
+{
+    let (reporter, health) = health();
+    reporter.set_serving::<S>().await;
+    Server::builder()
+        .add_service(health)
+        .add_service(reflection())
+        .add_service(service)
+        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
+        .await
+}
 
 /// The reflection service for every Actuate proto (and the health proto).
 pub fn reflection() -> ServerReflectionServer<impl ServerReflection> {

@@ -5,6 +5,8 @@
 //! Proto types are wire types only; the domain types live in the crates that own them and
 //! each service converts at its edge, in its `convert.rs`.
 
+#[cfg(feature = "tasks")]
+pub mod convert;
 pub mod error;
 pub mod grpc;
 

@@ -4,6 +4,7 @@
 mod bench;
 mod common;
 mod rollout;
+mod serve;
 mod tasks;
 mod train;
 
@@ -36,6 +37,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a checkpoint: task metrics with 95 % confidence intervals.
     Eval(train::EvalArgs),
+    /// Run one service alone (simulation, policy, training).
+    Serve(serve::ServeArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -46,6 +49,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(b) => bench::run(b),
         Command::Train(a) => train::train(a),
         Command::Eval(a) => train::eval(a),
+        Command::Serve(a) => serve::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

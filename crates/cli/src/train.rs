@@ -49,7 +49,7 @@ pub struct TrainArgs {
 /// Sets candle's CPU thread count for this process (candle reads `RAYON_NUM_THREADS` at each
 /// kernel call). Called before any thread exists.
 #[allow(unsafe_code)]
-fn set_candle_threads(n: usize) {
+pub fn set_candle_threads(n: usize) {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         // SAFETY: single-threaded here (flags parsed, no env, worker or pool started yet), so
         // nothing reads the environment concurrently.

@@ -3,6 +3,7 @@
 //! N, resume, N.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use actuate_tasks::{EnvSpec, Scenario, VecEnv};
@@ -233,6 +234,19 @@ impl Trainer {
         &mut self,
         stop_after: Option<u64>,
         max_wall_s: Option<f64>,
+        report: impl FnMut(&Progress),
+    ) -> Result<PathBuf> {
+        self.run_until(stop_after, max_wall_s, &AtomicBool::new(false), report)
+    }
+
+    /// [`run_limited`](Self::run_limited), also stopping (with an evaluation and a
+    /// checkpoint, like the end of the run) at the first progress point after `cancel` was
+    /// set; the training service cancels jobs this way.
+    pub fn run_until(
+        &mut self,
+        stop_after: Option<u64>,
+        max_wall_s: Option<f64>,
+        cancel: &AtomicBool,
         mut report: impl FnMut(&Progress),
     ) -> Result<PathBuf> {
         let started = Instant::now();
@@ -241,10 +255,8 @@ impl Trainer {
         let mut last = None;
         // Wall time spent training, without evaluations and checkpoints.
         let mut training_s = 0.0;
-        let mut out_of_time = false;
-        while self.step < self.cfg.total_steps
-            && stop_after.is_none_or(|n| points < n)
-            && !out_of_time
+        let mut stop_now = false;
+        while self.step < self.cfg.total_steps && stop_after.is_none_or(|n| points < n) && !stop_now
         {
             let before = self.step;
             let t = Instant::now();
@@ -253,8 +265,9 @@ impl Trainer {
             self.updates += 1;
             points += 1;
             let crossed = |every: u64| every > 0 && before / every != self.step / every;
-            out_of_time = max_wall_s.is_some_and(|m| started.elapsed().as_secs_f64() >= m);
-            let finished = self.step >= self.cfg.total_steps || out_of_time;
+            stop_now = max_wall_s.is_some_and(|m| started.elapsed().as_secs_f64() >= m)
+                || cancel.load(Ordering::Relaxed);
+            let finished = self.step >= self.cfg.total_steps || stop_now;
             let eval = if crossed(self.cfg.eval.every_steps) || finished {
                 Some(evaluate(
                     self.algo.learner(),

@@ -124,3 +124,28 @@ fn ppo_with_a_state_dependent_std_resumes_the_same_run() {
 fn sac_resume_continues_the_same_run() {
     check_resume_equals_straight(SAC, "sac");
 }
+
+#[test]
+fn a_cancelled_run_stops_at_the_next_progress_point_with_a_checkpoint_that_resumes() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = trainer(PPO, &tmp.path().join("run"));
+    let cancel = AtomicBool::new(false);
+    let mut points = Vec::new();
+    let dir = t
+        .run_until(None, None, &cancel, |p| {
+            points.push((p.step, p.checkpoint.is_some(), p.eval.is_some()));
+            if points.len() == 2 {
+                cancel.store(true, Ordering::Relaxed);
+            }
+        })
+        .unwrap();
+    // 2 envs × 64 steps per point; cancelled after the second, stopped after the third,
+    // which evaluates and saves like the end of a run.
+    assert_eq!(points.last(), Some(&(384, true, true)), "{points:?}");
+    assert_eq!(points.len(), 3);
+    assert_eq!(checkpoint::load(&dir).unwrap().manifest.step, 384);
+    let mut resumed = Trainer::resume(&dir).unwrap();
+    resumed.run(None, |_| {}).unwrap();
+    assert_eq!(resumed.step(), 512);
+}

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
+use sqlx::SqliteConnection;
 
 use crate::{Store, StoreError, checkpoint_digest, from_db, now_ms, to_db};
 
@@ -88,32 +89,47 @@ impl From<CheckpointRow> for Checkpoint {
     }
 }
 
+/// Refuses a malformed hash.
+pub(crate) fn check_checkpoint(new: &NewCheckpoint) -> Result<(), StoreError> {
+    if new.sha256.len() != 64 || !new.sha256.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(StoreError::invalid("sha256", "must be 64 hex digits"));
+    }
+    Ok(())
+}
+
+/// Upserts the checkpoint (checked by [`check_checkpoint`]) on `conn`.
+pub(crate) async fn insert_checkpoint(
+    conn: &mut SqliteConnection,
+    new: &NewCheckpoint,
+) -> Result<Checkpoint, StoreError> {
+    let (step, bytes, now) = (to_db(new.step), to_db(new.bytes), now_ms());
+    let row = sqlx::query_as!(
+        CheckpointRow,
+        r#"INSERT INTO checkpoints (run_id, step, path, sha256, bytes, created_ms)
+           VALUES (?, ?, ?, ?, ?, ?)
+           ON CONFLICT (run_id, step) DO UPDATE
+             SET path = excluded.path, sha256 = excluded.sha256, bytes = excluded.bytes
+           RETURNING id AS "id!", run_id, step, path, sha256, bytes, created_ms"#,
+        new.run_id,
+        step,
+        new.path,
+        new.sha256,
+        bytes,
+        now
+    )
+    .fetch_one(&mut *conn)
+    .await
+    .map_err(|e| StoreError::or_missing(e, "run", new.run_id))?;
+    Ok(row.into())
+}
+
 impl Store {
     /// Records a checkpoint. Recording the same (run, step) again (a resumed run saving the
     /// step it replayed) replaces the earlier record's path and hash and keeps its id.
     pub async fn record_checkpoint(&self, new: &NewCheckpoint) -> Result<Checkpoint, StoreError> {
-        if new.sha256.len() != 64 || !new.sha256.bytes().all(|b| b.is_ascii_hexdigit()) {
-            return Err(StoreError::invalid("sha256", "must be 64 hex digits"));
-        }
-        let (step, bytes, now) = (to_db(new.step), to_db(new.bytes), now_ms());
-        let row = sqlx::query_as!(
-            CheckpointRow,
-            r#"INSERT INTO checkpoints (run_id, step, path, sha256, bytes, created_ms)
-               VALUES (?, ?, ?, ?, ?, ?)
-               ON CONFLICT (run_id, step) DO UPDATE
-                 SET path = excluded.path, sha256 = excluded.sha256, bytes = excluded.bytes
-               RETURNING id AS "id!", run_id, step, path, sha256, bytes, created_ms"#,
-            new.run_id,
-            step,
-            new.path,
-            new.sha256,
-            bytes,
-            now
-        )
-        .fetch_one(&self.pool)
-        .await
-        .map_err(|e| StoreError::or_missing(e, "run", new.run_id))?;
-        Ok(row.into())
+        check_checkpoint(new)?;
+        let mut conn = self.pool.acquire().await?;
+        insert_checkpoint(&mut conn, new).await
     }
 
     /// The checkpoint `id`.

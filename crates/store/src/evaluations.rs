@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
+use sqlx::SqliteConnection;
 
 use crate::{Store, StoreError, from_db, now_ms, to_db};
 
@@ -103,55 +104,71 @@ impl TryFrom<EvaluationRow> for Evaluation {
     }
 }
 
+/// Refuses zero episodes, a missing `mean_return` and non-finite values, naming the field.
+pub(crate) fn check_evaluation(new: &NewEvaluation) -> Result<(), StoreError> {
+    if new.episodes == 0 {
+        return Err(StoreError::invalid("episodes", "must be at least 1"));
+    }
+    if !new.metrics.contains_key("mean_return") {
+        return Err(StoreError::invalid("metrics", "must hold mean_return"));
+    }
+    if let Some((name, _)) = new
+        .metrics
+        .iter()
+        .find(|(_, m)| !m.mean.is_finite() || !m.ci95.is_finite())
+    {
+        return Err(StoreError::invalid(
+            &format!("metrics.{name}"),
+            "is not finite",
+        ));
+    }
+    Ok(())
+}
+
+/// Inserts the evaluation (checked by [`check_evaluation`]) on `conn`.
+pub(crate) async fn insert_evaluation(
+    conn: &mut SqliteConnection,
+    new: &NewEvaluation,
+) -> Result<Evaluation, StoreError> {
+    let ret = new.metrics["mean_return"];
+    let column = |name: &str| new.metrics.get(name).map(|m| m.mean);
+    let [pass_rate, accuracy, success_rate, pph] = COLUMNS.map(column);
+    let metrics_json = serde_json::to_string(&new.metrics)
+        .map_err(|e| StoreError::invalid("metrics", e.to_string()))?;
+    let (episodes, seed, now) = (i64::from(new.episodes), to_db(new.seed), now_ms());
+    let row = sqlx::query_as!(
+        EvaluationRow,
+        r#"INSERT INTO evaluations (checkpoint_id, scenario, episodes, seed, mean_return,
+               mean_return_ci95, pass_rate, accuracy, success_rate, pph, metrics_json,
+               created_ms)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)
+           RETURNING id AS "id!", checkpoint_id, scenario, episodes, seed, metrics_json,
+                     created_ms"#,
+        new.checkpoint_id,
+        new.scenario,
+        episodes,
+        seed,
+        ret.mean,
+        ret.ci95,
+        pass_rate,
+        accuracy,
+        success_rate,
+        pph,
+        metrics_json,
+        now
+    )
+    .fetch_one(&mut *conn)
+    .await
+    .map_err(|e| StoreError::or_missing(e, "checkpoint", new.checkpoint_id))?;
+    row.try_into()
+}
+
 impl Store {
     /// Records an evaluation.
     pub async fn record_evaluation(&self, new: &NewEvaluation) -> Result<Evaluation, StoreError> {
-        if new.episodes == 0 {
-            return Err(StoreError::invalid("episodes", "must be at least 1"));
-        }
-        let Some(ret) = new.metrics.get("mean_return") else {
-            return Err(StoreError::invalid("metrics", "must hold mean_return"));
-        };
-        if let Some((name, _)) = new
-            .metrics
-            .iter()
-            .find(|(_, m)| !m.mean.is_finite() || !m.ci95.is_finite())
-        {
-            return Err(StoreError::invalid(
-                &format!("metrics.{name}"),
-                "is not finite",
-            ));
-        }
-        let column = |name: &str| new.metrics.get(name).map(|m| m.mean);
-        let [pass_rate, accuracy, success_rate, pph] = COLUMNS.map(column);
-        let metrics_json = serde_json::to_string(&new.metrics)
-            .map_err(|e| StoreError::invalid("metrics", e.to_string()))?;
-        let (episodes, seed, now) = (i64::from(new.episodes), to_db(new.seed), now_ms());
-        let row = sqlx::query_as!(
-            EvaluationRow,
-            r#"INSERT INTO evaluations (checkpoint_id, scenario, episodes, seed, mean_return,
-                   mean_return_ci95, pass_rate, accuracy, success_rate, pph, metrics_json,
-                   created_ms)
-               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)
-               RETURNING id AS "id!", checkpoint_id, scenario, episodes, seed, metrics_json,
-                         created_ms"#,
-            new.checkpoint_id,
-            new.scenario,
-            episodes,
-            seed,
-            ret.mean,
-            ret.ci95,
-            pass_rate,
-            accuracy,
-            success_rate,
-            pph,
-            metrics_json,
-            now
-        )
-        .fetch_one(&self.pool)
-        .await
-        .map_err(|e| StoreError::or_missing(e, "checkpoint", new.checkpoint_id))?;
-        row.try_into()
+        check_evaluation(new)?;
+        let mut conn = self.pool.acquire().await?;
+        insert_evaluation(&mut conn, new).await
     }
 
     /// The evaluations of checkpoint `checkpoint_id`, oldest first.

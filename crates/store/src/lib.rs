@@ -11,6 +11,7 @@ mod digest;
 mod error;
 mod evaluations;
 mod metrics;
+mod progress;
 mod runs;
 
 use std::path::Path;
@@ -26,7 +27,9 @@ pub use digest::checkpoint_digest;
 pub use error::StoreError;
 pub use evaluations::{Evaluation, MetricSummary, NewEvaluation};
 pub use metrics::{MetricPoint, downsample};
+pub use progress::{PointEvaluation, ProgressPoint};
 pub use runs::{NewRun, Run, RunFilter, RunPage, RunStatus};
+pub use sqlx;
 
 /// The schema, from `migrations/` at the workspace root.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../../migrations");

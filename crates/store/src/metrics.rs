@@ -6,6 +6,7 @@
 //! so per run and key the steps stay strictly increasing with no duplicates.
 
 use serde::Serialize;
+use sqlx::SqliteConnection;
 
 use crate::{Store, StoreError, from_db, to_db};
 
@@ -22,6 +23,51 @@ pub struct MetricPoint {
     pub wall_ms: i64,
 }
 
+/// Refuses non-finite values and empty or overlong keys, naming the key.
+pub(crate) fn check_metrics(step: u64, values: &[(&str, f64)]) -> Result<(), StoreError> {
+    if let Some((key, value)) = values.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(StoreError::invalid(
+            &format!("metrics.{key}"),
+            format!("{value} at step {step} is not finite"),
+        ));
+    }
+    if let Some((key, _)) = values.iter().find(|(k, _)| k.is_empty() || k.len() > 200) {
+        return Err(StoreError::invalid(
+            "metrics",
+            format!("key {key:?} must have 1 to 200 bytes"),
+        ));
+    }
+    Ok(())
+}
+
+/// Upserts the points (checked by [`check_metrics`]) on `conn`.
+pub(crate) async fn insert_metrics(
+    conn: &mut SqliteConnection,
+    run_id: i64,
+    step: u64,
+    wall_ms: i64,
+    values: &[(&str, f64)],
+) -> Result<(), StoreError> {
+    let step = to_db(step);
+    for &(key, value) in values {
+        sqlx::query!(
+            r#"INSERT INTO metric_points (run_id, key, step, value, wall_ms)
+               VALUES (?, ?, ?, ?, ?)
+               ON CONFLICT (run_id, key, step)
+               DO UPDATE SET value = excluded.value, wall_ms = excluded.wall_ms"#,
+            run_id,
+            key,
+            step,
+            value,
+            wall_ms
+        )
+        .execute(&mut *conn)
+        .await
+        .map_err(|e| StoreError::or_missing(e, "run", run_id))?;
+    }
+    Ok(())
+}
+
 impl Store {
     /// Records `values` at `step` for run `run_id`, all or none. Non-finite values are refused
     /// (the key named); nothing is written then.
@@ -32,36 +78,9 @@ impl Store {
         wall_ms: i64,
         values: &[(&str, f64)],
     ) -> Result<(), StoreError> {
-        if let Some((key, value)) = values.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(StoreError::invalid(
-                &format!("metrics.{key}"),
-                format!("{value} at step {step} is not finite"),
-            ));
-        }
-        if let Some((key, _)) = values.iter().find(|(k, _)| k.is_empty() || k.len() > 200) {
-            return Err(StoreError::invalid(
-                "metrics",
-                format!("key {key:?} must have 1 to 200 bytes"),
-            ));
-        }
-        let step = to_db(step);
+        check_metrics(step, values)?;
         let mut tx = self.pool.begin().await?;
-        for &(key, value) in values {
-            sqlx::query!(
-                r#"INSERT INTO metric_points (run_id, key, step, value, wall_ms)
-                   VALUES (?, ?, ?, ?, ?)
-                   ON CONFLICT (run_id, key, step)
-                   DO UPDATE SET value = excluded.value, wall_ms = excluded.wall_ms"#,
-                run_id,
-                key,
-                step,
-                value,
-                wall_ms
-            )
-            .execute(&mut *tx)
-            .await
-            .map_err(|e| StoreError::or_missing(e, "run", run_id))?;
-        }
+        insert_metrics(&mut tx, run_id, step, wall_ms, values).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -104,6 +123,17 @@ impl Store {
                 wall_ms: r.wall_ms,
             })
             .collect())
+    }
+
+    /// The run's newest recorded step, if any.
+    pub async fn latest_step(&self, run_id: i64) -> Result<Option<u64>, StoreError> {
+        let step = sqlx::query_scalar!(
+            r#"SELECT MAX(step) AS "step?: i64" FROM metric_points WHERE run_id = ?"#,
+            run_id
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(step.map(from_db))
     }
 
     /// The keys the run has points for, sorted.

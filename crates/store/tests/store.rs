@@ -395,3 +395,67 @@ async fn a_file_database_is_wal_survives_a_reopen_and_opens_read_only() {
     let again = Store::open(&path).await.unwrap();
     assert_eq!(run_count(&again).await, 1);
 }
+
+#[tokio::test]
+async fn a_progress_point_is_recorded_whole_or_not_at_all() {
+    use actuate_store::{PointEvaluation, ProgressPoint};
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
+    let checkpoint = NewCheckpoint {
+        run_id: run,
+        step: 2048,
+        path: "runs/1/step-0000002048".into(),
+        sha256: "a".repeat(64),
+        bytes: 10,
+    };
+    let summary = MetricSummary {
+        mean: 1.0,
+        ci95: 0.0,
+        n: 3,
+    };
+    let evaluation = PointEvaluation {
+        scenario: String::new(),
+        episodes: 3,
+        seed: 9,
+        metrics: [("mean_return".to_string(), summary)].into(),
+    };
+    let values = [("mean_return", -5.0), ("steps_per_s", 900.0)];
+    let mut point = ProgressPoint {
+        step: 2048,
+        wall_ms: 1,
+        values: &values,
+        checkpoint: Some(checkpoint.clone()),
+        evaluation: Some(PointEvaluation {
+            metrics: BTreeMap::new(),
+            ..evaluation.clone()
+        }),
+    };
+    // The evaluation lacks mean_return: nothing at all is written.
+    let error = store.record_progress(run, &point).await.unwrap_err();
+    assert!(error.to_string().starts_with("metrics:"), "{error}");
+    assert!(store.metrics_after(run, None).await.unwrap().is_empty());
+    assert_eq!(store.latest_checkpoint(run).await.unwrap(), None);
+
+    point.evaluation = Some(evaluation.clone());
+    let (c, e) = store.record_progress(run, &point).await.unwrap();
+    let (c, e) = (c.unwrap(), e.unwrap());
+    assert_eq!(e.checkpoint_id, c.id);
+    assert_eq!(store.metrics_after(run, None).await.unwrap().len(), 2);
+    assert_eq!(store.evaluations_of_run(run).await.unwrap(), [e]);
+
+    let orphan = ProgressPoint {
+        step: 4096,
+        checkpoint: None,
+        evaluation: Some(evaluation),
+        ..point.clone()
+    };
+    assert!(store.record_progress(run, &orphan).await.is_err());
+    let other_step = ProgressPoint {
+        step: 4096,
+        evaluation: None,
+        ..point
+    };
+    let error = store.record_progress(run, &other_step).await.unwrap_err();
+    assert!(error.to_string().starts_with("checkpoint:"), "{error}");
+    assert_eq!(store.metrics_after(run, Some(2048)).await.unwrap(), []);
+}

@@ -16,11 +16,13 @@
 //! - [`pendulum`]: Gymnasium's `Pendulum-v1`, the yardstick of the learners;
 //! - [`controllers`]: baselines without learning (`greedy`, `heuristic`, `random`, `zero`);
 //! - [`render`]: top-down RGB frames with randomisable appearance;
-//! - [`scenario`]: TOML scenario parsing with key-named errors; [`task`]: the task registry.
+//! - [`scenario`]: TOML scenario parsing with key-named errors; [`task`]: the task registry;
+//!   [`catalog`]: scenarios by name (the files of `configs/`).
 //!
 //! Units are SI throughout (metres, seconds, m/s, radians, kilograms).
 #![warn(missing_docs)]
 
+pub mod catalog;
 pub mod controllers;
 pub mod conveyor;
 pub mod env;
@@ -34,6 +36,7 @@ pub mod sorting;
 pub mod task;
 pub mod vec_env;
 
+pub use catalog::ScenarioCatalog;
 pub use env::{
     BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
     StepCounts, StepInfo,

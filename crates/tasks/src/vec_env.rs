@@ -304,6 +304,12 @@ impl VecEnv {
         self.slot(i).env.as_ref()
     }
 
+    /// Env `i`, mutably (rendering builds its scene on demand).
+    pub fn env_mut(&mut self, i: usize) -> &mut dyn Env {
+        let per = self.per;
+        self.blocks[i / per][i % per].env.as_mut()
+    }
+
     /// Starts (or stops) keeping every env's actions since its episode began, so that
     /// [`snapshot`](Self::snapshot) can describe the envs' state exactly.
     pub fn record_episodes(&mut self, on: bool) {

@@ -1,0 +1,55 @@
+//! Wire ↔ domain for the policy service.
+
+use actuate_proto::policy::v1 as pb;
+use actuate_proto::{ServiceError, ServiceErrorCode};
+use actuate_rl::RlError;
+use actuate_rl::checkpoint::Manifest;
+use actuate_store::StoreError;
+
+/// A learning-crate error as the client sees it.
+pub fn rl_error(error: RlError) -> ServiceError {
+    match error {
+        RlError::Config { key, message } => ServiceError::bad_request(key, message),
+        RlError::Task(e) => actuate_proto::convert::task_error(e),
+        e @ (RlError::Checkpoint { .. } | RlError::Io { .. }) => {
+            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
+        }
+        _ => ServiceError::internal("running the policy"),
+    }
+}
+
+/// A store error; `field` names the request field that led to it.
+pub fn store_error(error: StoreError, field: &str) -> ServiceError {
+    match error {
+        StoreError::NotFound { what, id } => ServiceError::not_found(field, what, id),
+        e @ StoreError::HashMismatch { .. } => {
+            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string()).with_field(field)
+        }
+        StoreError::Invalid { field, message } => ServiceError::bad_request(field, message),
+        _ => ServiceError::internal("reading the records"),
+    }
+}
+
+/// What a loaded policy is.
+pub fn policy_info(
+    policy_id: &str,
+    manifest: &Manifest,
+    source: &crate::service::Source,
+    spec: &actuate_tasks::EnvSpec,
+) -> pb::PolicyInfo {
+    pb::PolicyInfo {
+        policy_id: policy_id.into(),
+        checkpoint_id: source.checkpoint_id.unwrap_or(0),
+        run_id: source.run_id.unwrap_or(0),
+        path: source.path.display().to_string(),
+        sha256: source.sha256.clone(),
+        step: manifest.step,
+        algorithm: manifest.algorithm.clone(),
+        structure: match manifest.algorithm.as_str() {
+            "sac" => manifest.config.sac.structure.name(),
+            _ => manifest.config.ppo.structure.name(),
+        }
+        .into(),
+        spec: Some(actuate_proto::convert::env_spec(spec)),
+    }
+}

@@ -1,0 +1,125 @@
+//! Wire ↔ domain for the training service.
+
+use actuate_proto::ServiceError;
+use actuate_proto::common::v1::MetricSummary as PbSummary;
+use actuate_proto::training::v1 as pb;
+use actuate_store::{Checkpoint, Evaluation, MetricSummary, Run, RunStatus};
+
+use crate::jobs::JobSpec;
+
+/// A submitted spec, checked for presence.
+pub fn job_spec(spec: Option<pb::JobSpec>) -> Result<JobSpec, ServiceError> {
+    let spec = spec.ok_or_else(|| ServiceError::bad_request("spec", "missing"))?;
+    if spec.config_toml.trim().is_empty() {
+        return Err(ServiceError::bad_request("spec.config_toml", "missing"));
+    }
+    let text = |s: String| (!s.is_empty()).then_some(s);
+    Ok(JobSpec {
+        name: spec.name,
+        config_toml: spec.config_toml,
+        seed: spec.seed,
+        total_steps: spec.total_steps,
+        env: text(spec.env),
+        region: text(spec.region),
+        group: spec.group,
+    })
+}
+
+/// A run's status on the wire.
+pub fn status(status: RunStatus) -> pb::JobStatus {
+    match status {
+        RunStatus::Queued => pb::JobStatus::Queued,
+        RunStatus::Running => pb::JobStatus::Running,
+        RunStatus::Succeeded => pb::JobStatus::Succeeded,
+        RunStatus::Failed => pb::JobStatus::Failed,
+        RunStatus::Cancelled => pb::JobStatus::Cancelled,
+    }
+}
+
+/// A status filter from the wire (`None` for unspecified).
+pub fn status_filter(value: i32) -> Result<Option<RunStatus>, ServiceError> {
+    match pb::JobStatus::try_from(value) {
+        Ok(pb::JobStatus::Unspecified) => Ok(None),
+        Ok(pb::JobStatus::Queued) => Ok(Some(RunStatus::Queued)),
+        Ok(pb::JobStatus::Running) => Ok(Some(RunStatus::Running)),
+        Ok(pb::JobStatus::Succeeded) => Ok(Some(RunStatus::Succeeded)),
+        Ok(pb::JobStatus::Failed) => Ok(Some(RunStatus::Failed)),
+        Ok(pb::JobStatus::Cancelled) => Ok(Some(RunStatus::Cancelled)),
+        Err(_) => Err(ServiceError::bad_request(
+            "status",
+            format!("unknown status {value}"),
+        )),
+    }
+}
+
+/// A run as a job, with its newest recorded step.
+pub fn job(run: &Run, step: u64) -> pb::Job {
+    pb::Job {
+        run_id: run.id,
+        name: run.name.clone(),
+        task: run.task.clone(),
+        algorithm: run.algorithm.clone(),
+        seed: run.seed,
+        group: run.group.clone(),
+        status: status(run.status) as i32,
+        created_ms: run.created_ms,
+        started_ms: run.started_ms.unwrap_or(0),
+        finished_ms: run.finished_ms.unwrap_or(0),
+        error: run.error.clone().unwrap_or_default(),
+        total_steps: run.total_steps,
+        step,
+        spec_json: run.spec_json.clone(),
+    }
+}
+
+/// A checkpoint on the wire.
+pub fn checkpoint(c: &Checkpoint) -> pb::Checkpoint {
+    pb::Checkpoint {
+        checkpoint_id: c.id,
+        run_id: c.run_id,
+        step: c.step,
+        path: c.path.clone(),
+        sha256: c.sha256.clone(),
+        bytes: c.bytes,
+        created_ms: c.created_ms,
+    }
+}
+
+fn summary(name: &str, m: &MetricSummary) -> PbSummary {
+    PbSummary {
+        name: name.into(),
+        mean: m.mean,
+        ci95: m.ci95,
+        n: m.n,
+    }
+}
+
+/// An evaluation on the wire.
+pub fn evaluation(e: &Evaluation) -> pb::Evaluation {
+    let (main, m) = e.main_metric();
+    pb::Evaluation {
+        evaluation_id: e.id,
+        checkpoint_id: e.checkpoint_id,
+        scenario: e.scenario.clone(),
+        episodes: e.episodes,
+        seed: e.seed,
+        main_metric: Some(summary(main, &m)),
+        mean_return: e
+            .metrics
+            .get("mean_return")
+            .map(|m| summary("mean_return", m)),
+        metrics: e.metrics.iter().map(|(k, m)| summary(k, m)).collect(),
+        created_ms: e.created_ms,
+    }
+}
+
+/// A page token (the id to list below) from the wire.
+pub fn page_token(token: &str) -> Result<Option<i64>, ServiceError> {
+    if token.is_empty() {
+        return Ok(None);
+    }
+    token
+        .parse::<i64>()
+        .map(Some)
+        .map_err(|_| ServiceError::bad_request("page.page_token", "not a token this service gave"))
+}

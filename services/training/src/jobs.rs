@@ -1,0 +1,540 @@
+//! The job queue: validated specs become queued runs; at most `max_concurrent` train at
+//! once, each on tokio's blocking pool; every progress point is recorded in one store
+//! transaction (metrics, and the checkpoint with its evaluation when one was saved); a
+//! cancelled job stops at its next progress point with a checkpoint. After a restart,
+//! [`Jobs::recover`] puts queued runs back on the queue and resumes running ones from their
+//! last recorded checkpoint, discarding what the dead process recorded after it — so per
+//! run and key the metric steps stay strictly increasing, and nothing is recorded twice.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use actuate_proto::convert::task_error;
+use actuate_proto::{ServiceError, ServiceErrorCode};
+use actuate_rl::train::load_scenario;
+use actuate_rl::{Progress, RlError, TrainConfig, Trainer};
+use actuate_store::{
+    MetricSummary, NewCheckpoint, NewRun, PointEvaluation, ProgressPoint, Run, RunStatus, Store,
+    StoreError, checkpoint_digest, now_ms,
+};
+use actuate_tasks::Scenario;
+use serde::{Deserialize, Serialize};
+use tokio::sync::{Semaphore, broadcast};
+
+/// What to train: a training config as `actuate train --config` reads it, with the CLI's
+/// overrides.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JobSpec {
+    /// Display name (default: the config's `name`, else `<task>-<algorithm>`).
+    pub name: String,
+    /// The training config, TOML. Its `env.scenario`, if any, is a file name in the server's
+    /// scenarios directory.
+    pub config_toml: String,
+    /// Overrides the config's seed.
+    pub seed: Option<u64>,
+    /// Overrides the config's `total_steps`.
+    pub total_steps: Option<u64>,
+    /// Insertion environment override.
+    pub env: Option<String>,
+    /// Insertion start region override.
+    pub region: Option<String>,
+    /// Group label.
+    pub group: String,
+}
+
+/// Limits and places of the queue.
+#[derive(Debug, Clone)]
+pub struct JobsConfig {
+    /// Where runs write checkpoints (`<data>/runs/<id>/step-<N>`).
+    pub data_dir: PathBuf,
+    /// Where scenario files named by configs are.
+    pub scenarios: PathBuf,
+    /// Jobs training at once.
+    pub max_concurrent: usize,
+    /// Largest step budget accepted.
+    pub max_total_steps: u64,
+}
+
+impl Default for JobsConfig {
+    fn default() -> Self {
+        Self {
+            data_dir: PathBuf::from("actuate-data"),
+            scenarios: PathBuf::from("configs"),
+            // One: this machine has two cores, and one training job uses them.
+            max_concurrent: 1,
+            max_total_steps: 1_000_000_000,
+        }
+    }
+}
+
+/// What watchers of a run hear.
+#[derive(Debug, Clone, PartialEq)]
+pub enum JobEvent {
+    /// A progress point was recorded.
+    Progress {
+        /// Env step.
+        step: u64,
+        /// When, Unix ms.
+        wall_ms: i64,
+        /// The values recorded.
+        values: Vec<(String, f64)>,
+    },
+    /// The run reached a final status.
+    Finished(Run),
+}
+
+struct Inner {
+    store: Store,
+    config: JobsConfig,
+    slots: Arc<Semaphore>,
+    /// Cancel flags of queued and running jobs.
+    live: Mutex<HashMap<i64, Arc<AtomicBool>>>,
+    events: Mutex<HashMap<i64, broadcast::Sender<JobEvent>>>,
+}
+
+/// The queue; clones share it.
+#[derive(Clone)]
+pub struct Jobs {
+    inner: Arc<Inner>,
+}
+
+/// A spec made ready to train.
+struct Prepared {
+    cfg: TrainConfig,
+    scenario: Scenario,
+    scenario_toml: String,
+}
+
+fn rl_error(error: RlError, prefix: &str) -> ServiceError {
+    match error {
+        RlError::Config { key, message } => {
+            ServiceError::bad_request(format!("{prefix}.{key}"), message)
+        }
+        RlError::Task(e) => task_error(e).within("spec"),
+        RlError::Io { .. } => {
+            ServiceError::bad_request(format!("{prefix}.env.scenario"), error.to_string())
+        }
+        e @ RlError::Checkpoint { .. } => {
+            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
+        }
+        _ => ServiceError::internal("training"),
+    }
+}
+
+/// A store error as the client sees it; `field` names the request field behind it.
+pub fn store_error(error: StoreError, field: &str) -> ServiceError {
+    match error {
+        StoreError::NotFound { what, id } => ServiceError::not_found(field, what, id),
+        StoreError::Transition { from, to, .. } => ServiceError::new(
+            ServiceErrorCode::FailedPrecondition,
+            format!("the run is {from}; it cannot become {to}"),
+        )
+        .with_field(field),
+        e @ StoreError::HashMismatch { .. } => {
+            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string()).with_field(field)
+        }
+        StoreError::Invalid { field, message } => ServiceError::bad_request(field, message),
+        _ => ServiceError::internal("using the records"),
+    }
+}
+
+/// Checks `spec` and builds its config and scenario (refusals name `spec.<field>`).
+fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError> {
+    const TOML: &str = "spec.config_toml";
+    if spec.config_toml.len() > 256 * 1024 {
+        return Err(ServiceError::bad_request(TOML, "more than 256 kB"));
+    }
+    let mut cfg = TrainConfig::from_toml(&spec.config_toml).map_err(|e| rl_error(e, TOML))?;
+    if let Some(seed) = spec.seed {
+        cfg.seed = seed;
+    }
+    if let Some(steps) = spec.total_steps {
+        cfg.total_steps = steps;
+    }
+    if cfg.total_steps == 0 || cfg.total_steps > config.max_total_steps {
+        return Err(ServiceError::bad_request(
+            "spec.total_steps",
+            format!(
+                "{} is outside 1..={}",
+                cfg.total_steps, config.max_total_steps
+            ),
+        ));
+    }
+    cfg.validate().map_err(|e| rl_error(e, TOML))?;
+    if let Some(p) = &cfg.env.scenario {
+        let bare = p.components().count() == 1 && p.file_name().is_some_and(|n| n == p.as_os_str());
+        if !bare {
+            return Err(ServiceError::bad_request(
+                format!("{TOML}.env.scenario"),
+                "name a scenario file of the server's scenarios directory (no path)",
+            ));
+        }
+    }
+    let (mut scenario, mut scenario_toml) =
+        load_scenario(&cfg, &config.scenarios).map_err(|e| rl_error(e, TOML))?;
+    if spec.env.is_some() || spec.region.is_some() {
+        scenario
+            .set_insertion(spec.env.as_deref(), spec.region.as_deref())
+            .map_err(|e| task_error(e).within("spec"))?;
+        scenario_toml = scenario.to_toml().map_err(task_error)?;
+    }
+    Ok(Prepared {
+        cfg,
+        scenario,
+        scenario_toml,
+    })
+}
+
+/// The values of a progress point, in the store's keys.
+fn point_values(p: &Progress) -> Vec<(String, f64)> {
+    let mut values = vec![
+        ("episodes".to_string(), p.episodes as f64),
+        ("steps_per_s".to_string(), p.steps_per_s),
+        ("updates".to_string(), p.updates as f64),
+    ];
+    if let Some(r) = p.mean_return {
+        values.push(("mean_return".into(), r));
+    }
+    if let Some(losses) = p.losses.as_object() {
+        for (k, v) in losses {
+            if let Some(x) = v.as_f64() {
+                values.push((format!("train/{k}"), x));
+            }
+        }
+    }
+    if let Some(e) = &p.eval {
+        values.push(("eval/mean_return".into(), e.mean_return.mean));
+        for (k, m) in &e.metrics {
+            values.push((format!("eval/{k}"), m.mean));
+        }
+    }
+    // The store keeps finite values only; a diverged loss is left out, not recorded as 0.
+    values.retain(|(_, v)| v.is_finite());
+    values
+}
+
+fn point_evaluation(p: &Progress, cfg: &TrainConfig) -> Option<PointEvaluation> {
+    let e = p.eval.as_ref()?;
+    let n = e.episodes as u32;
+    let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
+        mean: m.mean,
+        ci95: m.ci95,
+        n,
+    };
+    let mut metrics: BTreeMap<String, MetricSummary> = e
+        .metrics
+        .iter()
+        .map(|(k, m)| (k.clone(), summary(m)))
+        .collect();
+    metrics.insert("mean_return".into(), summary(&e.mean_return));
+    metrics.retain(|_, m| m.mean.is_finite() && m.ci95.is_finite());
+    Some(PointEvaluation {
+        scenario: cfg
+            .env
+            .scenario
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+        episodes: n.max(1),
+        seed: e.seed,
+        metrics,
+    })
+}
+
+impl Jobs {
+    /// A queue over `store`.
+    pub fn new(store: Store, config: JobsConfig) -> Self {
+        Self {
+            inner: Arc::new(Inner {
+                slots: Arc::new(Semaphore::new(config.max_concurrent.max(1))),
+                store,
+                config,
+                live: Mutex::new(HashMap::new()),
+                events: Mutex::new(HashMap::new()),
+            }),
+        }
+    }
+
+    /// The records.
+    pub fn store(&self) -> &Store {
+        &self.inner.store
+    }
+
+    /// The queue's configuration.
+    pub fn config(&self) -> &JobsConfig {
+        &self.inner.config
+    }
+
+    /// Checks `spec` (nothing is recorded when it is refused), records a queued run and
+    /// puts it on the queue.
+    pub async fn submit(&self, spec: JobSpec) -> Result<Run, ServiceError> {
+        let config = self.inner.config.clone();
+        let checked = spec.clone();
+        let prepared = tokio::task::spawn_blocking(move || {
+            let p = prepare(&checked, &config)?;
+            // Building the envs and networks catches what the config alone cannot.
+            Trainer::new(
+                p.cfg.clone(),
+                p.scenario.clone(),
+                p.scenario_toml.clone(),
+                PathBuf::new(),
+            )
+            .map_err(|e| rl_error(e, "spec.config_toml"))?;
+            Ok::<_, ServiceError>(p)
+        })
+        .await
+        .map_err(|_| ServiceError::internal("checking the job"))??;
+        let cfg = &prepared.cfg;
+        let name = match (spec.name.trim(), &cfg.name) {
+            ("", Some(n)) => n.clone(),
+            ("", None) => format!("{}-{}", cfg.env.task, algorithm_name(cfg)),
+            (n, _) => n.to_string(),
+        };
+        let spec_json = serde_json::to_string(&spec)
+            .map_err(|_| ServiceError::internal("recording the job"))?;
+        let run = self
+            .inner
+            .store
+            .create_run(&NewRun {
+                name,
+                task: cfg.env.task.clone(),
+                algorithm: algorithm_name(cfg).into(),
+                spec_json,
+                seed: cfg.seed,
+                group: spec.group.clone(),
+                total_steps: cfg.total_steps,
+            })
+            .await
+            .map_err(|e| store_error(e, "spec"))?;
+        self.enqueue(run.clone());
+        Ok(run)
+    }
+
+    /// Puts the runs a stopped process left queued or running back on the queue (running
+    /// ones resume from their last checkpoint); returns how many.
+    pub async fn recover(&self) -> Result<usize, StoreError> {
+        let store = &self.inner.store;
+        let mut runs = store.runs_with_status(RunStatus::Running).await?;
+        runs.extend(store.runs_with_status(RunStatus::Queued).await?);
+        runs.sort_by_key(|r| r.id);
+        let n = runs.len();
+        for run in runs {
+            self.enqueue(run);
+        }
+        Ok(n)
+    }
+
+    /// Cancels run `id`: a queued run at once, a running one at its next progress point.
+    pub async fn cancel(&self, id: i64) -> Result<Run, ServiceError> {
+        let store = &self.inner.store;
+        let run = store
+            .get_run(id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        if run.status.is_final() {
+            return Err(ServiceError::new(
+                ServiceErrorCode::FailedPrecondition,
+                format!("run {id} is {} already", run.status),
+            )
+            .with_field("run_id"));
+        }
+        if let Some(flag) = self
+            .inner
+            .live
+            .lock()
+            .ok()
+            .and_then(|l| l.get(&id).cloned())
+        {
+            flag.store(true, Ordering::Relaxed);
+        }
+        if run.status == RunStatus::Queued {
+            // Not started: finish it here (the queued task sees the flag and leaves).
+            match store.finish_run(id, RunStatus::Cancelled, None).await {
+                Ok(run) => {
+                    self.publish(id, JobEvent::Finished(run.clone()));
+                    return Ok(run);
+                }
+                // It started meanwhile: the flag stops it.
+                Err(StoreError::Transition { .. }) => {}
+                Err(e) => return Err(store_error(e, "run_id")),
+            }
+        }
+        store
+            .get_run(id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))
+    }
+
+    /// Events of run `id` from now on.
+    pub fn subscribe(&self, id: i64) -> broadcast::Receiver<JobEvent> {
+        let mut events = self.inner.events.lock().unwrap_or_else(|p| p.into_inner());
+        events
+            .entry(id)
+            .or_insert_with(|| broadcast::channel(256).0)
+            .subscribe()
+    }
+
+    fn publish(&self, id: i64, event: JobEvent) {
+        let events = self.inner.events.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(tx) = events.get(&id) {
+            let _ = tx.send(event);
+        }
+    }
+
+    fn enqueue(&self, run: Run) {
+        let flag = Arc::new(AtomicBool::new(false));
+        if let Ok(mut live) = self.inner.live.lock() {
+            live.insert(run.id, flag.clone());
+        }
+        let jobs = self.clone();
+        tokio::spawn(async move {
+            let Ok(_permit) = jobs.inner.slots.clone().acquire_owned().await else {
+                return;
+            };
+            let id = run.id;
+            if !flag.load(Ordering::Relaxed) {
+                let outcome = jobs.train(run, flag.clone()).await;
+                let (status, error) = match outcome {
+                    Ok(true) => (RunStatus::Cancelled, None),
+                    Ok(false) => (RunStatus::Succeeded, None),
+                    Err(e) => (RunStatus::Failed, Some(e.message)),
+                };
+                if let Ok(run) = jobs
+                    .inner
+                    .store
+                    .finish_run(id, status, error.as_deref())
+                    .await
+                {
+                    jobs.publish(id, JobEvent::Finished(run));
+                }
+            }
+            if let Ok(mut live) = jobs.inner.live.lock() {
+                live.remove(&id);
+            }
+            if let Ok(mut events) = jobs.inner.events.lock() {
+                events.remove(&id);
+            }
+        });
+    }
+
+    /// Trains run `run` to its end; `Ok(true)` when it was cancelled.
+    async fn train(&self, run: Run, cancel: Arc<AtomicBool>) -> Result<bool, ServiceError> {
+        let store = self.inner.store.clone();
+        let data_dir = self.inner.config.data_dir.clone();
+        let id = run.id;
+        store
+            .start_run(id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        let latest = store
+            .latest_checkpoint(id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        // What a dead process recorded past the checkpoint is replayed, so it goes first.
+        let resume_from = latest.as_ref().map_or(0, |c| c.step);
+        store
+            .discard_metrics_after(id, resume_from)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        let spec: JobSpec = serde_json::from_str(&run.spec_json)
+            .map_err(|_| ServiceError::internal("reading the job's spec"))?;
+        let config = self.inner.config.clone();
+        let handle = tokio::runtime::Handle::current();
+        let jobs = self.clone();
+        tokio::task::spawn_blocking(move || {
+            let mut trainer = match &latest {
+                Some(c) => {
+                    let dir = c
+                        .verify(&data_dir)
+                        .map_err(|e| store_error(e, "checkpoint"))?;
+                    Trainer::resume(&dir).map_err(|e| rl_error(e, "checkpoint"))?
+                }
+                None => {
+                    let p = prepare(&spec, &config)?;
+                    let out = data_dir.join("runs").join(id.to_string());
+                    Trainer::new(p.cfg, p.scenario, p.scenario_toml, out)
+                        .map_err(|e| rl_error(e, "spec.config_toml"))?
+                }
+            };
+            let cfg = trainer.config().clone();
+            let mut failure: Option<ServiceError> = None;
+            let result = trainer.run_until(None, None, &cancel, |p| {
+                if failure.is_some() {
+                    return;
+                }
+                match record(&handle, &store, &data_dir, id, p, &cfg) {
+                    Ok(event) => jobs.publish(id, event),
+                    Err(e) => {
+                        failure = Some(e);
+                        cancel.store(true, Ordering::Relaxed);
+                    }
+                }
+            });
+            if let Some(e) = failure {
+                return Err(e);
+            }
+            result.map_err(|e| rl_error(e, "spec.config_toml"))?;
+            Ok(cancel.load(Ordering::Relaxed))
+        })
+        .await
+        .map_err(|_| ServiceError::internal("training (the job panicked)"))?
+    }
+}
+
+fn algorithm_name(cfg: &TrainConfig) -> &'static str {
+    match cfg.algorithm {
+        actuate_rl::config::Algorithm::Ppo => "ppo",
+        actuate_rl::config::Algorithm::Sac => "sac",
+    }
+}
+
+/// Records progress point `p` of run `id` (from the training thread).
+fn record(
+    handle: &tokio::runtime::Handle,
+    store: &Store,
+    data_dir: &Path,
+    id: i64,
+    p: &Progress,
+    cfg: &TrainConfig,
+) -> Result<JobEvent, ServiceError> {
+    let values = point_values(p);
+    let keyed: Vec<(&str, f64)> = values.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+    let checkpoint = match &p.checkpoint {
+        None => None,
+        Some(dir) => {
+            let (sha256, bytes) = checkpoint_digest(dir)
+                .map_err(|_| ServiceError::internal("hashing the checkpoint"))?;
+            let path = dir
+                .strip_prefix(data_dir)
+                .unwrap_or(dir)
+                .display()
+                .to_string();
+            Some(NewCheckpoint {
+                run_id: id,
+                step: p.step,
+                path,
+                sha256,
+                bytes,
+            })
+        }
+    };
+    let evaluation = checkpoint.as_ref().and_then(|_| point_evaluation(p, cfg));
+    let wall_ms = now_ms();
+    let point = ProgressPoint {
+        step: p.step,
+        wall_ms,
+        values: &keyed,
+        checkpoint,
+        evaluation,
+    };
+    handle
+        .block_on(store.record_progress(id, &point))
+        .map_err(|e| store_error(e, "progress"))?;
+    Ok(JobEvent::Progress {
+        step: p.step,
+        wall_ms,
+        values,
+    })
+}

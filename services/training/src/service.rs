@@ -1,0 +1,393 @@
+//! The tonic implementation of `actuate.training.v1.Training`.
+
+use std::collections::BTreeMap;
+use std::pin::Pin;
+
+use actuate_proto::tonic::{Request, Response, Status};
+use actuate_proto::training::v1 as pb;
+use actuate_proto::training::v1::training_server::Training;
+use actuate_proto::{ServiceError, ServiceErrorCode};
+use actuate_rl::Policy;
+use actuate_store::{MetricSummary, NewEvaluation, Run, RunFilter};
+use actuate_tasks::ScenarioCatalog;
+use tokio_stream::Stream;
+use tokio_stream::wrappers::ReceiverStream;
+
+use crate::convert::{self, job, job_spec, page_token, status_filter};
+use crate::jobs::{JobEvent, Jobs, store_error};
+
+/// Page size when a request leaves it at 0.
+const DEFAULT_PAGE: u32 = 50;
+/// Most episodes one Evaluate call may run.
+const MAX_EVAL_EPISODES: u32 = 1000;
+
+/// The training service over a [`Jobs`] queue.
+#[derive(Clone)]
+pub struct TrainingService {
+    jobs: Jobs,
+    catalog: std::sync::Arc<ScenarioCatalog>,
+}
+
+impl TrainingService {
+    /// A service over `jobs`.
+    pub fn new(jobs: Jobs) -> Self {
+        let catalog = std::sync::Arc::new(ScenarioCatalog::load(&jobs.config().scenarios));
+        Self { jobs, catalog }
+    }
+
+    async fn job_of(&self, run: &Run) -> Result<pb::Job, ServiceError> {
+        let step = self
+            .jobs
+            .store()
+            .latest_step(run.id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        Ok(job(run, step.unwrap_or(0)))
+    }
+
+    async fn get(&self, id: i64) -> Result<pb::Job, ServiceError> {
+        let run = self
+            .jobs
+            .store()
+            .get_run(id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        self.job_of(&run).await
+    }
+}
+
+fn page_size(page: &Option<actuate_proto::common::v1::PageRequest>) -> (u32, String) {
+    match page {
+        Some(p) => (
+            if p.page_size == 0 {
+                DEFAULT_PAGE
+            } else {
+                p.page_size
+            },
+            p.page_token.clone(),
+        ),
+        None => (DEFAULT_PAGE, String::new()),
+    }
+}
+
+type EventStream = Pin<Box<dyn Stream<Item = Result<pb::JobEvent, Status>> + Send>>;
+
+fn progress_event(step: u64, wall_ms: i64, values: BTreeMap<String, f64>) -> pb::JobEvent {
+    pb::JobEvent {
+        event: Some(pb::job_event::Event::Progress(pb::ProgressPoint {
+            step,
+            wall_ms,
+            values: values.into_iter().collect(),
+        })),
+    }
+}
+
+#[actuate_proto::tonic::async_trait]
+impl Training for TrainingService {
+    async fn submit_job(
+        &self,
+        request: Request<pb::SubmitJobRequest>,
+    ) -> Result<Response<pb::SubmitJobResponse>, Status> {
+        let spec = job_spec(request.into_inner().spec)?;
+        let run = self.jobs.submit(spec).await?;
+        Ok(Response::new(pb::SubmitJobResponse {
+            job: Some(self.job_of(&run).await?),
+        }))
+    }
+
+    async fn get_job(
+        &self,
+        request: Request<pb::GetJobRequest>,
+    ) -> Result<Response<pb::Job>, Status> {
+        Ok(Response::new(self.get(request.into_inner().run_id).await?))
+    }
+
+    async fn list_jobs(
+        &self,
+        request: Request<pb::ListJobsRequest>,
+    ) -> Result<Response<pb::ListJobsResponse>, Status> {
+        let r = request.into_inner();
+        let text = |s: String| (!s.is_empty()).then_some(s);
+        let filter = RunFilter {
+            status: status_filter(r.status)?,
+            task: text(r.task),
+            algorithm: text(r.algorithm),
+            group: text(r.group),
+        };
+        let (size, token) = page_size(&r.page);
+        let before = page_token(&token)?;
+        let page = self
+            .jobs
+            .store()
+            .list_runs(&filter, before, size)
+            .await
+            .map_err(|e| store_error(e, "page.page_size"))?;
+        let mut jobs = Vec::with_capacity(page.runs.len());
+        for run in &page.runs {
+            jobs.push(self.job_of(run).await?);
+        }
+        Ok(Response::new(pb::ListJobsResponse {
+            jobs,
+            next_page_token: page
+                .next_before_id
+                .map(|id| id.to_string())
+                .unwrap_or_default(),
+            total: page.total,
+        }))
+    }
+
+    async fn cancel_job(
+        &self,
+        request: Request<pb::CancelJobRequest>,
+    ) -> Result<Response<pb::Job>, Status> {
+        let run = self.jobs.cancel(request.into_inner().run_id).await?;
+        Ok(Response::new(self.job_of(&run).await?))
+    }
+
+    type WatchJobStream = EventStream;
+
+    async fn watch_job(
+        &self,
+        request: Request<pb::WatchJobRequest>,
+    ) -> Result<Response<EventStream>, Status> {
+        let r = request.into_inner();
+        let id = r.run_id;
+        // Subscribe before reading the records, so nothing falls between the two.
+        let mut live = self.jobs.subscribe(id);
+        let this = self.clone();
+        this.get(id).await?;
+        let (tx, rx) = tokio::sync::mpsc::channel(64);
+        tokio::spawn(async move {
+            let store = this.jobs.store().clone();
+            let mut last = (r.after_step > 0).then_some(r.after_step);
+            // What is recorded already, grouped by step; then live events after it.
+            loop {
+                let points = match store.metrics_after(id, last).await {
+                    Ok(p) => p,
+                    Err(e) => {
+                        let _ = tx.send(Err(Status::from(store_error(e, "run_id")))).await;
+                        return;
+                    }
+                };
+                let mut by_step: BTreeMap<u64, (i64, BTreeMap<String, f64>)> = BTreeMap::new();
+                for p in points {
+                    let entry = by_step
+                        .entry(p.step)
+                        .or_insert((p.wall_ms, BTreeMap::new()));
+                    entry.1.insert(p.key, p.value);
+                }
+                for (step, (wall_ms, values)) in by_step {
+                    if tx
+                        .send(Ok(progress_event(step, wall_ms, values)))
+                        .await
+                        .is_err()
+                    {
+                        return;
+                    }
+                    last = Some(step);
+                }
+                let Ok(job) = this.get(id).await else { return };
+                if job.status != pb::JobStatus::Queued as i32
+                    && job.status != pb::JobStatus::Running as i32
+                {
+                    let _ = tx
+                        .send(Ok(pb::JobEvent {
+                            event: Some(pb::job_event::Event::Job(job)),
+                        }))
+                        .await;
+                    return;
+                }
+                // Follow live events until the run ends; on lag, read the records again.
+                while let Ok(JobEvent::Progress {
+                    step,
+                    wall_ms,
+                    values,
+                }) = live.recv().await
+                {
+                    if last.is_some_and(|l| step <= l) {
+                        continue;
+                    }
+                    let event = progress_event(step, wall_ms, values.into_iter().collect());
+                    if tx.send(Ok(event)).await.is_err() {
+                        return;
+                    }
+                    last = Some(step);
+                }
+                // Closed or finished: the records hold the rest; the outer loop sends it and
+                // the final job. A run still live after a lag is followed again.
+                live = this.jobs.subscribe(id);
+            }
+        });
+        Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
+    }
+
+    async fn get_metrics(
+        &self,
+        request: Request<pb::GetMetricsRequest>,
+    ) -> Result<Response<pb::GetMetricsResponse>, Status> {
+        let r = request.into_inner();
+        let store = self.jobs.store();
+        store
+            .get_run(r.run_id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        let keys = if r.keys.is_empty() {
+            store
+                .metric_keys(r.run_id)
+                .await
+                .map_err(|e| store_error(e, "run_id"))?
+        } else {
+            r.keys
+        };
+        let mut series = Vec::with_capacity(keys.len());
+        for key in keys {
+            let points = store
+                .metric_series(r.run_id, &key, r.max_points as usize)
+                .await
+                .map_err(|e| store_error(e, "keys"))?;
+            series.push(pb::MetricSeries {
+                key,
+                steps: points.iter().map(|p| p.0).collect(),
+                values: points.iter().map(|p| p.1).collect(),
+            });
+        }
+        Ok(Response::new(pb::GetMetricsResponse { series }))
+    }
+
+    async fn list_checkpoints(
+        &self,
+        request: Request<pb::ListCheckpointsRequest>,
+    ) -> Result<Response<pb::ListCheckpointsResponse>, Status> {
+        let r = request.into_inner();
+        let store = self.jobs.store();
+        let run = (r.run_id != 0).then_some(r.run_id);
+        if let Some(id) = run {
+            store
+                .get_run(id)
+                .await
+                .map_err(|e| store_error(e, "run_id"))?;
+        }
+        let (size, token) = page_size(&r.page);
+        if size > 1000 {
+            return Err(ServiceError::bad_request("page.page_size", "must be in 1..=1000").into());
+        }
+        let checkpoints = store
+            .list_checkpoints(run, page_token(&token)?, size)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        let next = if checkpoints.len() == size as usize {
+            checkpoints
+                .last()
+                .map(|c| c.id.to_string())
+                .unwrap_or_default()
+        } else {
+            String::new()
+        };
+        Ok(Response::new(pb::ListCheckpointsResponse {
+            checkpoints: checkpoints.iter().map(convert::checkpoint).collect(),
+            next_page_token: next,
+        }))
+    }
+
+    async fn list_evaluations(
+        &self,
+        request: Request<pb::ListEvaluationsRequest>,
+    ) -> Result<Response<pb::ListEvaluationsResponse>, Status> {
+        let r = request.into_inner();
+        let store = self.jobs.store();
+        let evaluations = match (r.checkpoint_id, r.run_id) {
+            (0, 0) => {
+                return Err(ServiceError::bad_request(
+                    "checkpoint_id",
+                    "name a checkpoint_id or a run_id",
+                )
+                .into());
+            }
+            (0, run) => {
+                store
+                    .get_run(run)
+                    .await
+                    .map_err(|e| store_error(e, "run_id"))?;
+                store.evaluations_of_run(run).await
+            }
+            (c, _) => {
+                store
+                    .get_checkpoint(c)
+                    .await
+                    .map_err(|e| store_error(e, "checkpoint_id"))?;
+                store.evaluations_of_checkpoint(c).await
+            }
+        }
+        .map_err(|e| store_error(e, "run_id"))?;
+        Ok(Response::new(pb::ListEvaluationsResponse {
+            evaluations: evaluations.iter().map(convert::evaluation).collect(),
+        }))
+    }
+
+    async fn evaluate(
+        &self,
+        request: Request<pb::EvaluateRequest>,
+    ) -> Result<Response<pb::Evaluation>, Status> {
+        let r = request.into_inner();
+        if !(1..=MAX_EVAL_EPISODES).contains(&r.episodes) {
+            return Err(ServiceError::bad_request(
+                "episodes",
+                format!("must be in 1..={MAX_EVAL_EPISODES}"),
+            )
+            .into());
+        }
+        let store = self.jobs.store().clone();
+        let checkpoint = store
+            .get_checkpoint(r.checkpoint_id)
+            .await
+            .map_err(|e| store_error(e, "checkpoint_id"))?;
+        let data_dir = self.jobs.config().data_dir.clone();
+        let catalog = self.catalog.clone();
+        let (scenario_name, episodes, seed) = (r.scenario.clone(), r.episodes, r.seed);
+        let report = tokio::task::spawn_blocking(move || {
+            let dir = checkpoint
+                .verify(&data_dir)
+                .map_err(|e| store_error(e, "checkpoint_id"))?;
+            let mut policy = Policy::load(&dir).map_err(|e| {
+                ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
+                    .with_field("checkpoint_id")
+            })?;
+            let scenario = if scenario_name.is_empty() {
+                policy.scenario()
+            } else {
+                catalog
+                    .resolve(&policy.manifest.task, &scenario_name)
+                    .map(|(s, _)| s)
+                    .map_err(Into::into)
+            }
+            .map_err(|e| ServiceError::bad_request("scenario", e.to_string()))?;
+            policy
+                .evaluate(&scenario, u64::from(episodes), seed)
+                .map_err(|e| ServiceError::bad_request("scenario", e.to_string()))
+        })
+        .await
+        .map_err(|_| ServiceError::internal("evaluating"))??;
+        let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
+            mean: m.mean,
+            ci95: m.ci95,
+            n: episodes,
+        };
+        let mut metrics: BTreeMap<String, MetricSummary> = report
+            .metrics
+            .iter()
+            .map(|(k, m)| (k.clone(), summary(m)))
+            .collect();
+        metrics.insert("mean_return".into(), summary(&report.mean_return));
+        let evaluation = store
+            .record_evaluation(&NewEvaluation {
+                checkpoint_id: r.checkpoint_id,
+                scenario: r.scenario,
+                episodes,
+                seed,
+                metrics,
+            })
+            .await
+            .map_err(|e| store_error(e, "checkpoint_id"))?;
+        Ok(Response::new(convert::evaluation(&evaluation)))
+    }
+}
