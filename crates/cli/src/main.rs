@@ -7,6 +7,7 @@ mod rollout;
 mod serve;
 mod tasks;
 mod train;
+mod up;
 
 use clap::{Parser, Subcommand};
 
@@ -37,8 +38,12 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a checkpoint: task metrics with 95 % confidence intervals.
     Eval(train::EvalArgs),
-    /// Run one service alone (simulation, policy, training).
+    /// Run one service alone (simulation, policy, training, vision).
     Serve(serve::ServeArgs),
+    /// Run every service and the REST gateway in one process.
+    Up(up::UpArgs),
+    /// Probe a service's health (exit 0: serving).
+    Health(serve::HealthArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -50,6 +55,8 @@ fn main() -> std::process::ExitCode {
         Command::Train(a) => train::train(a),
         Command::Eval(a) => train::eval(a),
         Command::Serve(a) => serve::run(a),
+        Command::Up(a) => up::run(a),
+        Command::Health(a) => serve::health(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -16,6 +16,11 @@ pub enum Service {
     Policy,
     /// The job queue (the store's one writer).
     Training,
+    /// Frames to detections and observations.
+    Vision,
+    /// The REST gateway over the other four (`--simulation`, `--policy`, `--training`,
+    /// `--vision` name them).
+    Gateway,
 }
 
 /// Flags of `actuate serve`.
@@ -32,10 +37,87 @@ pub struct ServeArgs {
     /// Directory of named scenario files.
     #[arg(long, default_value = "configs")]
     scenarios: PathBuf,
-    /// The policy service's address (`http://host:port`), for the simulation service's
-    /// policy-driven episodes.
+    /// The policy service's address (`http://host:port`): for the simulation service's
+    /// policy-driven episodes, and the gateway's peer.
     #[arg(long)]
     policy: Option<String>,
+    /// The gateway's simulation peer.
+    #[arg(long)]
+    simulation: Option<String>,
+    /// The gateway's training peer.
+    #[arg(long)]
+    training: Option<String>,
+    /// The gateway's vision peer.
+    #[arg(long)]
+    vision: Option<String>,
+    /// The gateway's bearer token for mutating routes (none: open).
+    #[arg(long, env = "ACTUATE_TOKEN")]
+    token: Option<String>,
+}
+
+/// Flags of `actuate health`.
+#[derive(Args)]
+pub struct HealthArgs {
+    /// A gRPC service (`http://host:port`) or, with `--http`, the gateway's URL.
+    addr: String,
+    /// Probe the gateway's `/healthz` over HTTP instead of gRPC health.
+    #[arg(long)]
+    http: bool,
+}
+
+/// Exits 0 when the service at `addr` reports serving (for container health checks).
+pub fn health(args: HealthArgs) -> anyhow::Result<()> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?
+        .block_on(async {
+            let probe = async {
+                if args.http {
+                    let url = format!("{}/healthz", args.addr.trim_end_matches('/'));
+                    let authority = url
+                        .strip_prefix("http://")
+                        .and_then(|r| r.split('/').next())
+                        .ok_or_else(|| anyhow::anyhow!("{url}: an http:// URL"))?
+                        .to_string();
+                    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+                    let mut stream = tokio::net::TcpStream::connect(&authority).await?;
+                    let request = format!(
+                        "GET /healthz HTTP/1.1\r\nHost: {authority}\r\nConnection: close\r\n\r\n"
+                    );
+                    stream.write_all(request.as_bytes()).await?;
+                    let mut reply = String::new();
+                    stream.read_to_string(&mut reply).await?;
+                    anyhow::ensure!(
+                        reply.starts_with("HTTP/1.1 200"),
+                        "{url}: {}",
+                        reply.lines().next().unwrap_or("")
+                    );
+                } else {
+                    use actuate_proto::tonic_health::pb::{
+                        HealthCheckRequest, health_client::HealthClient,
+                    };
+                    let channel =
+                        actuate_proto::tonic::transport::Endpoint::from_shared(args.addr.clone())?
+                            .connect()
+                            .await?;
+                    let mut client = HealthClient::new(channel);
+                    let reply = client
+                        .check(HealthCheckRequest {
+                            service: String::new(),
+                        })
+                        .await?;
+                    anyhow::ensure!(
+                        reply.into_inner().status == 1,
+                        "{} is not serving",
+                        args.addr
+                    );
+                }
+                Ok::<_, anyhow::Error>(())
+            };
+            tokio::time::timeout(std::time::Duration::from_secs(5), probe)
+                .await
+                .map_err(|_| anyhow::anyhow!("{}: no answer in 5 s", args.addr))?
+        })
 }
 
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
@@ -96,6 +178,34 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
             let resumed = jobs.recover().await?;
             announce(&format!("training ({resumed} jobs resumed)"))?;
             actuate_training::serve(listener, jobs, shutdown).await?;
+        }
+        Service::Gateway => {
+            let peer = |addr: Option<String>, flag: &str| {
+                addr.ok_or_else(|| {
+                    anyhow::anyhow!("--{flag}: the gateway needs the {flag} service's address")
+                })
+            };
+            let addrs = actuate_gateway::PeerAddrs {
+                simulation: peer(args.simulation, "simulation")?,
+                policy: peer(args.policy, "policy")?,
+                training: peer(args.training, "training")?,
+                vision: peer(args.vision, "vision")?,
+            };
+            let state = actuate_gateway::AppState {
+                peers: actuate_gateway::Peers::lazy(&addrs).map_err(anyhow::Error::msg)?,
+                token: args.token,
+                limits: Default::default(),
+            };
+            announce("gateway")?;
+            actuate_gateway::serve(listener, state, shutdown).await?;
+        }
+        Service::Vision => {
+            let config = actuate_vision_service::Config {
+                scenarios: Some(args.scenarios),
+                ..Default::default()
+            };
+            announce("vision")?;
+            actuate_vision_service::serve(listener, config, shutdown).await?;
         }
     }
     Ok(())

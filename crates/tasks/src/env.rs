@@ -300,6 +300,17 @@ pub trait Env: Send {
     /// The parcels present, in world coordinates.
     fn parcels(&self) -> &[Parcel];
 
+    /// The observation this env would give if `parcels` (world coordinates, e.g. detected in
+    /// a camera frame) were the parcels present, encoded by the same code as its own; for
+    /// the tasks whose state is made of parcels (sorting, singulation). Fails for the others
+    /// (the default).
+    fn observe_parcels(&self, _parcels: &[Parcel]) -> Result<Observation, TaskError> {
+        Err(TaskError::invalid(
+            "task",
+            format!("{} observations are not made of parcels", self.spec().task),
+        ))
+    }
+
     /// Everything a renderer needs: surfaces with their current speeds, parcels, goal lines
     /// (built on demand, so stepping never pays for it).
     fn scene(&mut self) -> Scene<'_>;

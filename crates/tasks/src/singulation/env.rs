@@ -227,30 +227,39 @@ impl SingulationEnv {
     }
 
     fn write_obs(&mut self) {
-        let o = &self.cfg.observation;
         let Observation::Set { items, .. } = &mut self.obs else {
             unreachable!("singulation observations are sets")
         };
-        items.clear();
-        self.order.clear();
-        self.order.extend(0..self.parcels.len());
-        let parcels = &self.parcels;
-        self.order.sort_by(|&a, &b| {
-            parcels[b]
-                .x_max()
-                .total_cmp(&parcels[a].x_max())
-                .then(parcels[a].id.cmp(&parcels[b].id))
-        });
-        for &i in &self.order {
-            let p = &parcels[i];
-            items.extend_from_slice(&[
-                p.x_min() / o.x_scale_m,
-                p.x_max() / o.x_scale_m,
-                p.y_min() / o.y_scale_m,
-                p.y_max() / o.y_scale_m,
-                p.vx_mps / o.v_scale_mps,
-            ]);
-        }
+        write_set(&self.cfg.observation, &self.parcels, &mut self.order, items);
+    }
+}
+
+/// The observation set of `parcels`: nearest the goal first (largest x_max, ties by id), each
+/// [x_min, x_max, y_min, y_max, v_x] normalised as the paper's code does; `order` is scratch.
+fn write_set(
+    o: &super::config::ObservationConfig,
+    parcels: &[Parcel],
+    order: &mut Vec<usize>,
+    items: &mut Vec<f32>,
+) {
+    items.clear();
+    order.clear();
+    order.extend(0..parcels.len());
+    order.sort_by(|&a, &b| {
+        parcels[b]
+            .x_max()
+            .total_cmp(&parcels[a].x_max())
+            .then(parcels[a].id.cmp(&parcels[b].id))
+    });
+    for &i in order.iter() {
+        let p = &parcels[i];
+        items.extend_from_slice(&[
+            p.x_min() / o.x_scale_m,
+            p.x_max() / o.x_scale_m,
+            p.y_min() / o.y_scale_m,
+            p.y_max() / o.y_scale_m,
+            p.vx_mps / o.v_scale_mps,
+        ]);
     }
 }
 
@@ -457,6 +466,25 @@ impl Env for SingulationEnv {
 
     fn parcels(&self) -> &[Parcel] {
         &self.parcels
+    }
+
+    fn observe_parcels(&self, parcels: &[Parcel]) -> Result<Observation, TaskError> {
+        let cap = self.cfg.max_parcels;
+        if parcels.len() > cap {
+            return Err(TaskError::invalid(
+                "parcels",
+                format!(
+                    "{} parcels is more than the scenario's {cap}",
+                    parcels.len()
+                ),
+            ));
+        }
+        let (mut order, mut items) = (Vec::new(), Vec::new());
+        write_set(&self.cfg.observation, parcels, &mut order, &mut items);
+        Ok(Observation::Set {
+            item_dim: ITEM_DIM,
+            items,
+        })
     }
 
     fn scene(&mut self) -> Scene<'_> {

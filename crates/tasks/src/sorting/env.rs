@@ -276,20 +276,7 @@ impl SortingEnv {
         let Observation::Vector(v) = &mut self.obs else {
             unreachable!("sorting observations are vectors")
         };
-        v.fill(0.0);
-        // Parcels nearer the exit are written last unless the cell is taken: iterate leading
-        // first and keep the first writer.
-        let layout = &self.layout;
-        let write = |p: &Parcel| {
-            if let Some(cell) = layout.cell_at(p.x_m, p.y_m) {
-                let s = CELL_STATE_DIM * layout.slot(cell);
-                if v[s + 2] == 0.0 {
-                    let (hx, hy) = p.half_extents();
-                    v[s..s + 4].copy_from_slice(&[p.x_m, p.y_m, 2.0 * hx, 2.0 * hy]);
-                }
-            }
-        };
-        self.parcels[range].iter().for_each(write);
+        write_cell_state(&self.layout, &self.parcels[range], v);
     }
 
     fn gain(&self, k: usize) -> f32 {
@@ -559,6 +546,20 @@ impl Env for SortingEnv {
         &self.parcels
     }
 
+    fn observe_parcels(&self, parcels: &[Parcel]) -> Result<Observation, TaskError> {
+        // The parcels on the module (0 ≤ y < exit), leading first, as `module_range` keeps.
+        let exit = self.layout.exit_y_m;
+        let mut on: Vec<Parcel> = parcels
+            .iter()
+            .filter(|p| (0.0..exit).contains(&p.y_m))
+            .copied()
+            .collect();
+        on.sort_by(|a, b| b.y_m.total_cmp(&a.y_m));
+        let mut v = vec![0.0; self.obs.values().len()];
+        write_cell_state(&self.layout, &on, &mut v);
+        Ok(Observation::Vector(v))
+    }
+
     fn scene(&mut self) -> Scene<'_> {
         self.update_surfaces();
         let l = &self.layout;
@@ -574,6 +575,22 @@ impl Env for SortingEnv {
             goal_lines: &self.goal,
             polygons: &[],
             speed_scale_mps: self.cfg.module.speed_max_mps,
+        }
+    }
+}
+
+/// Seed 001's fixed 4N cell state of `parcels` (leading first): [x, y, w, l] of the parcel whose
+/// barycentre lies in cell k at slot k, zeros for empty cells; where two parcels share a cell
+/// the leading one is kept.
+fn write_cell_state(layout: &AmsLayout, parcels: &[Parcel], v: &mut [f32]) {
+    v.fill(0.0);
+    for p in parcels {
+        if let Some(cell) = layout.cell_at(p.x_m, p.y_m) {
+            let s = CELL_STATE_DIM * layout.slot(cell);
+            if v[s + 2] == 0.0 {
+                let (hx, hy) = p.half_extents();
+                v[s..s + 4].copy_from_slice(&[p.x_m, p.y_m, 2.0 * hx, 2.0 * hy]);
+            }
         }
     }
 }

@@ -1,0 +1,73 @@
+//! Extractors whose rejections are [`AppError`]s: JSON bodies with the path of a bad field
+//! (serde_path_to_error), query strings likewise, and 413 for bodies over the limit.
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::request::Parts;
+use serde::de::DeserializeOwned;
+
+use actuate_proto::ServiceErrorCode;
+
+use crate::error::AppError;
+
+/// A JSON body; a bad one is 400 naming the field, an oversized one 413.
+pub struct ApiJson<T>(pub T);
+
+impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
+    type Rejection = AppError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, AppError> {
+        let json = req
+            .headers()
+            .get(axum::http::header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .is_some_and(|v| v.starts_with("application/json"));
+        let bytes = Bytes::from_request(req, state).await.map_err(|e| {
+            if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+                AppError::new(
+                    ServiceErrorCode::PayloadTooLarge,
+                    "the body is larger than the limit",
+                )
+            } else {
+                AppError::bad_request("body", e.body_text())
+            }
+        })?;
+        if !json {
+            return Err(AppError::bad_request(
+                "body",
+                "send Content-Type: application/json",
+            ));
+        }
+        let mut de = serde_json::Deserializer::from_slice(&bytes);
+        serde_path_to_error::deserialize(&mut de)
+            .map(ApiJson)
+            .map_err(|e| {
+                let path = e.path().to_string();
+                let field = if path == "." {
+                    "body".to_string()
+                } else {
+                    path
+                };
+                AppError::bad_request(field, e.into_inner().to_string())
+            })
+    }
+}
+
+/// A query string; a bad parameter is 400 naming it.
+pub struct ApiQuery<T>(pub T);
+
+impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
+    type Rejection = AppError;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, AppError> {
+        let query = parts.uri.query().unwrap_or("");
+        let de = serde_urlencoded::Deserializer::new(form_urlencoded::parse(query.as_bytes()));
+        serde_path_to_error::deserialize(de)
+            .map(ApiQuery)
+            .map_err(|e| {
+                let path = e.path().to_string();
+                let field = if path == "." { "query".into() } else { path };
+                AppError::bad_request(field, e.into_inner().to_string())
+            })
+    }
+}

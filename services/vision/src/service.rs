@@ -1,0 +1,104 @@
+//! The tonic implementation of `actuate.vision.v1.Vision`.
+
+use std::sync::Arc;
+
+use actuate_proto::ServiceError;
+use actuate_proto::convert::{observation, task_error};
+use actuate_proto::tonic::{Request, Response, Status};
+use actuate_proto::vision::v1 as pb;
+use actuate_proto::vision::v1::vision_server::Vision;
+use actuate_tasks::ScenarioCatalog;
+use actuate_vision::{ClassicalDetector, Layout, detections_to_parcels};
+
+use crate::Config;
+use crate::convert::{detection, image};
+
+/// The vision service.
+#[derive(Clone)]
+pub struct VisionService {
+    detector: Arc<ClassicalDetector>,
+    catalog: Arc<ScenarioCatalog>,
+    max_side: u32,
+}
+
+impl VisionService {
+    /// A service for `config`.
+    pub fn new(config: Config) -> Self {
+        Self {
+            detector: Arc::new(ClassicalDetector::default()),
+            catalog: Arc::new(
+                config
+                    .scenarios
+                    .as_deref()
+                    .map(ScenarioCatalog::load)
+                    .unwrap_or_default(),
+            ),
+            max_side: config.max_side,
+        }
+    }
+}
+
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
+) -> Result<T, ServiceError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|_| ServiceError::internal("detecting"))?
+}
+
+#[actuate_proto::tonic::async_trait]
+impl Vision for VisionService {
+    async fn detect(
+        &self,
+        request: Request<pb::DetectRequest>,
+    ) -> Result<Response<pb::DetectResponse>, Status> {
+        let r = request.into_inner();
+        if !(0.0..=1.0).contains(&r.min_score) {
+            return Err(ServiceError::bad_request("min_score", "must be in [0, 1]").into());
+        }
+        let (detector, max_side) = (self.detector.clone(), self.max_side);
+        let detections = blocking(move || {
+            let frame = image(r.image, max_side)?;
+            Ok(detector
+                .detect(&frame)
+                .iter()
+                .filter(|d| d.score >= r.min_score)
+                .map(detection)
+                .collect())
+        })
+        .await?;
+        Ok(Response::new(pb::DetectResponse {
+            detections,
+            detector: ClassicalDetector::NAME.into(),
+        }))
+    }
+
+    async fn observe(
+        &self,
+        request: Request<pb::ObserveRequest>,
+    ) -> Result<Response<pb::ObserveResponse>, Status> {
+        let r = request.into_inner();
+        let (scenario, _) =
+            self.catalog
+                .resolve(&r.task, &r.layout)
+                .map_err(|e| match e.field().as_str() {
+                    "scenario" => ServiceError::bad_request("layout", e.to_string()),
+                    _ => task_error(e),
+                })?;
+        let (detector, max_side) = (self.detector.clone(), self.max_side);
+        let reply = blocking(move || {
+            let frame = image(r.image, max_side)?;
+            let mut env = scenario.build(0).map_err(task_error)?;
+            let layout = Layout::of(env.as_mut(), frame.width(), frame.height());
+            let found = detector.detect(&frame);
+            let parcels = detections_to_parcels(&found, layout);
+            let obs = env.observe_parcels(&parcels).map_err(task_error)?;
+            Ok(pb::ObserveResponse {
+                observation: Some(observation(&obs)),
+                detections: found.iter().map(detection).collect(),
+            })
+        })
+        .await?;
+        Ok(Response::new(reply))
+    }
+}

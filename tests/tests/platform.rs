@@ -1,0 +1,443 @@
+//! The platform end to end, in one process: through REST a short PPO job on sorting is
+//! submitted, followed over SSE to completion, its metrics, checkpoint and evaluation found
+//! in the store; the checkpoint is loaded in the policy service and acts on an observation
+//! from the simulation service; through gRPC an env is created, stepped and rendered and the
+//! frame's parcels detected. Bad input gets 400 naming the field, 401, 404 or 413, and
+//! leaves no row behind.
+
+use actuate_e2e::{TOKEN, start};
+use actuate_proto::common::v1::Action;
+use actuate_proto::sim::v1::simulation_client::SimulationClient;
+use actuate_proto::sim::v1::{CreateEnvRequest, RenderRequest, StepRequest};
+use actuate_proto::vision::v1::vision_client::VisionClient;
+use actuate_proto::vision::v1::{DetectRequest, Image};
+use actuate_store::RunFilter;
+use serde_json::{Value, json};
+
+const JOB: &str = r#"
+algorithm = "ppo"
+total_steps = 256
+seed = 2
+checkpoint_every_steps = 256
+[env]
+task = "sorting"
+scenario = "sorting-table1.toml"
+num_envs = 1
+[ppo]
+n_steps = 128
+batch_size = 64
+n_epochs = 1
+pi_hidden = [16]
+vf_hidden = [16]
+[eval]
+episodes = 1
+every_steps = 256
+"#;
+
+fn client() -> reqwest::Client {
+    reqwest::Client::new()
+}
+
+async fn json_of(response: reqwest::Response) -> (u16, Value) {
+    let status = response.status().as_u16();
+    (status, response.json().await.unwrap_or(Value::Null))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
+    let p = start(8 << 20).await;
+    let http = client();
+    let (status, run) = json_of(
+        http.post(format!("{}/api/v1/runs", p.url))
+            .bearer_auth(TOKEN)
+            .json(&json!({"config_toml": JOB, "name": "e2e"}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, 201, "{run}");
+    let id = run["run_id"].as_i64().unwrap();
+
+    // Follow it over SSE to its end.
+    let mut events = http
+        .get(format!("{}/api/v1/runs/{id}/events", p.url))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(events.headers()["content-type"], "text/event-stream");
+    let mut text = String::new();
+    while let Some(chunk) = events.chunk().await.unwrap() {
+        text.push_str(&String::from_utf8_lossy(&chunk));
+        if text.contains("event: run") {
+            break;
+        }
+    }
+    assert_eq!(text.matches("event: progress").count(), 2, "{text}");
+    let last = text
+        .split("event: run\ndata: ")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap();
+    let last: Value = serde_json::from_str(last).unwrap();
+    assert_eq!(last["status"], "succeeded", "{last}");
+
+    // Its records.
+    let (_, metrics) = json_of(
+        http.get(format!(
+            "{}/api/v1/runs/{id}/metrics?keys=mean_return,steps_per_s",
+            p.url
+        ))
+        .send()
+        .await
+        .unwrap(),
+    )
+    .await;
+    let series = metrics["series"].as_array().unwrap();
+    assert_eq!(series.len(), 2);
+    assert_eq!(series[1]["steps"], json!([128, 256]));
+    let checkpoints = p.store.list_checkpoints(Some(id), None, 10).await.unwrap();
+    assert_eq!(checkpoints.len(), 1);
+    checkpoints[0].verify(p.data.path()).unwrap();
+    let evaluations = p.store.evaluations_of_run(id).await.unwrap();
+    assert_eq!(evaluations.len(), 1);
+    assert!(evaluations[0].metrics.contains_key("accuracy"));
+    let (_, listed) = json_of(
+        http.get(format!("{}/api/v1/runs/{id}/evaluations", p.url))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(listed["evaluations"][0]["main_metric"]["name"], "accuracy");
+
+    // Served: load the checkpoint, act on an observation from the simulation service.
+    let (status, policy) = json_of(
+        http.post(format!("{}/api/v1/policies", p.url))
+            .bearer_auth(TOKEN)
+            .json(&json!({"checkpoint_id": checkpoints[0].id}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, 201, "{policy}");
+    let (status, env) = json_of(
+        http.post(format!("{}/api/v1/envs", p.url))
+            .bearer_auth(TOKEN)
+            .json(&json!({"task": "sorting", "scenario": "sorting-table1", "seed": 5}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, 201, "{env}");
+    let env_id = env["env_id"].as_str().unwrap();
+    let (_, reset) = json_of(
+        http.post(format!("{}/api/v1/envs/{env_id}/reset", p.url))
+            .bearer_auth(TOKEN)
+            .json(&json!({"seed": 5}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    let observation = reset["observations"][0].clone();
+    let (status, acted) = json_of(
+        http.post(format!(
+            "{}/api/v1/policies/{}/act",
+            p.url,
+            policy["policy_id"].as_str().unwrap()
+        ))
+        .bearer_auth(TOKEN)
+        .json(&json!({"observations": [observation]}))
+        .send()
+        .await
+        .unwrap(),
+    )
+    .await;
+    assert_eq!(status, 200, "{acted}");
+    let action = acted["actions"][0].as_array().unwrap();
+    assert_eq!(action.len(), 50);
+    let (status, stepped) = json_of(
+        http.post(format!("{}/api/v1/envs/{env_id}/step", p.url))
+            .bearer_auth(TOKEN)
+            .json(&json!({"actions": [action]}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, stepped["episode_steps"][0].as_u64()),
+        (200, Some(1)),
+        "{stepped}"
+    );
+
+    // The OpenAPI document lists the routes.
+    let (_, doc) = json_of(
+        http.get(format!("{}/api/v1/openapi.json", p.url))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    for path in [
+        "/api/v1/runs",
+        "/api/v1/runs/{run_id}/events",
+        "/api/v1/policies/{policy_id}/act",
+        "/api/v1/vision/detect",
+    ] {
+        assert!(
+            doc["paths"].get(path).is_some(),
+            "{path} missing from the document"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_creates_steps_and_renders_an_env_and_vision_finds_its_parcels() {
+    let p = start(8 << 20).await;
+    let mut sim = SimulationClient::connect(p.addrs.simulation.clone())
+        .await
+        .unwrap();
+    let env = sim
+        .create_env(CreateEnvRequest {
+            task: "sorting".into(),
+            seed: 1,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let dim = env.spec.unwrap().action.unwrap().low.len();
+    // Full speed straight ahead: parcels come onto the module.
+    let mut values = vec![0.0; dim];
+    for cell in values.chunks_mut(2) {
+        cell[1] = 2.0;
+    }
+    for _ in 0..40 {
+        sim.step(StepRequest {
+            env_id: env.env_id.clone(),
+            actions: vec![Action {
+                values: values.clone(),
+            }],
+        })
+        .await
+        .unwrap();
+    }
+    let frame = sim
+        .render(RenderRequest {
+            env_id: env.env_id.clone(),
+            index: 0,
+            width: 800,
+            height: 600,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let mut vision = VisionClient::connect(p.addrs.vision.clone()).await.unwrap();
+    let found = vision
+        .detect(DetectRequest {
+            image: Some(Image { png: frame.png }),
+            min_score: 0.5,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(!found.detections.is_empty(), "parcels in the frame");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
+    let p = start(4096).await;
+    let http = client();
+    let runs = format!("{}/api/v1/runs", p.url);
+    let post = |body: Value| http.post(&runs).bearer_auth(TOKEN).json(&body).send();
+
+    let (status, e) = json_of(
+        post(json!({"config_toml": JOB, "total_steps": -5}))
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("total_steps")),
+        "{e}"
+    );
+    let (status, e) = json_of(
+        post(
+            json!({"config_toml": JOB.replace("\"sorting\"\nscenario", "\"juggling\"\nscenario")}),
+        )
+        .await
+        .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("spec.config_toml.env.task")),
+        "{e}"
+    );
+    let (status, e) = json_of(
+        post(json!({"config_toml": JOB, "colour": "red"}))
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, 400, "{e}");
+    let (status, e) = json_of(
+        post(json!({"config_toml": "x".repeat(5000)}))
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["code"].as_str()),
+        (413, Some("payload_too_large")),
+        "{e}"
+    );
+    let (status, e) = json_of(
+        http.post(&runs)
+            .json(&json!({"config_toml": JOB}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["code"].as_str()),
+        (401, Some("unauthenticated")),
+        "{e}"
+    );
+    let (status, _) = json_of(
+        http.post(&runs)
+            .bearer_auth("wrong")
+            .json(&json!({"config_toml": JOB}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, 401);
+    assert_eq!(
+        p.store
+            .list_runs(&RunFilter::default(), None, 10)
+            .await
+            .unwrap()
+            .total,
+        0,
+        "no row behind"
+    );
+
+    let (status, e) = json_of(http.get(format!("{runs}/987")).send().await.unwrap()).await;
+    assert_eq!((status, e["field"].as_str()), (404, Some("run_id")), "{e}");
+    let (status, e) = json_of(http.get(format!("{runs}/abc")).send().await.unwrap()).await;
+    assert_eq!((status, e["field"].as_str()), (400, Some("run_id")), "{e}");
+    let (status, e) = json_of(
+        http.get(format!("{runs}?page_size=0"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("page_size")),
+        "{e}"
+    );
+    let (status, e) = json_of(
+        http.get(format!("{runs}?page_size=ten"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("page_size")),
+        "{e}"
+    );
+    let (status, e) = json_of(
+        http.get(format!("{runs}?status=sleeping"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!((status, e["field"].as_str()), (400, Some("status")), "{e}");
+
+    let envs = format!("{}/api/v1/envs", p.url);
+    let (status, e) = json_of(
+        http.post(&envs)
+            .bearer_auth(TOKEN)
+            .json(&json!({"task": "juggling"}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!((status, e["field"].as_str()), (400, Some("task")), "{e}");
+    let (_, env) = json_of(
+        http.post(&envs)
+            .bearer_auth(TOKEN)
+            .json(&json!({"task": "pendulum"}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    let step = format!("{envs}/{}/step", env["env_id"].as_str().unwrap());
+    let (status, e) = json_of(
+        http.post(&step)
+            .bearer_auth(TOKEN)
+            .json(&json!({"actions": [[1.0, 2.0]]}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("actions[0].values")),
+        "{e}"
+    );
+    let (status, e) = json_of(
+        http.post(&step)
+            .bearer_auth(TOKEN)
+            .json(&json!({"actions": [["NaN"]]}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("actions[0][0]")),
+        "{e}"
+    );
+    let (status, e) = json_of(
+        http.post(format!("{envs}/env-999/step"))
+            .bearer_auth(TOKEN)
+            .json(&json!({"actions": [[1.0]]}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!((status, e["field"].as_str()), (404, Some("env_id")), "{e}");
+    let (status, e) = json_of(
+        http.get(format!("{}/api/v1/nowhere", p.url))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["code"].as_str()),
+        (404, Some("not_found")),
+        "{e}"
+    );
+}
