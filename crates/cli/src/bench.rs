@@ -21,6 +21,8 @@ pub enum BenchCommand {
     Render(RenderArgs),
     /// Physics steps per second of a reference scene, to compare with PyBullet's.
     Physics(PhysicsArgs),
+    /// Serving numbers of the platform over loopback (Act, Step, GET /runs).
+    Platform(crate::bench_platform::PlatformArgs),
 }
 
 /// Flags of `actuate bench physics`.
@@ -183,6 +185,7 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Sim(a) => sim(a),
         BenchCommand::Render(a) => render(a),
         BenchCommand::Physics(a) => physics(a),
+        BenchCommand::Platform(a) => crate::bench_platform::run(a),
     }
 }
 
