@@ -16,6 +16,7 @@
 //!   [`checkpoint`]: safetensors + manifest; [`eval`]: the evaluation runner.
 #![warn(missing_docs)]
 
+pub mod actor_critic;
 pub mod checkpoint;
 pub mod config;
 pub mod distributions;

@@ -1,0 +1,107 @@
+//! PPO's networks: μ_θ(s) (through the policy structure) and V_φ(s) on a shared feature
+//! extractor, and log σ — SB3's state-independent vector, or log σ_φ(s) from its own MLP.
+
+use actuate_tasks::EnvSpec;
+use candle_core::{D, Module, Tensor};
+use candle_nn::VarBuilder;
+
+use crate::error::Result;
+use crate::nets::{Mlp, MlpConfig};
+use crate::ppo::PpoConfig;
+use crate::state::{Features, StateEncoder};
+use crate::structure::Actor;
+
+/// log σ of the policy: one learned vector, or a network of the state.
+enum LogStd {
+    /// `[act_dim]`, the same in every state (SB3).
+    Vector(Tensor),
+    /// log σ_φ(features) `[batch, act_dim]`.
+    Net(Mlp),
+}
+
+/// SAC's bounds on a state-dependent log σ (SB3's `LOG_STD_MIN`, `LOG_STD_MAX`).
+const LOG_STD_BOUNDS: (f64, f64) = (-20.0, 2.0);
+
+/// μ_θ(s) and V_φ(s) on a shared feature extractor, and log σ (a vector or log σ_φ(s)).
+pub struct ActorCritic {
+    features: Features,
+    pi: Actor,
+    vf: Mlp,
+    log_std: LogStd,
+}
+
+/// One evaluation of the networks on a batch.
+pub struct PolicyOutput {
+    /// μ `[batch, act_dim]`.
+    pub mean: Tensor,
+    /// log σ, `[act_dim]` or `[batch, act_dim]` (broadcasts against μ).
+    pub log_std: Tensor,
+    /// V `[batch]`.
+    pub value: Tensor,
+}
+
+impl ActorCritic {
+    /// The networks under `vb` (`features.*`, `pi.*`, `vf.*`, and `log_std` or
+    /// `log_std_net.*`).
+    pub fn new(
+        cfg: &PpoConfig,
+        encoder: &StateEncoder,
+        spec: &EnvSpec,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        let act_dim = spec.action.dim();
+        let features = encoder.features(vb.pp("features"))?;
+        let mlp = |hidden: &[usize], output| MlpConfig {
+            input: features.dim(),
+            hidden: hidden.to_vec(),
+            output,
+            activation: cfg.activation,
+        };
+        let pi = Actor::new(
+            &cfg.structure,
+            &mlp(&cfg.pi_hidden, act_dim),
+            spec,
+            "ppo.structure",
+            vb.pp("pi"),
+        )?;
+        let vf = Mlp::new(&mlp(&cfg.vf_hidden, 1), vb.pp("vf"))?;
+        let log_std = if cfg.state_dependent_std {
+            LogStd::Net(Mlp::new(
+                &mlp(&cfg.pi_hidden, act_dim),
+                vb.pp("log_std_net"),
+            )?)
+        } else {
+            LogStd::Vector(vb.get_with_hints(act_dim, "log_std", candle_nn::Init::Const(0.0))?)
+        };
+        Ok(Self {
+            features,
+            pi,
+            vf,
+            log_std,
+        })
+    }
+
+    /// μ, log σ and V of `obs` `[batch, obs_dim]`.
+    pub fn forward(&self, obs: &Tensor) -> candle_core::Result<PolicyOutput> {
+        let f = self.features.forward(obs)?;
+        let log_std = match &self.log_std {
+            LogStd::Vector(v) => v.clone(),
+            LogStd::Net(net) => net.forward(&f)?.clamp(LOG_STD_BOUNDS.0, LOG_STD_BOUNDS.1)?,
+        };
+        Ok(PolicyOutput {
+            mean: self.pi.mean(&f, obs)?,
+            log_std,
+            value: self.vf.forward(&f)?.squeeze(D::Minus1)?,
+        })
+    }
+
+    /// Whether log σ depends on the state.
+    pub fn state_dependent_std(&self) -> bool {
+        matches!(self.log_std, LogStd::Net(_))
+    }
+
+    /// The policy mean's structure.
+    pub fn actor(&self) -> &Actor {
+        &self.pi
+    }
+}
