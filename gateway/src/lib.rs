@@ -106,12 +106,18 @@ pub fn app(state: AppState) -> Router {
     routes::router(state)
 }
 
-/// Serves `app(state)` on `listener` until `shutdown`.
+/// Serves `app(state)` on `listener` until `shutdown`, with `TCP_NODELAY` on every
+/// connection (as the gRPC servers: replies are not held back for the peer's delayed ACK).
 pub async fn serve(
     listener: TcpListener,
     state: AppState,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
+    use axum::serve::ListenerExt;
+    let listener = listener.tap_io(|tcp| {
+        // Failing to set it costs latency, not correctness.
+        let _ = tcp.set_nodelay(true);
+    });
     axum::serve(listener, app(state))
         .with_graceful_shutdown(shutdown)
         .await

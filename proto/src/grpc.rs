@@ -6,17 +6,19 @@ use std::convert::Infallible;
 use std::future::Future;
 
 use tokio::net::TcpListener;
-use tokio_stream::wrappers::TcpListenerStream;
 use tonic::body::Body;
 use tonic::server::NamedService;
 use tonic::transport::Server;
+use tonic::transport::server::TcpIncoming;
 use tonic_health::server::HealthReporter;
 use tonic_reflection::server::v1::{ServerReflection, ServerReflectionServer};
 
 use crate::FILE_DESCRIPTOR_SET;
 
 /// Serves `service` with health (reported serving) and reflection on `listener` until
-/// `shutdown` resolves; in-flight calls finish first.
+/// `shutdown` resolves; in-flight calls finish first. Accepted connections have
+/// `TCP_NODELAY`: without it a reply of several segments waits out the peer's delayed ACK
+/// (40 ms on Linux), which a batched Step of 64 copies hit on every call.
 pub async fn serve<S>(
     listener: TcpListener,
     service: S,
@@ -40,7 +42,10 @@ where
         .add_service(health)
         .add_service(reflection())
         .add_service(service)
-        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
+        .serve_with_incoming_shutdown(
+            TcpIncoming::from(listener).with_nodelay(Some(true)),
+            shutdown,
+        )
         .await
 }
 

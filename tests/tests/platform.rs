@@ -2,11 +2,15 @@
 //! submitted, followed over SSE to completion, its metrics, checkpoint and evaluation found
 //! in the store; the checkpoint is loaded in the policy service and acts on an observation
 //! from the simulation service; through gRPC an env is created, stepped and rendered and the
-//! frame's parcels detected. Bad input gets 400 naming the field, 401, 404 or 413, and
-//! leaves no row behind.
+//! frame's parcels detected; 64 gRPC clients act at once without an error. Bad input gets
+//! 400 naming the field, 401, 404 or 413, and leaves no row behind.
+
+use std::time::{Duration, Instant};
 
 use actuate_e2e::{TOKEN, start};
-use actuate_proto::common::v1::Action;
+use actuate_proto::common::v1::{Action, Observation};
+use actuate_proto::policy::v1::ActRequest;
+use actuate_proto::policy::v1::policy_client::PolicyClient;
 use actuate_proto::sim::v1::simulation_client::SimulationClient;
 use actuate_proto::sim::v1::{CreateEnvRequest, RenderRequest, StepRequest};
 use actuate_proto::vision::v1::vision_client::VisionClient;
@@ -43,17 +47,32 @@ async fn json_of(response: reqwest::Response) -> (u16, Value) {
     (status, response.json().await.unwrap_or(Value::Null))
 }
 
+/// GET `url`: the status and the JSON body (`null` when it is not JSON).
+async fn get(http: &reqwest::Client, url: impl reqwest::IntoUrl) -> (u16, Value) {
+    json_of(http.get(url).send().await.unwrap()).await
+}
+
+/// POST `body` to `url` with the token.
+async fn post(http: &reqwest::Client, url: impl reqwest::IntoUrl, body: Value) -> (u16, Value) {
+    json_of(
+        http.post(url)
+            .bearer_auth(TOKEN)
+            .json(&body)
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     let p = start(8 << 20).await;
     let http = client();
-    let (status, run) = json_of(
-        http.post(format!("{}/api/v1/runs", p.url))
-            .bearer_auth(TOKEN)
-            .json(&json!({"config_toml": JOB, "name": "e2e"}))
-            .send()
-            .await
-            .unwrap(),
+    let (status, run) = post(
+        &http,
+        format!("{}/api/v1/runs", p.url),
+        json!({"config_toml": JOB, "name": "e2e"}),
     )
     .await;
     assert_eq!(status, 201, "{run}");
@@ -85,14 +104,12 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     assert_eq!(last["status"], "succeeded", "{last}");
 
     // Its records.
-    let (_, metrics) = json_of(
-        http.get(format!(
+    let (_, metrics) = get(
+        &http,
+        format!(
             "{}/api/v1/runs/{id}/metrics?keys=mean_return,steps_per_s",
             p.url
-        ))
-        .send()
-        .await
-        .unwrap(),
+        ),
     )
     .await;
     let series = metrics["series"].as_array().unwrap();
@@ -104,70 +121,47 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     let evaluations = p.store.evaluations_of_run(id).await.unwrap();
     assert_eq!(evaluations.len(), 1);
     assert!(evaluations[0].metrics.contains_key("accuracy"));
-    let (_, listed) = json_of(
-        http.get(format!("{}/api/v1/runs/{id}/evaluations", p.url))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (_, listed) = get(&http, format!("{}/api/v1/runs/{id}/evaluations", p.url)).await;
     assert_eq!(listed["evaluations"][0]["main_metric"]["name"], "accuracy");
 
     // Served: load the checkpoint, act on an observation from the simulation service.
-    let (status, policy) = json_of(
-        http.post(format!("{}/api/v1/policies", p.url))
-            .bearer_auth(TOKEN)
-            .json(&json!({"checkpoint_id": checkpoints[0].id}))
-            .send()
-            .await
-            .unwrap(),
+    let (status, policy) = post(
+        &http,
+        format!("{}/api/v1/policies", p.url),
+        json!({"checkpoint_id": checkpoints[0].id}),
     )
     .await;
     assert_eq!(status, 201, "{policy}");
-    let (status, env) = json_of(
-        http.post(format!("{}/api/v1/envs", p.url))
-            .bearer_auth(TOKEN)
-            .json(&json!({"task": "sorting", "scenario": "sorting-table1", "seed": 5}))
-            .send()
-            .await
-            .unwrap(),
+    let (status, env) = post(
+        &http,
+        format!("{}/api/v1/envs", p.url),
+        json!({"task": "sorting", "scenario": "sorting-table1", "seed": 5}),
     )
     .await;
     assert_eq!(status, 201, "{env}");
     let env_id = env["env_id"].as_str().unwrap();
-    let (_, reset) = json_of(
-        http.post(format!("{}/api/v1/envs/{env_id}/reset", p.url))
-            .bearer_auth(TOKEN)
-            .json(&json!({"seed": 5}))
-            .send()
-            .await
-            .unwrap(),
+    let (_, reset) = post(
+        &http,
+        format!("{}/api/v1/envs/{env_id}/reset", p.url),
+        json!({"seed": 5}),
     )
     .await;
     let observation = reset["observations"][0].clone();
-    let (status, acted) = json_of(
-        http.post(format!(
-            "{}/api/v1/policies/{}/act",
-            p.url,
-            policy["policy_id"].as_str().unwrap()
-        ))
-        .bearer_auth(TOKEN)
-        .json(&json!({"observations": [observation]}))
-        .send()
-        .await
-        .unwrap(),
+    let policy_id = policy["policy_id"].as_str().unwrap();
+    let (status, acted) = post(
+        &http,
+        format!("{}/api/v1/policies/{policy_id}/act", p.url),
+        json!({"observations": [observation]}),
     )
     .await;
     assert_eq!(status, 200, "{acted}");
     let action = acted["actions"][0].as_array().unwrap();
     assert_eq!(action.len(), 50);
-    let (status, stepped) = json_of(
-        http.post(format!("{}/api/v1/envs/{env_id}/step", p.url))
-            .bearer_auth(TOKEN)
-            .json(&json!({"actions": [action]}))
-            .send()
-            .await
-            .unwrap(),
+    concurrent_clients_get_the_same_action(&p.addrs.policy, &policy, &observation, action).await;
+    let (status, stepped) = post(
+        &http,
+        format!("{}/api/v1/envs/{env_id}/step", p.url),
+        json!({"actions": [action]}),
     )
     .await;
     assert_eq!(
@@ -177,13 +171,7 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     );
 
     // The OpenAPI document lists the routes.
-    let (_, doc) = json_of(
-        http.get(format!("{}/api/v1/openapi.json", p.url))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (_, doc) = get(&http, format!("{}/api/v1/openapi.json", p.url)).await;
     for path in [
         "/api/v1/runs",
         "/api/v1/runs/{run_id}/events",
@@ -195,6 +183,56 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
             "{path} missing from the document"
         );
     }
+}
+
+/// 64 gRPC clients, each on its own connection, call Act at once for `ACT_SECONDS`: no call
+/// fails and every answer is `expected` (the policy is deterministic; the service batches
+/// concurrent calls). `actuate bench platform` runs the same for 30 s and records latencies.
+async fn concurrent_clients_get_the_same_action(
+    addr: &str,
+    policy: &Value,
+    observation: &Value,
+    expected: &[Value],
+) {
+    const CLIENTS: usize = 64;
+    const ACT_SECONDS: f64 = 2.0;
+    let floats = |v: &Value| -> Vec<f32> {
+        let values = v.as_array().expect("an array");
+        values.iter().map(|x| x.as_f64().unwrap() as f32).collect()
+    };
+    let request = ActRequest {
+        policy_id: policy["policy_id"].as_str().unwrap().into(),
+        observations: vec![Observation {
+            values: floats(&observation["values"]),
+            item_dim: observation["item_dim"].as_u64().unwrap_or(0) as u32,
+        }],
+    };
+    let expected = floats(&Value::Array(expected.to_vec()));
+    let until = Instant::now() + Duration::from_secs_f64(ACT_SECONDS);
+    let mut clients = tokio::task::JoinSet::new();
+    for _ in 0..CLIENTS {
+        let mut client = PolicyClient::connect(addr.to_string()).await.unwrap();
+        let request = request.clone();
+        clients.spawn(async move {
+            let mut answers = Vec::new();
+            while Instant::now() < until {
+                let reply = client.act(request.clone()).await;
+                answers.push(reply.map(|r| r.into_inner().actions.remove(0).values));
+            }
+            answers
+        });
+    }
+    let mut calls = 0;
+    while let Some(answers) = clients.join_next().await {
+        for answer in answers.unwrap() {
+            let values = answer.expect("no Act call fails");
+            let off = values.iter().zip(&expected).map(|(a, b)| (a - b).abs());
+            assert!(off.fold(0.0, f32::max) < 1e-5, "{values:?} vs {expected:?}");
+            calls += 1;
+        }
+    }
+    eprintln!("{calls} Act calls from {CLIENTS} clients in {ACT_SECONDS} s");
+    assert!(calls >= CLIENTS, "only {calls} calls answered");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -255,25 +293,16 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     let p = start(4096).await;
     let http = client();
     let runs = format!("{}/api/v1/runs", p.url);
-    let post = |body: Value| http.post(&runs).bearer_auth(TOKEN).json(&body).send();
+    let submit = |body: Value| post(&http, &runs, body);
 
-    let (status, e) = json_of(
-        post(json!({"config_toml": JOB, "total_steps": -5}))
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = submit(json!({"config_toml": JOB, "total_steps": -5})).await;
     assert_eq!(
         (status, e["field"].as_str()),
         (400, Some("total_steps")),
         "{e}"
     );
-    let (status, e) = json_of(
-        post(
-            json!({"config_toml": JOB.replace("\"sorting\"\nscenario", "\"juggling\"\nscenario")}),
-        )
-        .await
-        .unwrap(),
+    let (status, e) = submit(
+        json!({"config_toml": JOB.replace("\"sorting\"\nscenario", "\"juggling\"\nscenario")}),
     )
     .await;
     assert_eq!(
@@ -281,46 +310,23 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
         (400, Some("spec.config_toml.env.task")),
         "{e}"
     );
-    let (status, e) = json_of(
-        post(json!({"config_toml": JOB, "colour": "red"}))
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = submit(json!({"config_toml": JOB, "colour": "red"})).await;
     assert_eq!(status, 400, "{e}");
-    let (status, e) = json_of(
-        post(json!({"config_toml": "x".repeat(5000)}))
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = submit(json!({"config_toml": "x".repeat(5000)})).await;
     assert_eq!(
         (status, e["code"].as_str()),
         (413, Some("payload_too_large")),
         "{e}"
     );
-    let (status, e) = json_of(
-        http.post(&runs)
-            .json(&json!({"config_toml": JOB}))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let job = json!({"config_toml": JOB});
+    let (status, e) = json_of(http.post(&runs).json(&job).send().await.unwrap()).await;
     assert_eq!(
         (status, e["code"].as_str()),
         (401, Some("unauthenticated")),
         "{e}"
     );
-    let (status, _) = json_of(
-        http.post(&runs)
-            .bearer_auth("wrong")
-            .json(&json!({"config_toml": JOB}))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let wrong = http.post(&runs).bearer_auth("wrong").json(&job);
+    let (status, _) = json_of(wrong.send().await.unwrap()).await;
     assert_eq!(status, 401);
     assert_eq!(
         p.store
@@ -332,109 +338,50 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
         "no row behind"
     );
 
-    let (status, e) = json_of(http.get(format!("{runs}/987")).send().await.unwrap()).await;
+    let (status, e) = get(&http, format!("{runs}/987")).await;
     assert_eq!((status, e["field"].as_str()), (404, Some("run_id")), "{e}");
-    let (status, e) = json_of(http.get(format!("{runs}/abc")).send().await.unwrap()).await;
+    let (status, e) = get(&http, format!("{runs}/abc")).await;
     assert_eq!((status, e["field"].as_str()), (400, Some("run_id")), "{e}");
-    let (status, e) = json_of(
-        http.get(format!("{runs}?page_size=0"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = get(&http, format!("{runs}?page_size=0")).await;
     assert_eq!(
         (status, e["field"].as_str()),
         (400, Some("page_size")),
         "{e}"
     );
-    let (status, e) = json_of(
-        http.get(format!("{runs}?page_size=ten"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = get(&http, format!("{runs}?page_size=ten")).await;
     assert_eq!(
         (status, e["field"].as_str()),
         (400, Some("page_size")),
         "{e}"
     );
-    let (status, e) = json_of(
-        http.get(format!("{runs}?status=sleeping"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = get(&http, format!("{runs}?status=sleeping")).await;
     assert_eq!((status, e["field"].as_str()), (400, Some("status")), "{e}");
 
     let envs = format!("{}/api/v1/envs", p.url);
-    let (status, e) = json_of(
-        http.post(&envs)
-            .bearer_auth(TOKEN)
-            .json(&json!({"task": "juggling"}))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = post(&http, &envs, json!({"task": "juggling"})).await;
     assert_eq!((status, e["field"].as_str()), (400, Some("task")), "{e}");
-    let (_, env) = json_of(
-        http.post(&envs)
-            .bearer_auth(TOKEN)
-            .json(&json!({"task": "pendulum"}))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (_, env) = post(&http, &envs, json!({"task": "pendulum"})).await;
     let step = format!("{envs}/{}/step", env["env_id"].as_str().unwrap());
-    let (status, e) = json_of(
-        http.post(&step)
-            .bearer_auth(TOKEN)
-            .json(&json!({"actions": [[1.0, 2.0]]}))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = post(&http, &step, json!({"actions": [[1.0, 2.0]]})).await;
     assert_eq!(
         (status, e["field"].as_str()),
         (400, Some("actions[0].values")),
         "{e}"
     );
-    let (status, e) = json_of(
-        http.post(&step)
-            .bearer_auth(TOKEN)
-            .json(&json!({"actions": [["NaN"]]}))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = post(&http, &step, json!({"actions": [["NaN"]]})).await;
     assert_eq!(
         (status, e["field"].as_str()),
         (400, Some("actions[0][0]")),
         "{e}"
     );
-    let (status, e) = json_of(
-        http.post(format!("{envs}/env-999/step"))
-            .bearer_auth(TOKEN)
-            .json(&json!({"actions": [[1.0]]}))
-            .send()
-            .await
-            .unwrap(),
+    let (status, e) = post(
+        &http,
+        format!("{envs}/env-999/step"),
+        json!({"actions": [[1.0]]}),
     )
     .await;
     assert_eq!((status, e["field"].as_str()), (404, Some("env_id")), "{e}");
-    let (status, e) = json_of(
-        http.get(format!("{}/api/v1/nowhere", p.url))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, e) = get(&http, format!("{}/api/v1/nowhere", p.url)).await;
     assert_eq!(
         (status, e["code"].as_str()),
         (404, Some("not_found")),

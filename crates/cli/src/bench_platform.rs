@@ -1,6 +1,7 @@
 //! `actuate bench platform`: the platform's serving numbers, measured over loopback with Rust
 //! clients (tonic for gRPC, reqwest for HTTP) against everything started in this process:
-//! a bare tonic round trip (gRPC health) as the floor; Act latency for a sorting PPO policy;
+//! a bare tonic round trip (gRPC health on the policy server) as the floor, interleaved call
+//! by call with Act for a sorting PPO policy;
 //! Act throughput and latency with N concurrent clients; batched Step throughput; and the
 //! gateway's `GET /api/v1/runs` with 5,000 runs in the store.
 
@@ -39,6 +40,9 @@ pub struct PlatformArgs {
     /// Copies per Step call in the Step throughput run.
     #[arg(long, default_value_t = 64)]
     step_envs: u32,
+    /// Step calls in the Step throughput run.
+    #[arg(long, default_value_t = 2000)]
+    step_calls: usize,
     /// Runs in the store for the GET /api/v1/runs measurement.
     #[arg(long, default_value_t = 5000)]
     runs: usize,
@@ -187,8 +191,6 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
             .await
         }
     };
-    timed(200, check).await?;
-    let bare = timed(args.calls, check).await?;
     let act = |policy: &mut PolicyClient<Channel>| {
         let request = ActRequest {
             policy_id: policy_id.clone(),
@@ -197,8 +199,15 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
         let mut p = policy.clone();
         async move { p.act(request).await }
     };
+    timed(200, check).await?;
     timed(200, || act(&mut policy)).await?;
-    let single = timed(args.calls, || act(&mut policy)).await?;
+    // Interleaved, one health check then one Act, so both see the same machine: on a
+    // shared 2-core VM the floor drifts by tens of µs from one run to the next.
+    let (mut bare, mut single) = (Vec::new(), Vec::new());
+    for _ in 0..args.calls {
+        bare.extend(timed(1, check).await?);
+        single.extend(timed(1, || act(&mut policy)).await?);
+    }
 
     // N concurrent clients, each on its own connection, for `seconds`.
     let until = Instant::now() + Duration::from_secs_f64(args.seconds);
@@ -239,19 +248,15 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
         })
         .await?
         .into_inner();
-    let dim = batch
-        .spec
-        .context("spec")?
-        .action
-        .context("action")?
+    // Every copy at the middle of the action box (all cells running, parcels flowing).
+    let space = batch.spec.context("spec")?.action.context("action")?;
+    let middle = space
         .low
-        .len();
-    let actions = vec![
-        Action {
-            values: vec![0.0; dim]
-        };
-        args.step_envs as usize
-    ];
+        .iter()
+        .zip(&space.high)
+        .map(|(lo, hi)| 0.5 * (lo + hi))
+        .collect();
+    let actions = vec![Action { values: middle }; args.step_envs as usize];
     let step = |sim: &mut SimulationClient<Channel>| {
         let request = StepRequest {
             env_id: batch.env_id.clone(),
@@ -260,14 +265,15 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
         let mut s = sim.clone();
         async move { s.step(request).await }
     };
-    let step_calls = 500;
+    let step_calls = args.step_calls;
     let t = Instant::now();
     let step_us = timed(step_calls, || step(&mut sim)).await?;
     let step_s = t.elapsed().as_secs_f64();
 
-    // GET /api/v1/runs with `runs` runs in the store, 16 concurrent HTTP clients.
+    // GET /api/v1/runs with `runs` runs in the store, each with 10 progress points of 3
+    // metrics (a listed run carries its latest step), 16 concurrent HTTP clients.
     for i in 0..args.runs {
-        platform
+        let run = platform
             .store
             .create_run(&actuate_store::NewRun {
                 name: format!("bench-{i}"),
@@ -276,9 +282,20 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
                 spec_json: "{}".into(),
                 seed: i as u64,
                 group: "bench".into(),
-                total_steps: 1,
+                total_steps: 10_240,
             })
             .await?;
+        for step in (1..=10).map(|k| k * 1024) {
+            let values = [
+                ("mean_return", 1.0),
+                ("steps_per_s", 2.0),
+                ("train/loss", 3.0),
+            ];
+            platform
+                .store
+                .record_metrics(run.id, step, 0, &values)
+                .await?;
+        }
     }
     let http = reqwest::Client::new();
     let url = format!("{}/api/v1/runs?page_size=50", platform.url);
@@ -292,21 +309,27 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
     for _ in 0..16 {
         let (http, url) = (http.clone(), url.clone());
         readers.spawn(async move {
-            let mut us = Vec::new();
+            let (mut us, mut errors) = (Vec::new(), 0usize);
             while Instant::now() < until {
                 let t = Instant::now();
-                if let Ok(r) = http.get(&url).send().await
-                    && r.bytes().await.is_ok()
-                {
+                let ok = match http.get(&url).send().await {
+                    Ok(r) => r.status().is_success() && r.bytes().await.is_ok(),
+                    Err(_) => false,
+                };
+                if ok {
                     us.push(t.elapsed().as_secs_f64() * 1e6);
+                } else {
+                    errors += 1;
                 }
             }
-            us
+            (us, errors)
         });
     }
-    let mut gets = Vec::new();
+    let (mut gets, mut get_errors) = (Vec::new(), 0);
     while let Some(r) = readers.join_next().await {
-        gets.extend(r?);
+        let (us, e) = r?;
+        gets.extend(us);
+        get_errors += e;
     }
     let get_s = started.elapsed().as_secs_f64();
 
@@ -324,8 +347,9 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
             "latency": percentiles(step_us),
         },
         "gateway_get_runs": {
-            "runs_in_store": args.runs, "page_size": 50, "clients": 16,
-            "requests_per_s": gets.len() as f64 / get_s, "latency": percentiles(gets),
+            "runs_in_store": args.runs, "metric_points_per_run": 30, "page_size": 50, "clients": 16,
+            "requests_per_s": gets.len() as f64 / get_s, "errors": get_errors,
+            "latency": percentiles(gets),
         },
     });
     let _ = std::fs::remove_dir_all(&data);
@@ -334,5 +358,10 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
     } else {
         println!("{}", serde_json::to_string_pretty(&report)?);
     }
+    // The concurrency check: 64 clients for 30 s with no errors.
+    anyhow::ensure!(
+        errors == 0 && get_errors == 0,
+        "{errors} Act calls and {get_errors} GET /api/v1/runs requests failed"
+    );
     Ok(())
 }

@@ -5,6 +5,8 @@
 //! [`Store::discard_metrics_after`] drops what the crashed process wrote past the checkpoint,
 //! so per run and key the steps stay strictly increasing with no duplicates.
 
+use std::collections::HashMap;
+
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
@@ -134,6 +136,26 @@ impl Store {
         .fetch_one(&self.pool)
         .await?;
         Ok(step.map(from_db))
+    }
+
+    /// The latest step with a point of each run in `run_ids` (a run without points is left
+    /// out), in one query, so a page of runs costs one round trip rather than one per run.
+    /// Each run's maximum is a lookup in the `(run_id, step)` index, not a scan of its points.
+    pub async fn latest_steps(&self, run_ids: &[i64]) -> Result<HashMap<i64, u64>, StoreError> {
+        let ids: Vec<String> = run_ids.iter().map(i64::to_string).collect();
+        let ids = format!("[{}]", ids.join(","));
+        let rows = sqlx::query!(
+            r#"SELECT id AS "run_id!: i64",
+                      (SELECT MAX(step) FROM metric_points WHERE run_id = runs.id) AS "step?: i64"
+               FROM runs WHERE id IN (SELECT value FROM json_each(?1))"#,
+            ids
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .into_iter()
+            .filter_map(|r| Some((r.run_id, from_db(r.step?))))
+            .collect())
     }
 
     /// The keys the run has points for, sorted.

@@ -205,6 +205,39 @@ async fn a_replayed_step_overwrites_and_discarded_steps_go() {
 }
 
 #[tokio::test]
+async fn latest_steps_of_a_page_agree_with_latest_step_of_each_run() {
+    let store = Store::open_in_memory().await.unwrap();
+    let mut ids = Vec::new();
+    for (i, steps) in [vec![10u64, 30, 20], vec![], vec![5]]
+        .into_iter()
+        .enumerate()
+    {
+        let run = store
+            .create_run(&new_run(&format!("r{i}"), "sorting"))
+            .await
+            .unwrap()
+            .id;
+        for step in steps {
+            store
+                .record_metrics(run, step, 1, &[("k", 1.0)])
+                .await
+                .unwrap();
+        }
+        ids.push(run);
+    }
+    let latest = store.latest_steps(&ids).await.unwrap();
+    for &id in &ids {
+        assert_eq!(
+            latest.get(&id).copied(),
+            store.latest_step(id).await.unwrap()
+        );
+    }
+    assert_eq!(latest.len(), 2, "the run without points is left out");
+    assert!(store.latest_steps(&[]).await.unwrap().is_empty());
+    assert!(store.latest_steps(&[9_999]).await.unwrap().is_empty());
+}
+
+#[tokio::test]
 async fn a_batch_with_a_non_finite_value_or_an_unknown_run_writes_nothing() {
     let store = Store::open_in_memory().await.unwrap();
     let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;

@@ -1,7 +1,16 @@
-//! One thread per loaded policy: it owns the network and an env to encode observations
-//! against, and answers queued requests in batches.
+//! Answers Act calls for one loaded policy: a call that finds the policy idle is answered at
+//! once on the caller's thread; calls that arrive while it is busy queue for the policy's
+//! own thread, which answers them in batches.
+//!
+//! Why two paths: a call handed to another thread pays two wake-ups (the policy thread's,
+//! then the tokio worker's), each tens of µs on a small VM, which is more than a small
+//! network's forward pass (~10–20 µs for the sorting PPO). An idle policy therefore
+//! answers inline; under load the queue is rarely empty, calls go to the thread, and it
+//! batches them (one forward pass for up to `max_batch` observations).
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex, MutexGuard};
 
 use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::Policy;
@@ -14,6 +23,9 @@ use crate::convert::rl_error;
 
 /// Requests waiting for one policy, at most.
 const QUEUE: usize = 4096;
+/// Most observations a call may have to be answered inline (larger ones go to the thread,
+/// so a big batch never holds up a tokio worker).
+const INLINE_MAX: usize = 8;
 
 type Reply = Result<Vec<Vec<f32>>, ServiceError>;
 
@@ -22,8 +34,72 @@ struct Job {
     reply: oneshot::Sender<Reply>,
 }
 
-/// The queue in front of a policy's thread; the thread stops when this is dropped.
+/// The network and what encoding needs, behind one lock.
+struct Engine {
+    policy: Policy,
+    env: Box<dyn Env>,
+    /// S3 padding draws parcels; a fixed seed keeps a served policy's answers reproducible.
+    rng: ChaCha8Rng,
+    rows: Vec<f32>,
+}
+
+impl Engine {
+    /// Encodes `jobs`' observations and runs them through the network as one batch; each
+    /// job gets its own actions (a job whose encoding fails gets its error alone).
+    fn answer(&mut self, jobs: Vec<(Vec<Observation>, impl FnOnce(Reply))>) {
+        let act_dim = self.env.spec().action.dim();
+        self.rows.clear();
+        let mut batch = Vec::with_capacity(jobs.len());
+        for (observations, reply) in jobs {
+            let start = self.rows.len();
+            let encoded: Result<(), ServiceError> = observations.iter().try_for_each(|obs| {
+                let row = self
+                    .policy
+                    .learner
+                    .observer()
+                    .observe_one(obs, self.env.as_ref(), &mut self.rng)
+                    .map_err(rl_error)?;
+                self.rows.extend_from_slice(&row);
+                Ok(())
+            });
+            match encoded {
+                Ok(()) => batch.push((observations.len(), reply)),
+                Err(e) => {
+                    self.rows.truncate(start);
+                    reply(Err(e));
+                }
+            }
+        }
+        if batch.is_empty() {
+            return;
+        }
+        match self.policy.learner.act(&self.rows, true) {
+            Ok(actions) => {
+                let mut chunks = actions.chunks(act_dim);
+                for (n, reply) in batch {
+                    reply(Ok((&mut chunks).take(n).map(<[f32]>::to_vec).collect()));
+                }
+            }
+            Err(e) => {
+                let error = rl_error(e);
+                for (_, reply) in batch {
+                    reply(Err(error.clone()));
+                }
+            }
+        }
+    }
+}
+
+/// A poisoned lock means a panic mid-batch; the engine holds no invariant across calls.
+fn lock(engine: &Mutex<Engine>) -> MutexGuard<'_, Engine> {
+    engine.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The front of a policy; its thread stops when this is dropped.
 pub struct Batcher {
+    engine: Arc<Mutex<Engine>>,
+    /// Jobs sent to the thread and not yet taken by it.
+    queued: Arc<AtomicUsize>,
     tx: SyncSender<Job>,
 }
 
@@ -31,23 +107,41 @@ impl Batcher {
     /// Starts the thread for `policy`, encoding against `env`, batching up to `max_batch`
     /// observations.
     pub fn start(policy: Policy, env: Box<dyn Env>, max_batch: usize, name: &str) -> Self {
+        let engine = Arc::new(Mutex::new(Engine {
+            policy,
+            env,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            rows: Vec::new(),
+        }));
+        let queued = Arc::new(AtomicUsize::new(0));
         let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let (e, q) = (engine.clone(), queued.clone());
         std::thread::Builder::new()
             .name(format!("policy {name}"))
-            .spawn(move || run(policy, env, max_batch.max(1), rx))
+            .spawn(move || run(&e, &q, max_batch.max(1), rx))
             .expect("spawning a thread");
-        Self { tx }
+        Self { engine, queued, tx }
     }
 
     /// The actions for `observations` (checked against the policy's spaces beforehand).
     pub async fn act(&self, observations: Vec<Observation>) -> Reply {
+        if observations.len() <= INLINE_MAX
+            && self.queued.load(Ordering::Acquire) == 0
+            && let Ok(mut engine) = self.engine.try_lock()
+        {
+            let mut answer = None;
+            engine.answer(vec![(observations, |r| answer = Some(r))]);
+            return answer.unwrap_or_else(|| Err(ServiceError::internal("acting")));
+        }
         let (reply, answer) = oneshot::channel();
-        self.tx
-            .try_send(Job {
-                observations,
-                reply,
-            })
-            .map_err(|e| match e {
+        self.queued.fetch_add(1, Ordering::AcqRel);
+        let sent = self.tx.try_send(Job {
+            observations,
+            reply,
+        });
+        if let Err(e) = sent {
+            self.queued.fetch_sub(1, Ordering::AcqRel);
+            return Err(match e {
                 TrySendError::Full(_) => ServiceError::new(
                     ServiceErrorCode::ResourceExhausted,
                     "the policy's queue is full; retry",
@@ -55,21 +149,18 @@ impl Batcher {
                 TrySendError::Disconnected(_) => {
                     ServiceError::internal("acting (the policy stopped)")
                 }
-            })?;
+            });
+        }
         answer
             .await
             .map_err(|_| ServiceError::internal("acting (the policy stopped)"))?
     }
 }
 
-fn run(mut policy: Policy, env: Box<dyn Env>, max_batch: usize, rx: Receiver<Job>) {
-    // S3 padding draws parcels; a fixed seed keeps a served policy's answers reproducible.
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let act_dim = env.spec().action.dim();
-    let mut rows = Vec::new();
+fn run(engine: &Mutex<Engine>, queued: &AtomicUsize, max_batch: usize, rx: Receiver<Job>) {
     while let Ok(first) = rx.recv() {
+        let mut count = first.observations.len();
         let mut jobs = vec![first];
-        let mut count = jobs[0].observations.len();
         while count < max_batch {
             match rx.try_recv() {
                 Ok(job) => {
@@ -79,48 +170,16 @@ fn run(mut policy: Policy, env: Box<dyn Env>, max_batch: usize, rx: Receiver<Job
                 Err(_) => break,
             }
         }
-        // Encode every job's observations; a job whose encoding fails is answered alone.
-        rows.clear();
-        let mut batch = Vec::with_capacity(jobs.len());
-        for job in jobs {
-            let start = rows.len();
-            let encoded: Result<(), ServiceError> = job.observations.iter().try_for_each(|obs| {
-                let row = policy
-                    .learner
-                    .observer()
-                    .observe_one(obs, env.as_ref(), &mut rng)
-                    .map_err(rl_error)?;
-                rows.extend_from_slice(&row);
-                Ok(())
-            });
-            match encoded {
-                Ok(()) => batch.push(job),
-                Err(e) => {
-                    rows.truncate(start);
-                    let _ = job.reply.send(Err(e));
-                }
-            }
-        }
-        if batch.is_empty() {
-            continue;
-        }
-        match policy.learner.act(&rows, true) {
-            Ok(actions) => {
-                let mut chunks = actions.chunks(act_dim);
-                for job in batch {
-                    let answer = (&mut chunks)
-                        .take(job.observations.len())
-                        .map(<[f32]>::to_vec)
-                        .collect();
-                    let _ = job.reply.send(Ok(answer));
-                }
-            }
-            Err(e) => {
-                let error = rl_error(e);
-                for job in batch {
-                    let _ = job.reply.send(Err(error.clone()));
-                }
-            }
-        }
+        queued.fetch_sub(jobs.len(), Ordering::AcqRel);
+        let jobs = jobs
+            .into_iter()
+            .map(|job| {
+                let reply = job.reply;
+                (job.observations, move |r: Reply| {
+                    let _ = reply.send(r);
+                })
+            })
+            .collect();
+        lock(engine).answer(jobs);
     }
 }

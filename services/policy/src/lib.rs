@@ -1,10 +1,11 @@
 //! The policy service (`actuate.policy.v1.Policy`): checkpoints loaded in memory, answering
 //! batches of observations with the deterministic policy's actions.
 //!
-//! Each loaded policy lives on a thread of its own that owns the network (candle modules are
-//! not shared between threads) and the env its observation encoder samples from (S3 padding).
-//! Concurrent `Act` calls queue on that thread, which takes every request waiting, up to
-//! [`Config::max_batch`] observations, and runs them through the network as one batch.
+//! Each loaded policy keeps its network and the env its observation encoder samples from (S3
+//! padding) behind one lock. A call of a few observations that finds the policy idle is
+//! answered at once on the caller's thread; calls that find it busy queue for the policy's
+//! own thread, which takes every request waiting, up to [`Config::max_batch`] observations,
+//! and runs them through the network as one batch (see `batcher.rs` for why both).
 //!
 //! A checkpoint named by its store id is verified first: its files must still hash to the
 //! sha256 the store recorded, and its manifest's observation and action contract must match

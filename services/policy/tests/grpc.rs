@@ -138,7 +138,8 @@ async fn a_recorded_checkpoint_loads_acts_in_batches_and_streams() {
         assert!((-2.0..=2.0).contains(&a), "{a}");
         single.push(reply.actions[0].values.clone());
     }
-    // All at once from concurrent clients (batched on the policy's thread) and in one call.
+    // All at once from concurrent clients (inline while the policy is idle, else batched on
+    // its thread) and in one call (48 observations: always the thread).
     let calls = thetas.iter().map(|&t| {
         let mut c = client.clone();
         let id = id.clone();

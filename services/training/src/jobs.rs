@@ -367,13 +367,26 @@ impl Jobs {
             .map_err(|e| store_error(e, "run_id"))
     }
 
-    /// Events of run `id` from now on.
+    /// Events of run `id` from now on. For a run that is not queued or running here the
+    /// receiver is closed at once (no channel is kept for it: watching finished runs leaves
+    /// nothing behind).
     pub fn subscribe(&self, id: i64) -> broadcast::Receiver<JobEvent> {
+        // Lock order events → live, as where a finished job's entries go.
         let mut events = self.inner.events.lock().unwrap_or_else(|p| p.into_inner());
+        let live = self.inner.live.lock().unwrap_or_else(|p| p.into_inner());
+        if !live.contains_key(&id) {
+            return broadcast::channel(1).1;
+        }
         events
             .entry(id)
             .or_insert_with(|| broadcast::channel(256).0)
             .subscribe()
+    }
+
+    /// Whether run `id` is queued or running in this process.
+    pub fn is_live(&self, id: i64) -> bool {
+        let live = self.inner.live.lock().unwrap_or_else(|p| p.into_inner());
+        live.contains_key(&id)
     }
 
     fn publish(&self, id: i64, event: JobEvent) {
@@ -410,12 +423,10 @@ impl Jobs {
                     jobs.publish(id, JobEvent::Finished(run));
                 }
             }
-            if let Ok(mut live) = jobs.inner.live.lock() {
-                live.remove(&id);
-            }
-            if let Ok(mut events) = jobs.inner.events.lock() {
-                events.remove(&id);
-            }
+            let mut events = jobs.inner.events.lock().unwrap_or_else(|p| p.into_inner());
+            let mut live = jobs.inner.live.lock().unwrap_or_else(|p| p.into_inner());
+            live.remove(&id);
+            events.remove(&id);
         });
     }
 

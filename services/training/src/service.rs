@@ -122,10 +122,18 @@ impl Training for TrainingService {
             .list_runs(&filter, before, size)
             .await
             .map_err(|e| store_error(e, "page.page_size"))?;
-        let mut jobs = Vec::with_capacity(page.runs.len());
-        for run in &page.runs {
-            jobs.push(self.job_of(run).await?);
-        }
+        let ids: Vec<i64> = page.runs.iter().map(|run| run.id).collect();
+        let steps = self
+            .jobs
+            .store()
+            .latest_steps(&ids)
+            .await
+            .map_err(|e| store_error(e, "page"))?;
+        let jobs = page
+            .runs
+            .iter()
+            .map(|run| job(run, steps.get(&run.id).copied().unwrap_or(0)))
+            .collect();
         Ok(Response::new(pb::ListJobsResponse {
             jobs,
             next_page_token: page
@@ -214,7 +222,11 @@ impl Training for TrainingService {
                     last = Some(step);
                 }
                 // Closed or finished: the records hold the rest; the outer loop sends it and
-                // the final job. A run still live after a lag is followed again.
+                // the final job. A run still live after a lag is followed again; one the
+                // records call running that no job here trains (before `recover`) is polled.
+                if !this.jobs.is_live(id) {
+                    tokio::time::sleep(std::time::Duration::from_millis(250)).await;
+                }
                 live = this.jobs.subscribe(id);
             }
         });

@@ -416,6 +416,12 @@ async fn a_run_left_running_by_a_dead_process_is_resumed_and_what_it_wrote_past_
         series, reference,
         "the replay recorded exactly what the first run did"
     );
+    // Watching a finished run keeps no channel for it: the receiver is closed at once.
+    assert!(!jobs.is_live(run.id));
+    assert!(matches!(
+        jobs.subscribe(run.id).recv().await,
+        Err(tokio::sync::broadcast::error::RecvError::Closed)
+    ));
 }
 
 /// Puts run `id` back to `running` with only its step-128 checkpoint and the points up to it.
