@@ -225,9 +225,55 @@ impl From<tonic::Status> for ServiceError {
     }
 }
 
+/// A store error as the services answer it; `field` names what the caller sent that led to
+/// it (an id, a page) where the store's error names none of its own.
+#[cfg(feature = "store")]
+pub fn store_error(error: actuate_store::StoreError, field: &str) -> ServiceError {
+    use actuate_store::StoreError;
+    match error {
+        StoreError::NotFound { what, id } => ServiceError::not_found(field, what, id),
+        StoreError::Transition { from, to, .. } => ServiceError::new(
+            ServiceErrorCode::FailedPrecondition,
+            format!("the run is {from}; it cannot become {to}"),
+        )
+        .with_field(field),
+        e @ StoreError::HashMismatch { .. } => {
+            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string()).with_field(field)
+        }
+        StoreError::Invalid { field, message } => ServiceError::bad_request(field, message),
+        _ => ServiceError::internal("using the records"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(feature = "store")]
+    #[test]
+    fn store_errors_keep_their_field_and_hide_database_details() {
+        use actuate_store::StoreError;
+        let missing = store_error(StoreError::NotFound { what: "run", id: 4 }, "run_id");
+        assert_eq!(missing, ServiceError::not_found("run_id", "run", 4));
+        let invalid = StoreError::Invalid {
+            field: "page_size".into(),
+            message: "must be in 1..=1000".into(),
+        };
+        assert_eq!(
+            store_error(invalid, "page").field.as_deref(),
+            Some("page_size")
+        );
+        let io = StoreError::Io {
+            path: "/data/runs/1".into(),
+            source: std::io::Error::other("disk"),
+        };
+        let hidden = store_error(io, "run_id");
+        assert_eq!(
+            (hidden.code, hidden.field),
+            (ServiceErrorCode::Internal, None)
+        );
+        assert!(!hidden.message.contains("/data"), "{}", hidden.message);
+    }
 
     #[test]
     fn every_code_survives_the_round_trip_through_grpc() {

@@ -2,17 +2,20 @@
 //! submitted, followed over SSE to completion, its metrics, checkpoint and evaluation found
 //! in the store; the checkpoint is loaded in the policy service and acts on an observation
 //! from the simulation service; through gRPC an env is created, stepped and rendered and the
-//! frame's parcels detected; 64 gRPC clients act at once without an error. Bad input gets
-//! 400 naming the field, 401, 404 or 413, and leaves no row behind.
+//! frame's parcels detected; an episode streams under the loaded policy; 64 gRPC clients
+//! act at once without an error. Bad input gets 400 naming the field, 401, 404 or 413, and
+//! leaves no row behind.
 
 use std::time::{Duration, Instant};
 
 use actuate_e2e::{TOKEN, start};
+use actuate_gateway::PeerAddrs;
 use actuate_proto::common::v1::{Action, Observation};
 use actuate_proto::policy::v1::ActRequest;
 use actuate_proto::policy::v1::policy_client::PolicyClient;
 use actuate_proto::sim::v1::simulation_client::SimulationClient;
-use actuate_proto::sim::v1::{CreateEnvRequest, RenderRequest, StepRequest};
+use actuate_proto::sim::v1::stream_episode_request::Driver;
+use actuate_proto::sim::v1::{CreateEnvRequest, RenderRequest, StepRequest, StreamEpisodeRequest};
 use actuate_proto::vision::v1::vision_client::VisionClient;
 use actuate_proto::vision::v1::{DetectRequest, Image};
 use actuate_store::RunFilter;
@@ -158,6 +161,7 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     let action = acted["actions"][0].as_array().unwrap();
     assert_eq!(action.len(), 50);
     concurrent_clients_get_the_same_action(&p.addrs.policy, &policy, &observation, action).await;
+    an_episode_streams_under_the_loaded_policy(&p.addrs, policy_id).await;
     let (status, stepped) = post(
         &http,
         format!("{}/api/v1/envs/{env_id}/step", p.url),
@@ -182,6 +186,48 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
             doc["paths"].get(path).is_some(),
             "{path} missing from the document"
         );
+    }
+}
+
+/// The simulation service streams an episode driven by the policy loaded in the policy
+/// service: every streamed action is what Act answers for the observation it was taken on.
+async fn an_episode_streams_under_the_loaded_policy(addrs: &PeerAddrs, policy_id: &str) {
+    let mut sim = SimulationClient::connect(addrs.simulation.clone())
+        .await
+        .unwrap();
+    let mut policy = PolicyClient::connect(addrs.policy.clone()).await.unwrap();
+    let request = StreamEpisodeRequest {
+        task: "sorting".into(),
+        scenario: "sorting-table1".into(),
+        seed: 9,
+        driver: Some(Driver::PolicyId(policy_id.into())),
+        max_steps: 30,
+        ..Default::default()
+    };
+    let mut stream = sim.stream_episode(request).await.unwrap().into_inner();
+    let mut events = Vec::new();
+    while let Some(event) = stream.message().await.unwrap() {
+        events.push(event);
+    }
+    assert_eq!(events.len(), 30);
+    // Event k carries the observation after its action; the action of event k + 1 was
+    // taken on it.
+    for pair in events.windows(2) {
+        let acted = policy
+            .act(ActRequest {
+                policy_id: policy_id.into(),
+                observations: vec![pair[0].observation.clone().unwrap()],
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        let streamed = &pair[1].action.as_ref().unwrap().values;
+        let off = acted.actions[0]
+            .values
+            .iter()
+            .zip(streamed)
+            .map(|(a, b)| (a - b).abs());
+        assert!(off.fold(0.0, f32::max) < 1e-5, "step {}", pair[1].step);
     }
 }
 

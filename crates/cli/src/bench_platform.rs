@@ -23,7 +23,7 @@ use clap::Args;
 use serde_json::json;
 
 use crate::common::machine;
-use crate::up::{PlatformOptions, start};
+use actuate_platform::{PlatformOptions, start};
 
 /// Flags of `actuate bench platform`.
 #[derive(Args)]
@@ -106,6 +106,7 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
         scenarios: "configs".into(),
         bind: "127.0.0.1:0".into(),
         token: None,
+        limits: Default::default(),
     })
     .await?;
     let channel = |addr: &str| Channel::from_shared(addr.to_string()).map(|e| e.connect_lazy());

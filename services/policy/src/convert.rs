@@ -4,7 +4,6 @@ use actuate_proto::policy::v1 as pb;
 use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::RlError;
 use actuate_rl::checkpoint::Manifest;
-use actuate_store::StoreError;
 
 /// A learning-crate error as the client sees it.
 pub fn rl_error(error: RlError) -> ServiceError {
@@ -15,18 +14,6 @@ pub fn rl_error(error: RlError) -> ServiceError {
             ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
         }
         _ => ServiceError::internal("running the policy"),
-    }
-}
-
-/// A store error; `field` names the request field that led to it.
-pub fn store_error(error: StoreError, field: &str) -> ServiceError {
-    match error {
-        StoreError::NotFound { what, id } => ServiceError::not_found(field, what, id),
-        e @ StoreError::HashMismatch { .. } => {
-            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string()).with_field(field)
-        }
-        StoreError::Invalid { field, message } => ServiceError::bad_request(field, message),
-        _ => ServiceError::internal("reading the records"),
     }
 }
 

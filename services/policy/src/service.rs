@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 
 use actuate_proto::convert::observation_from;
+use actuate_proto::error::store_error;
 use actuate_proto::policy::v1 as pb;
 use actuate_proto::policy::v1::load_policy_request::Source as PbSource;
 use actuate_proto::policy::v1::policy_server::Policy as PolicyApi;
@@ -20,7 +21,7 @@ use tokio_stream::wrappers::ReceiverStream;
 
 use crate::Config;
 use crate::batcher::Batcher;
-use crate::convert::{policy_info, rl_error, store_error};
+use crate::convert::{policy_info, rl_error};
 
 /// Where a loaded policy came from.
 #[derive(Debug, Clone)]

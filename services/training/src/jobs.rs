@@ -12,6 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use actuate_proto::convert::task_error;
+use actuate_proto::error::store_error;
 use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::train::load_scenario;
 use actuate_rl::{Progress, RlError, TrainConfig, Trainer};
@@ -120,23 +121,6 @@ fn rl_error(error: RlError, prefix: &str) -> ServiceError {
             ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
         }
         _ => ServiceError::internal("training"),
-    }
-}
-
-/// A store error as the client sees it; `field` names the request field behind it.
-pub fn store_error(error: StoreError, field: &str) -> ServiceError {
-    match error {
-        StoreError::NotFound { what, id } => ServiceError::not_found(field, what, id),
-        StoreError::Transition { from, to, .. } => ServiceError::new(
-            ServiceErrorCode::FailedPrecondition,
-            format!("the run is {from}; it cannot become {to}"),
-        )
-        .with_field(field),
-        e @ StoreError::HashMismatch { .. } => {
-            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string()).with_field(field)
-        }
-        StoreError::Invalid { field, message } => ServiceError::bad_request(field, message),
-        _ => ServiceError::internal("using the records"),
     }
 }
 

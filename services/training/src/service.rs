@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 use std::pin::Pin;
 
+use actuate_proto::error::store_error;
 use actuate_proto::tonic::{Request, Response, Status};
 use actuate_proto::training::v1 as pb;
 use actuate_proto::training::v1::training_server::Training;
@@ -14,7 +15,7 @@ use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 
 use crate::convert::{self, job, job_spec, page_token, status_filter};
-use crate::jobs::{JobEvent, Jobs, store_error};
+use crate::jobs::{JobEvent, Jobs};
 
 /// Page size when a request leaves it at 0.
 const DEFAULT_PAGE: u32 = 50;
