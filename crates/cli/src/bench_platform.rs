@@ -46,6 +46,9 @@ pub struct PlatformArgs {
     /// Runs in the store for the GET /api/v1/runs measurement.
     #[arg(long, default_value_t = 5000)]
     runs: usize,
+    /// Directory of the scenario files.
+    #[arg(long, default_value = "configs")]
+    scenarios: std::path::PathBuf,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -69,7 +72,11 @@ n_epochs = 1
 episodes = 1
 "#;
 
+/// p50, p99 and mean of latencies in µs (nulls when there are none, e.g. every call failed).
 fn percentiles(mut us: Vec<f64>) -> serde_json::Value {
+    if us.is_empty() {
+        return json!({"n": 0, "p50_us": null, "p99_us": null, "mean_us": null});
+    }
     us.sort_by(f64::total_cmp);
     let at = |q: f64| us[((us.len() - 1) as f64 * q).round() as usize];
     json!({"n": us.len(), "p50_us": at(0.5), "p99_us": at(0.99), "mean_us": us.iter().sum::<f64>() / us.len() as f64})
@@ -99,11 +106,13 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.calls >= 100, "--calls: at least 100");
     anyhow::ensure!(args.clients >= 1, "--clients: at least 1");
     anyhow::ensure!(args.seconds > 0.0, "--seconds: must be positive");
+    anyhow::ensure!(args.step_calls >= 1, "--step-calls: at least 1");
+    anyhow::ensure!(args.step_envs >= 1, "--step-envs: at least 1");
     let data = std::env::temp_dir().join(format!("actuate-bench-platform-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&data);
     let platform = start(&PlatformOptions {
         data: data.clone(),
-        scenarios: "configs".into(),
+        scenarios: args.scenarios.clone(),
         bind: "127.0.0.1:0".into(),
         token: None,
         limits: Default::default(),

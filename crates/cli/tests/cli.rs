@@ -240,6 +240,47 @@ fn bench_physics_runs_both_reference_scenes() {
 }
 
 #[test]
+fn bench_platform_measures_every_part_and_refuses_bad_sizes() {
+    let scenarios = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs");
+    let (code, out, err) = actuate(&[
+        "bench",
+        "platform",
+        "--calls",
+        "100",
+        "--clients",
+        "4",
+        "--seconds",
+        "0.5",
+        "--step-envs",
+        "3",
+        "--step-calls",
+        "5",
+        "--runs",
+        "20",
+        "--scenarios",
+        scenarios,
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out);
+    assert_eq!(v["bare_tonic_round_trip"]["n"], 100);
+    assert_eq!(v["act_single_client"]["n"], 100);
+    assert!(v["act_single_client"]["p99_us"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["act_concurrent"]["errors"], 0);
+    assert!(v["act_concurrent"]["calls"].as_u64().unwrap() >= 4);
+    assert_eq!(v["step_batched"]["latency"]["n"], 5);
+    assert!(v["step_batched"]["env_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["gateway_get_runs"]["runs_in_store"], 20);
+    assert_eq!(v["gateway_get_runs"]["errors"], 0);
+
+    for (flag, value) in [("--calls", "5"), ("--step-calls", "0"), ("--clients", "0")] {
+        let (code, _, err) = actuate(&["bench", "platform", flag, value]);
+        assert_ne!(code, 0);
+        assert!(err.contains(flag), "{flag}: {err}");
+    }
+}
+
+#[test]
 fn bench_sim_prints_rates() {
     let (code, out, err) = actuate(&[
         "bench",
