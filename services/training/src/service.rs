@@ -11,6 +11,7 @@ use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::Policy;
 use actuate_store::{MetricSummary, NewEvaluation, Run, RunFilter};
 use actuate_tasks::ScenarioCatalog;
+use tokio::sync::broadcast;
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 
@@ -207,25 +208,34 @@ impl Training for TrainingService {
                     return;
                 }
                 // Follow live events until the run ends; on lag, read the records again.
-                while let Ok(JobEvent::Progress {
-                    step,
-                    wall_ms,
-                    values,
-                }) = live.recv().await
-                {
-                    if last.is_some_and(|l| step <= l) {
-                        continue;
+                let idle = loop {
+                    match live.recv().await {
+                        Ok(JobEvent::Progress {
+                            step,
+                            wall_ms,
+                            values,
+                        }) => {
+                            if last.is_some_and(|l| step <= l) {
+                                continue;
+                            }
+                            let values = values.into_iter().collect();
+                            if tx
+                                .send(Ok(progress_event(step, wall_ms, values)))
+                                .await
+                                .is_err()
+                            {
+                                return;
+                            }
+                            last = Some(step);
+                        }
+                        Ok(_) | Err(broadcast::error::RecvError::Lagged(_)) => break false,
+                        Err(broadcast::error::RecvError::Closed) => break !this.jobs.is_live(id),
                     }
-                    let event = progress_event(step, wall_ms, values.into_iter().collect());
-                    if tx.send(Ok(event)).await.is_err() {
-                        return;
-                    }
-                    last = Some(step);
-                }
-                // Closed or finished: the records hold the rest; the outer loop sends it and
-                // the final job. A run still live after a lag is followed again; one the
-                // records call running that no job here trains (before `recover`) is polled.
-                if !this.jobs.is_live(id) {
+                };
+                // Finished or lagged: the records hold the rest; the outer loop sends it and
+                // the final job at once. Closed with no job here training it (the records
+                // call it running before `recover` put it back): poll the records.
+                if idle {
                     tokio::time::sleep(std::time::Duration::from_millis(250)).await;
                 }
                 live = this.jobs.subscribe(id);
