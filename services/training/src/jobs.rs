@@ -407,10 +407,14 @@ impl Jobs {
                     jobs.publish(id, JobEvent::Finished(run));
                 }
             }
+            // Only this job's entries: `recover` may have queued the run again already (a
+            // new flag), and its watchers must keep their channel.
             let mut events = jobs.inner.events.lock().unwrap_or_else(|p| p.into_inner());
             let mut live = jobs.inner.live.lock().unwrap_or_else(|p| p.into_inner());
-            live.remove(&id);
-            events.remove(&id);
+            if live.get(&id).is_some_and(|f| Arc::ptr_eq(f, &flag)) {
+                live.remove(&id);
+                events.remove(&id);
+            }
         });
     }
 
