@@ -30,7 +30,9 @@ pub async fn require_token(
             .headers()
             .get(header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "));
+            .and_then(|v| v.split_once(' '))
+            // The scheme's name is case-insensitive (RFC 7235 §2.1).
+            .and_then(|(scheme, t)| scheme.eq_ignore_ascii_case("bearer").then_some(t.trim()));
         let error = match given {
             None => Some("this route needs Authorization: Bearer <token>"),
             Some(g) if !same(g.as_bytes(), token.as_bytes()) => Some("the token is wrong"),

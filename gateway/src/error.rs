@@ -34,6 +34,32 @@ impl AppError {
     pub fn new(code: ServiceErrorCode, message: impl Into<String>) -> Self {
         Self(ServiceError::new(code, message))
     }
+
+    /// The error with its field, as a peer named it in its gRPC request, rewritten by
+    /// `rename` into the name the REST request gives it.
+    pub fn map_field(mut self, rename: impl FnOnce(&str) -> String) -> Self {
+        self.0.field = self.0.field.as_deref().map(rename);
+        self
+    }
+
+    /// The error with a field starting `from` made to start `to` instead (`spec.seed` →
+    /// `seed` where the REST body is the gRPC `spec` itself).
+    pub fn rename_field(self, from: &str, to: &str) -> Self {
+        self.map_field(|f| match f.strip_prefix(from) {
+            Some(rest) => format!("{to}{rest}"),
+            None => f.to_string(),
+        })
+    }
+}
+
+impl From<ServiceError> for ErrorBody {
+    fn from(e: ServiceError) -> Self {
+        Self {
+            code: e.code.as_str().into(),
+            message: e.message,
+            field: e.field,
+        }
+    }
 }
 
 impl From<ServiceError> for AppError {
@@ -58,15 +84,9 @@ impl From<actuate_proto::tonic::Status> for AppError {
 
 impl IntoResponse for AppError {
     fn into_response(self) -> Response {
-        let e = self.0;
-        let status =
-            StatusCode::from_u16(e.code.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-        let body = ErrorBody {
-            code: e.code.as_str().into(),
-            message: e.message,
-            field: e.field,
-        };
-        (status, Json(body)).into_response()
+        let status = StatusCode::from_u16(self.0.code.http_status())
+            .unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        (status, Json(ErrorBody::from(self.0))).into_response()
     }
 }
 

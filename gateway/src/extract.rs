@@ -41,15 +41,7 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
         let mut de = serde_json::Deserializer::from_slice(&bytes);
         serde_path_to_error::deserialize(&mut de)
             .map(ApiJson)
-            .map_err(|e| {
-                let path = e.path().to_string();
-                let field = if path == "." {
-                    "body".to_string()
-                } else {
-                    path
-                };
-                AppError::bad_request(field, e.into_inner().to_string())
-            })
+            .map_err(|e| rejection(e, "body"))
     }
 }
 
@@ -64,10 +56,62 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
         let de = serde_urlencoded::Deserializer::new(form_urlencoded::parse(query.as_bytes()));
         serde_path_to_error::deserialize(de)
             .map(ApiQuery)
-            .map_err(|e| {
-                let path = e.path().to_string();
-                let field = if path == "." { "query".into() } else { path };
-                AppError::bad_request(field, e.into_inner().to_string())
-            })
+            .map_err(|e| rejection(e, "query"))
+    }
+}
+
+/// 400 naming the field a deserialisation error is about: its path, or for a missing field
+/// the path with that field's name (serde reports a missing field at its parent); `whole`
+/// (`body`, `query`) for the top level.
+fn rejection<E: std::fmt::Display>(e: serde_path_to_error::Error<E>, whole: &str) -> AppError {
+    let path = e.path().to_string();
+    let message = e.into_inner().to_string();
+    let missing = message
+        .strip_prefix("missing field `")
+        .and_then(|rest| rest.split('`').next());
+    let field = match (path.as_str(), missing) {
+        (".", Some(name)) => name.to_string(),
+        (".", None) => whole.to_string(),
+        (parent, Some(name)) => format!("{parent}.{name}"),
+        (parent, None) => parent.to_string(),
+    };
+    AppError::bad_request(field, message)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, serde::Deserialize)]
+    #[allow(dead_code)]
+    struct Outer {
+        name: String,
+        inner: Vec<Inner>,
+    }
+
+    #[derive(Debug, serde::Deserialize)]
+    #[allow(dead_code)]
+    struct Inner {
+        values: Vec<f32>,
+    }
+
+    fn field(json: &str) -> Option<String> {
+        let mut de = serde_json::Deserializer::from_str(json);
+        let e = serde_path_to_error::deserialize::<_, Outer>(&mut de).unwrap_err();
+        rejection(e, "body").0.field
+    }
+
+    #[test]
+    fn a_missing_field_is_named_itself_not_its_parent() {
+        assert_eq!(field(r#"{"inner": []}"#).as_deref(), Some("name"));
+        assert_eq!(
+            field(r#"{"name": "a", "inner": [{}]}"#).as_deref(),
+            Some("inner[0].values")
+        );
+        assert_eq!(
+            field(r#"{"name": 3, "inner": []}"#).as_deref(),
+            Some("name")
+        );
+        assert_eq!(field("3").as_deref(), Some("body"));
     }
 }

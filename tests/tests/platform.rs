@@ -96,15 +96,67 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
         }
     }
     assert_eq!(text.matches("event: progress").count(), 2, "{text}");
-    let last = text
-        .split("event: run\ndata: ")
-        .nth(1)
-        .unwrap()
+    // The `run` event's block (its fields in any order, up to the blank line).
+    let block = text
+        .split("\n\n")
+        .find(|b| b.contains("event: run"))
+        .unwrap();
+    let last = block
         .lines()
-        .next()
+        .find_map(|l| l.strip_prefix("data: "))
         .unwrap();
     let last: Value = serde_json::from_str(last).unwrap();
     assert_eq!(last["status"], "succeeded", "{last}");
+    assert!(
+        text.contains("id: 128\n") && text.contains("id: end\n"),
+        "{text}"
+    );
+    // Picking up after step 128 (as a reconnecting EventSource does with Last-Event-ID)
+    // sends only what came after; a reconnect after the end gets 204, which stops it.
+    let events = format!("{}/api/v1/runs/{id}/events", p.url);
+    let resumed = http
+        .get(format!("{events}?after_step=128"))
+        .send()
+        .await
+        .unwrap();
+    let resumed = resumed.text().await.unwrap();
+    assert_eq!(resumed.matches("event: progress").count(), 1, "{resumed}");
+    assert!(resumed.contains("id: 256\n"), "{resumed}");
+    let again = http
+        .get(&events)
+        .header("Last-Event-ID", "128")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        again
+            .text()
+            .await
+            .unwrap()
+            .matches("event: progress")
+            .count(),
+        1
+    );
+    let ended = http
+        .get(&events)
+        .header("Last-Event-ID", "end")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(ended.status(), 204);
+    let (status, e) = json_of(
+        http.get(&events)
+            .header("Last-Event-ID", "x")
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("Last-Event-ID")),
+        "{e}"
+    );
 
     // Its records.
     let (_, metrics) = get(
@@ -173,6 +225,13 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
         (200, Some(1)),
         "{stepped}"
     );
+    assert_eq!(stepped["final_observations"], json!([null]), "not ended");
+    let frame = http
+        .get(format!("{}/api/v1/envs/{env_id}/frame?width=320", p.url))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(frame.status(), 200, "one side given, the other defaults");
 
     // The OpenAPI document lists the routes.
     let (_, doc) = get(&http, format!("{}/api/v1/openapi.json", p.url)).await;
@@ -353,7 +412,7 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     .await;
     assert_eq!(
         (status, e["field"].as_str()),
-        (400, Some("spec.config_toml.env.task")),
+        (400, Some("config_toml.env.task")),
         "{e}"
     );
     let (status, e) = submit(json!({"config_toml": JOB, "colour": "red"})).await;
@@ -402,6 +461,24 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     );
     let (status, e) = get(&http, format!("{runs}?status=sleeping")).await;
     assert_eq!((status, e["field"].as_str()), (400, Some("status")), "{e}");
+    let (status, e) = get(&http, format!("{runs}?page_token=zz")).await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("page_token")),
+        "{e}"
+    );
+    let (status, e) = get(&http, format!("{runs}/1/checkpoints?page_size=0")).await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("page_size")),
+        "{e}"
+    );
+    let (status, e) = submit(json!({"name": "no config"})).await;
+    assert_eq!(
+        (status, e["field"].as_str()),
+        (400, Some("config_toml")),
+        "{e}"
+    );
 
     let envs = format!("{}/api/v1/envs", p.url);
     let (status, e) = post(&http, &envs, json!({"task": "juggling"})).await;
@@ -411,7 +488,7 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     let (status, e) = post(&http, &step, json!({"actions": [[1.0, 2.0]]})).await;
     assert_eq!(
         (status, e["field"].as_str()),
-        (400, Some("actions[0].values")),
+        (400, Some("actions[0]")),
         "{e}"
     );
     let (status, e) = post(&http, &step, json!({"actions": [["NaN"]]})).await;
@@ -427,6 +504,16 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     )
     .await;
     assert_eq!((status, e["field"].as_str()), (404, Some("env_id")), "{e}");
+    let detect = format!("{}/api/v1/vision/detect", p.url);
+    for bad in ["not base64!", "bm90IGEgcG5n"] {
+        // The second is base64 of "not a png": the vision service's `image.png` error.
+        let (status, e) = post(&http, &detect, json!({"png_base64": bad})).await;
+        assert_eq!(
+            (status, e["field"].as_str()),
+            (400, Some("png_base64")),
+            "{e}"
+        );
+    }
     let (status, e) = get(&http, format!("{}/api/v1/nowhere", p.url)).await;
     assert_eq!(
         (status, e["code"].as_str()),

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use clap::builder::NonEmptyStringValueParser;
 use clap::{Args, ValueEnum};
 
 use crate::train::set_candle_threads;
@@ -51,7 +52,7 @@ pub struct ServeArgs {
     #[arg(long)]
     vision: Option<String>,
     /// The gateway's bearer token for mutating routes (none: open).
-    #[arg(long, env = "ACTUATE_TOKEN")]
+    #[arg(long, env = "ACTUATE_TOKEN", value_parser = NonEmptyStringValueParser::new())]
     token: Option<String>,
 }
 
@@ -74,24 +75,8 @@ pub fn health(args: HealthArgs) -> anyhow::Result<()> {
             let probe = async {
                 if args.http {
                     let url = format!("{}/healthz", args.addr.trim_end_matches('/'));
-                    let authority = url
-                        .strip_prefix("http://")
-                        .and_then(|r| r.split('/').next())
-                        .ok_or_else(|| anyhow::anyhow!("{url}: an http:// URL"))?
-                        .to_string();
-                    use tokio::io::{AsyncReadExt, AsyncWriteExt};
-                    let mut stream = tokio::net::TcpStream::connect(&authority).await?;
-                    let request = format!(
-                        "GET /healthz HTTP/1.1\r\nHost: {authority}\r\nConnection: close\r\n\r\n"
-                    );
-                    stream.write_all(request.as_bytes()).await?;
-                    let mut reply = String::new();
-                    stream.read_to_string(&mut reply).await?;
-                    anyhow::ensure!(
-                        reply.starts_with("HTTP/1.1 200"),
-                        "{url}: {}",
-                        reply.lines().next().unwrap_or("")
-                    );
+                    let status = reqwest::get(&url).await?.status();
+                    anyhow::ensure!(status.is_success(), "{url}: {status}");
                 } else {
                     use actuate_proto::tonic_health::pb::{
                         HealthCheckRequest, health_client::HealthClient,
@@ -116,7 +101,9 @@ pub fn health(args: HealthArgs) -> anyhow::Result<()> {
             };
             tokio::time::timeout(std::time::Duration::from_secs(5), probe)
                 .await
-                .map_err(|_| anyhow::anyhow!("{}: no answer in 5 s", args.addr))?
+                .map_err(|_| anyhow::anyhow!("no answer in 5 s"))
+                .and_then(|r| r)
+                .map_err(|e| anyhow::anyhow!("{}: {e:#}", args.addr))
         })
 }
 

@@ -3,10 +3,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-use clap::Args;
-
 use actuate_platform::{PlatformOptions, start};
+use clap::Args;
+use clap::builder::NonEmptyStringValueParser;
 
 use crate::train::set_candle_threads;
 
@@ -23,21 +22,17 @@ pub struct UpArgs {
     #[arg(long, default_value = "configs")]
     scenarios: PathBuf,
     /// Bearer token for mutating routes (default: a new random one, printed).
-    #[arg(long, env = "ACTUATE_TOKEN")]
+    #[arg(long, env = "ACTUATE_TOKEN", value_parser = NonEmptyStringValueParser::new())]
     token: Option<String>,
     /// Leave mutating routes open (no token).
     #[arg(long, conflicts_with = "token")]
     no_auth: bool,
 }
 
-/// A random token: 32 hex digits from the OS's randomness.
-fn new_token() -> anyhow::Result<String> {
-    use std::io::Read;
-    let mut bytes = [0u8; 16];
-    std::fs::File::open("/dev/urandom")
-        .and_then(|mut f| f.read_exact(&mut bytes))
-        .context("reading /dev/urandom for a token")?;
-    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
+/// A random token: 32 hex digits from `rand`'s thread generator (ChaCha, seeded by the OS).
+fn new_token() -> String {
+    let bytes: [u8; 16] = rand::random();
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 pub fn run(args: UpArgs) -> anyhow::Result<()> {
@@ -49,7 +44,7 @@ async fn up(args: UpArgs) -> anyhow::Result<()> {
     let token = match (&args.token, args.no_auth) {
         (Some(t), _) => Some(t.clone()),
         (None, true) => None,
-        (None, false) => Some(new_token()?),
+        (None, false) => Some(new_token()),
     };
     let platform = start(&PlatformOptions {
         data: args.data.clone(),

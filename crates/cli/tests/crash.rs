@@ -3,14 +3,15 @@
 //! steps are strictly increasing with no duplicates, and every checkpoint's files hash to
 //! what the store recorded.
 
-use std::io::{BufRead, BufReader};
+mod common;
+
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use actuate_proto::training::v1::training_client::TrainingClient;
 use actuate_proto::training::v1::{GetJobRequest, JobSpec, JobStatus, SubmitJobRequest};
 use actuate_store::Store;
+use common::Server;
 
 const JOB: &str = r#"
 algorithm = "ppo"
@@ -31,35 +32,19 @@ episodes = 1
 every_steps = 2048
 "#;
 
-/// A server process, killed (SIGKILL) when dropped, also when a test fails.
-struct Server(Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 /// Starts `actuate serve training` on `data`; returns it, its address and its first line.
 fn serve(data: &Path) -> (Server, String, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_actuate"))
-        .args(["serve", "training", "--listen", "127.0.0.1:0", "--data"])
-        .arg(data)
-        .args([
-            "--scenarios",
-            concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"),
-        ])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line.trim().rsplit(' ').next().unwrap().to_string();
-    assert!(line.contains("listening on"), "{line}");
-    (Server(child), format!("http://{addr}"), line)
+    let data = data.to_str().unwrap();
+    common::start(&[
+        "serve",
+        "training",
+        "--listen",
+        "127.0.0.1:0",
+        "--data",
+        data,
+        "--scenarios",
+        common::SCENARIOS,
+    ])
 }
 
 async fn job(

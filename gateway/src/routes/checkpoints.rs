@@ -9,13 +9,12 @@ use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use actuate_proto::common::v1::PageRequest;
 use actuate_proto::training::v1 as pb;
 
-use super::parse_id;
 use super::types::MetricSummary;
+use super::{next_page, page, page_error, parse_id};
 use crate::AppState;
-use crate::error::{ApiResult, AppError};
+use crate::error::ApiResult;
 use crate::extract::{ApiJson, ApiQuery};
 
 /// A saved checkpoint.
@@ -143,13 +142,7 @@ async fn list_checkpoints(
     State(state): State<AppState>,
     ApiQuery(q): ApiQuery<CheckpointQuery>,
 ) -> ApiResult<Json<Checkpoints>> {
-    checkpoint_page(
-        &state,
-        q.run_id.unwrap_or(0),
-        q.page_size.unwrap_or(50),
-        q.page_token.unwrap_or_default(),
-    )
-    .await
+    checkpoint_page(&state, q.run_id.unwrap_or(0), q.page_size, q.page_token).await
 }
 
 /// Evaluates a checkpoint now and records the result.
@@ -194,27 +187,20 @@ async fn checkpoint_evaluations(
 pub(super) async fn checkpoint_page(
     state: &AppState,
     run_id: i64,
-    page_size: u32,
-    page_token: String,
+    page_size: Option<u32>,
+    page_token: Option<String>,
 ) -> ApiResult<Json<Checkpoints>> {
-    if page_size == 0 || page_size > state.limits.max_page {
-        return Err(AppError::bad_request(
-            "page_size",
-            format!("must be in 1..={}", state.limits.max_page),
-        ));
-    }
+    let page = page(&state.limits, page_size, page_token)?;
     let reply = state
         .peers
         .training
         .clone()
         .list_checkpoints(pb::ListCheckpointsRequest {
             run_id,
-            page: Some(PageRequest {
-                page_size,
-                page_token,
-            }),
+            page: Some(page),
         })
-        .await?
+        .await
+        .map_err(page_error)?
         .into_inner();
     Ok(Json(Checkpoints {
         checkpoints: reply
@@ -222,7 +208,7 @@ pub(super) async fn checkpoint_page(
             .into_iter()
             .map(Checkpoint::from)
             .collect(),
-        next_page_token: (!reply.next_page_token.is_empty()).then_some(reply.next_page_token),
+        next_page_token: next_page(reply.next_page_token),
     }))
 }
 

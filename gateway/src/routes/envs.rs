@@ -14,7 +14,7 @@ use actuate_proto::sim::v1 as pb;
 
 use super::types::{EnvSpec, Observation};
 use crate::AppState;
-use crate::error::ApiResult;
+use crate::error::{ApiResult, AppError};
 use crate::extract::{ApiJson, ApiQuery};
 
 /// An env to create.
@@ -85,6 +85,9 @@ pub struct StepResult {
     pub truncated: Vec<bool>,
     /// Steps taken in each copy's episode.
     pub episode_steps: Vec<u32>,
+    /// Where an episode ended (and the copy reset), the observation it ended on, for
+    /// bootstrapping a truncated episode; `null` elsewhere.
+    pub final_observations: Vec<Option<Observation>>,
 }
 
 /// Which copy to render, and how large.
@@ -94,7 +97,7 @@ pub struct FrameQuery {
     /// Copy (default 0).
     #[serde(default)]
     pub index: u32,
-    /// Width in pixels (default 640).
+    /// Width in pixels (default 640; each side defaults alone).
     #[serde(default)]
     pub width: u32,
     /// Height in pixels (default 240).
@@ -191,8 +194,15 @@ async fn step_env(
         .simulation
         .clone()
         .step(pb::StepRequest { env_id, actions })
-        .await?
+        .await
+        // A REST action is the gRPC action's `values` itself: `actions[2].values[5]` is
+        // `actions[2][5]` here.
+        .map_err(|s| AppError::from(s).map_field(|f| f.replacen(".values", "", 1)))?
         .into_inner();
+    let ended = reply.terminated.iter().zip(&reply.truncated);
+    let final_observations = (reply.final_observations.into_iter().zip(ended))
+        .map(|(o, (&term, &trunc))| (term || trunc).then(|| Observation::from(o)))
+        .collect();
     Ok(Json(StepResult {
         observations: reply
             .observations
@@ -203,6 +213,7 @@ async fn step_env(
         terminated: reply.terminated,
         truncated: reply.truncated,
         episode_steps: reply.infos.iter().map(|i| i.step).collect(),
+        final_observations,
     }))
 }
 

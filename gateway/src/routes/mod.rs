@@ -9,12 +9,13 @@ mod tasks;
 mod types;
 mod vision;
 
-use std::sync::Arc;
-
+use actuate_proto::common::v1::PageRequest;
+use axum::body::Bytes;
 use axum::extract::DefaultBodyLimit;
+use axum::http::header;
 use axum::response::Html;
 use axum::routing::get;
-use axum::{Json, Router, middleware};
+use axum::{Router, middleware};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 
@@ -61,7 +62,11 @@ pub fn openapi() -> utoipa::openapi::OpenApi {
 
 pub fn router(state: AppState) -> axum::Router {
     let (api, doc) = api().split_for_parts();
-    let doc = Arc::new(doc);
+    // Serialised once: the document is the same for every request.
+    let doc = Bytes::from(
+        doc.to_json()
+            .expect("the generated OpenAPI document serialises"),
+    );
     let limit = state.limits.max_body_bytes;
     Router::new()
         .route("/", get(index))
@@ -70,7 +75,7 @@ pub fn router(state: AppState) -> axum::Router {
             "/api/v1/openapi.json",
             get(move || {
                 let doc = doc.clone();
-                async move { Json(doc.as_ref().clone()) }
+                async move { ([(header::CONTENT_TYPE, "application/json")], doc) }
             }),
         )
         .merge(api)
@@ -93,4 +98,37 @@ pub(crate) fn parse_id(value: &str, field: &str) -> ApiResult<i64> {
         .ok()
         .filter(|id| *id > 0)
         .ok_or_else(|| AppError::bad_request(field, format!("`{value}` is not an id")))
+}
+
+/// Items per page when a list request does not say.
+const DEFAULT_PAGE: u32 = 50;
+
+/// The page a list request asks for, its size (default 50) checked against the limit.
+pub(crate) fn page(
+    limits: &crate::Limits,
+    page_size: Option<u32>,
+    page_token: Option<String>,
+) -> ApiResult<PageRequest> {
+    let page_size = page_size.unwrap_or(DEFAULT_PAGE);
+    if page_size == 0 || page_size > limits.max_page {
+        return Err(AppError::bad_request(
+            "page_size",
+            format!("must be in 1..={}", limits.max_page),
+        ));
+    }
+    Ok(PageRequest {
+        page_size,
+        page_token: page_token.unwrap_or_default(),
+    })
+}
+
+/// A list call's error with the gRPC `page.page_size` / `page.page_token` named as the
+/// query's `page_size` / `page_token`.
+pub(crate) fn page_error(status: actuate_proto::tonic::Status) -> AppError {
+    AppError::from(status).rename_field("page.", "")
+}
+
+/// The next page's token, absent on the last page (the wire's empty string).
+pub(crate) fn next_page(token: String) -> Option<String> {
+    (!token.is_empty()).then_some(token)
 }

@@ -6,20 +6,19 @@ use std::convert::Infallible;
 
 use axum::Json;
 use axum::extract::{Path, State};
-use axum::http::StatusCode;
+use axum::http::{HeaderMap, StatusCode};
 use axum::response::IntoResponse;
 use axum::response::sse::{Event, KeepAlive, Sse};
 use serde::{Deserialize, Serialize};
-use tokio_stream::{Stream, StreamExt};
+use tokio_stream::StreamExt;
 use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use actuate_proto::common::v1::PageRequest;
 use actuate_proto::training::v1 as pb;
 
 use super::checkpoints::{Checkpoints, Evaluations, checkpoint_page, evaluations};
-use super::parse_id;
+use super::{next_page, page, page_error, parse_id};
 use crate::AppState;
 use crate::error::{ApiResult, AppError};
 use crate::extract::{ApiJson, ApiQuery};
@@ -80,15 +79,20 @@ pub struct Run {
     pub error: Option<String>,
 }
 
+/// A job status and its name in the API, both ways.
+const STATUSES: [(pb::JobStatus, &str); 5] = [
+    (pb::JobStatus::Queued, "queued"),
+    (pb::JobStatus::Running, "running"),
+    (pb::JobStatus::Succeeded, "succeeded"),
+    (pb::JobStatus::Failed, "failed"),
+    (pb::JobStatus::Cancelled, "cancelled"),
+];
+
 fn status_name(status: i32) -> &'static str {
-    match pb::JobStatus::try_from(status) {
-        Ok(pb::JobStatus::Queued) => "queued",
-        Ok(pb::JobStatus::Running) => "running",
-        Ok(pb::JobStatus::Succeeded) => "succeeded",
-        Ok(pb::JobStatus::Failed) => "failed",
-        Ok(pb::JobStatus::Cancelled) => "cancelled",
-        _ => "unknown",
-    }
+    STATUSES
+        .iter()
+        .find(|(s, _)| *s as i32 == status)
+        .map_or("unknown", |(_, name)| name)
 }
 
 impl From<pb::Job> for Run {
@@ -203,7 +207,9 @@ async fn submit_run(
         .training
         .clone()
         .submit_job(pb::SubmitJobRequest { spec: Some(spec) })
-        .await?
+        .await
+        // The body is the gRPC `spec`: `spec.config_toml.env.task` → `config_toml.env.task`.
+        .map_err(|s| AppError::from(s).rename_field("spec.", ""))?
         .into_inner();
     let job = reply.job.ok_or_else(|| {
         AppError::new(actuate_proto::ServiceErrorCode::Internal, "no job returned")
@@ -220,55 +226,37 @@ async fn list_runs(
 ) -> ApiResult<Json<RunPage>> {
     let status = match q.status.as_deref() {
         None | Some("") => pb::JobStatus::Unspecified,
-        Some("queued") => pb::JobStatus::Queued,
-        Some("running") => pb::JobStatus::Running,
-        Some("succeeded") => pb::JobStatus::Succeeded,
-        Some("failed") => pb::JobStatus::Failed,
-        Some("cancelled") => pb::JobStatus::Cancelled,
-        Some(other) => {
-            return Err(AppError::bad_request(
-                "status",
-                format!("unknown status `{other}` (queued, running, succeeded, failed, cancelled)"),
-            ));
-        }
+        Some(name) => match STATUSES.iter().find(|(_, n)| *n == name) {
+            Some((status, _)) => *status,
+            None => {
+                let names: Vec<&str> = STATUSES.iter().map(|(_, n)| *n).collect();
+                return Err(AppError::bad_request(
+                    "status",
+                    format!("unknown status `{name}` ({})", names.join(", ")),
+                ));
+            }
+        },
     };
-    let page_size = q.page_size.unwrap_or(50);
-    if page_size == 0 || page_size > state.limits.max_page {
-        return Err(AppError::bad_request(
-            "page_size",
-            format!("must be in 1..={}", state.limits.max_page),
-        ));
-    }
+    let page = page(&state.limits, q.page_size, q.page_token)?;
     let reply = state
         .peers
         .training
         .clone()
         .list_jobs(pb::ListJobsRequest {
-            page: Some(PageRequest {
-                page_size,
-                page_token: q.page_token.unwrap_or_default(),
-            }),
+            page: Some(page),
             status: status as i32,
             task: q.task.unwrap_or_default(),
             algorithm: q.algorithm.unwrap_or_default(),
             group: q.group.unwrap_or_default(),
         })
         .await
-        .map_err(|s| rename_page_field(s.into()))?
+        .map_err(page_error)?
         .into_inner();
     Ok(Json(RunPage {
         runs: reply.jobs.into_iter().map(Run::from).collect(),
-        next_page_token: (!reply.next_page_token.is_empty()).then_some(reply.next_page_token),
+        next_page_token: next_page(reply.next_page_token),
         total: reply.total,
     }))
-}
-
-/// The gRPC field `page.page_token` is the query's `page_token`.
-fn rename_page_field(mut e: AppError) -> AppError {
-    if let Some(f) = e.0.field.as_deref().and_then(|f| f.strip_prefix("page.")) {
-        e.0.field = Some(f.to_string());
-    }
-    e
 }
 
 async fn job(state: &AppState, id: &str) -> ApiResult<pb::Job> {
@@ -318,54 +306,84 @@ pub struct ProgressEvent {
     pub values: BTreeMap<String, f64>,
 }
 
+/// Where a progress stream starts.
+#[derive(Debug, Default, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct EventsQuery {
+    /// Only progress after this step (a reconnecting EventSource says the same with the
+    /// `Last-Event-ID` header, which wins).
+    pub after_step: Option<u64>,
+}
+
+/// The SSE id of the final `run` event; a reconnect that names it gets 204, which tells an
+/// EventSource to stop reconnecting.
+const END_EVENT_ID: &str = "end";
+
 /// The run's progress as Server-Sent Events: `progress` events (recorded points first,
-/// then live ones), then one `run` event with its final state; the stream then ends.
+/// then live ones; the id of each is its step), then one `run` event with its final state
+/// (id `end`); the stream then ends.
 #[utoipa::path(get, path = "/runs/{run_id}/events", tag = "runs",
-    params(("run_id" = i64, Path, description = "run id")),
+    params(("run_id" = i64, Path, description = "run id"), EventsQuery),
     responses((status = 200, content_type = "text/event-stream", body = ProgressEvent),
-              (status = 404, body = crate::error::ErrorBody)))]
+              (status = 204, description = "reconnected after the end"),
+              (status = 400, body = crate::error::ErrorBody), (status = 404, body = crate::error::ErrorBody)))]
 async fn run_events(
     State(state): State<AppState>,
     Path(id): Path<String>,
-) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
+    ApiQuery(q): ApiQuery<EventsQuery>,
+    headers: HeaderMap,
+) -> ApiResult<axum::response::Response> {
     let run_id = parse_id(&id, "run_id")?;
+    let last_id = headers
+        .get("last-event-id")
+        .map(|v| v.to_str().unwrap_or(""));
+    let after_step = match last_id {
+        Some(END_EVENT_ID) => return Ok(StatusCode::NO_CONTENT.into_response()),
+        Some(id) => id.parse().map_err(|_| {
+            AppError::bad_request(
+                "Last-Event-ID",
+                format!("`{id}` is neither a step nor `end`"),
+            )
+        })?,
+        None => q.after_step.unwrap_or(0),
+    };
     let stream = state
         .peers
         .training
         .clone()
-        .watch_job(pb::WatchJobRequest {
-            run_id,
-            after_step: 0,
-        })
+        .watch_job(pb::WatchJobRequest { run_id, after_step })
         .await?
         .into_inner();
     let events = stream.map(|item| {
         let event = match item {
             Ok(pb::JobEvent {
                 event: Some(pb::job_event::Event::Progress(p)),
-            }) => Event::default().event("progress").json_data(ProgressEvent {
-                step: p.step,
-                wall_ms: p.wall_ms,
-                values: p.values.into_iter().collect(),
-            }),
+            }) => Event::default()
+                .event("progress")
+                .id(p.step.to_string())
+                .json_data(ProgressEvent {
+                    step: p.step,
+                    wall_ms: p.wall_ms,
+                    values: p.values.into_iter().collect(),
+                }),
             Ok(pb::JobEvent {
                 event: Some(pb::job_event::Event::Job(j)),
-            }) => Event::default().event("run").json_data(Run::from(j)),
+            }) => Event::default()
+                .event("run")
+                .id(END_EVENT_ID)
+                .json_data(Run::from(j)),
             Ok(pb::JobEvent { event: None }) => Ok(Event::default().comment("empty")),
-            Err(status) => {
-                let e = crate::error::AppError::from(status).0;
-                Event::default()
-                    .event("error")
-                    .json_data(crate::error::ErrorBody {
-                        code: e.code.as_str().into(),
-                        message: e.message,
-                        field: e.field,
-                    })
-            }
+            Err(status) => Event::default()
+                .event("error")
+                .json_data(crate::error::ErrorBody::from(AppError::from(status).0)),
         };
-        Ok(event.unwrap_or_else(|_| Event::default().comment("unserialisable event")))
+        Ok::<_, Infallible>(
+            event.unwrap_or_else(|_| Event::default().comment("unserialisable event")),
+        )
     });
-    Ok(Sse::new(events).keep_alive(KeepAlive::default()))
+    Ok(Sse::new(events)
+        .keep_alive(KeepAlive::default())
+        .into_response())
 }
 
 /// The run's metric series, downsampled on the server.
@@ -411,21 +429,28 @@ async fn run_metrics(
     }))
 }
 
+/// A page of a list.
+#[derive(Debug, Default, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct PageQuery {
+    /// Per page (default 50).
+    pub page_size: Option<u32>,
+    /// `next_page_token` of the previous page.
+    pub page_token: Option<String>,
+}
+
 /// The run's checkpoints, newest first.
 #[utoipa::path(get, path = "/runs/{run_id}/checkpoints", tag = "runs",
-    params(("run_id" = i64, Path, description = "run id")),
-    responses((status = 200, body = Checkpoints), (status = 404, body = crate::error::ErrorBody)))]
+    params(("run_id" = i64, Path, description = "run id"), PageQuery),
+    responses((status = 200, body = Checkpoints), (status = 400, body = crate::error::ErrorBody),
+              (status = 404, body = crate::error::ErrorBody)))]
 async fn run_checkpoints(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    ApiQuery(q): ApiQuery<PageQuery>,
 ) -> ApiResult<Json<Checkpoints>> {
-    checkpoint_page(
-        &state,
-        parse_id(&id, "run_id")?,
-        state.limits.max_page,
-        String::new(),
-    )
-    .await
+    let run_id = parse_id(&id, "run_id")?;
+    checkpoint_page(&state, run_id, q.page_size, q.page_token).await
 }
 
 /// The evaluations of the run's checkpoints, oldest first.

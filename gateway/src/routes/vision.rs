@@ -78,13 +78,7 @@ async fn detect(
             min_score: r.min_score,
         })
         .await
-        .map_err(|s| {
-            let mut e = AppError::from(s);
-            if e.0.field.as_deref() == Some("image.png") {
-                e.0.field = Some("png_base64".into());
-            }
-            e
-        })?
+        .map_err(|s| AppError::from(s).rename_field("image.png", "png_base64"))?
         .into_inner();
     Ok(Json(Detections {
         detections: reply

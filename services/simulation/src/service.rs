@@ -163,10 +163,9 @@ async fn blocking<T: Send + 'static>(
 }
 
 fn frame_size(width: u32, height: u32, limits: &Limits) -> Result<(u32, u32), ServiceError> {
-    let (w, h) = match (width, height) {
-        (0, 0) => DEFAULT_FRAME,
-        (w, h) => (w, h),
-    };
+    // Each side left at 0 takes the default's.
+    let or = |side: u32, default: u32| if side == 0 { default } else { side };
+    let (w, h) = (or(width, DEFAULT_FRAME.0), or(height, DEFAULT_FRAME.1));
     for (field, side) in [("width", w), ("height", h)] {
         if !(16..=limits.max_frame_side).contains(&side) {
             return Err(ServiceError::bad_request(

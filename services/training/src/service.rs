@@ -74,13 +74,30 @@ fn page_size(page: &Option<actuate_proto::common::v1::PageRequest>) -> (u32, Str
 
 type EventStream = Pin<Box<dyn Stream<Item = Result<pb::JobEvent, Status>> + Send>>;
 
-fn progress_event(step: u64, wall_ms: i64, values: BTreeMap<String, f64>) -> pb::JobEvent {
-    pb::JobEvent {
-        event: Some(pb::job_event::Event::Progress(pb::ProgressPoint {
-            step,
-            wall_ms,
-            values: values.into_iter().collect(),
-        })),
+/// The progress points a watcher has been sent, up to `last`.
+struct Watcher {
+    tx: tokio::sync::mpsc::Sender<Result<pb::JobEvent, Status>>,
+    last: Option<u64>,
+}
+
+impl Watcher {
+    /// Sends the point at `step` unless it was sent already; `false` once the client is gone.
+    async fn progress(&mut self, step: u64, wall_ms: i64, values: BTreeMap<String, f64>) -> bool {
+        if self.last.is_some_and(|l| step <= l) {
+            return true;
+        }
+        let event = pb::JobEvent {
+            event: Some(pb::job_event::Event::Progress(pb::ProgressPoint {
+                step,
+                wall_ms,
+                values: values.into_iter().collect(),
+            })),
+        };
+        if self.tx.send(Ok(event)).await.is_err() {
+            return false;
+        }
+        self.last = Some(step);
+        true
     }
 }
 
@@ -169,13 +186,17 @@ impl Training for TrainingService {
         let (tx, rx) = tokio::sync::mpsc::channel(64);
         tokio::spawn(async move {
             let store = this.jobs.store().clone();
-            let mut last = (r.after_step > 0).then_some(r.after_step);
+            let mut watcher = Watcher {
+                tx,
+                last: (r.after_step > 0).then_some(r.after_step),
+            };
             // What is recorded already, grouped by step; then live events after it.
             loop {
-                let points = match store.metrics_after(id, last).await {
+                let points = match store.metrics_after(id, watcher.last).await {
                     Ok(p) => p,
                     Err(e) => {
-                        let _ = tx.send(Err(Status::from(store_error(e, "run_id")))).await;
+                        let error = Status::from(store_error(e, "run_id"));
+                        let _ = watcher.tx.send(Err(error)).await;
                         return;
                     }
                 };
@@ -187,23 +208,18 @@ impl Training for TrainingService {
                     entry.1.insert(p.key, p.value);
                 }
                 for (step, (wall_ms, values)) in by_step {
-                    if tx
-                        .send(Ok(progress_event(step, wall_ms, values)))
-                        .await
-                        .is_err()
-                    {
+                    if !watcher.progress(step, wall_ms, values).await {
                         return;
                     }
-                    last = Some(step);
                 }
                 let Ok(job) = this.get(id).await else { return };
                 if job.status != pb::JobStatus::Queued as i32
                     && job.status != pb::JobStatus::Running as i32
                 {
-                    let _ = tx
-                        .send(Ok(pb::JobEvent {
-                            event: Some(pb::job_event::Event::Job(job)),
-                        }))
+                    let event = pb::job_event::Event::Job(job);
+                    let _ = watcher
+                        .tx
+                        .send(Ok(pb::JobEvent { event: Some(event) }))
                         .await;
                     return;
                 }
@@ -215,18 +231,10 @@ impl Training for TrainingService {
                             wall_ms,
                             values,
                         }) => {
-                            if last.is_some_and(|l| step <= l) {
-                                continue;
-                            }
                             let values = values.into_iter().collect();
-                            if tx
-                                .send(Ok(progress_event(step, wall_ms, values)))
-                                .await
-                                .is_err()
-                            {
+                            if !watcher.progress(step, wall_ms, values).await {
                                 return;
                             }
-                            last = Some(step);
                         }
                         Ok(_) | Err(broadcast::error::RecvError::Lagged(_)) => break false,
                         Err(broadcast::error::RecvError::Closed) => break !this.jobs.is_live(id),
