@@ -49,6 +49,17 @@ where
         .await
 }
 
+/// `f` on tokio's blocking pool (simulation, detection: work that would stall the reactor);
+/// a panic in it becomes an internal error "while `what`".
+pub async fn blocking<T: Send + 'static>(
+    what: &'static str,
+    f: impl FnOnce() -> Result<T, crate::ServiceError> + Send + 'static,
+) -> Result<T, crate::ServiceError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|_| crate::ServiceError::internal(what))?
+}
+
 /// The reflection service for every Actuate proto (and the health proto).
 pub fn reflection() -> ServerReflectionServer<impl ServerReflection> {
     tonic_reflection::server::Builder::configure()

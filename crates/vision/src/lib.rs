@@ -4,9 +4,11 @@
 //! Until a learned detector (YOLOv8-n, seed 001 §4.2) is trained, [`ClassicalDetector`]
 //! serves: parcels are told from the belt by colour (cardboard is warm, envelopes are
 //! near-white, belts and floor are grey), the mask's connected components are parcels, and
-//! each component's second moments give its oriented box. It is exact on the renderer's
-//! default look and degrades with lighting jitter and noise; `tests/detect.rs` measures it
-//! on rendered frames against the simulator's ground truth.
+//! each component's second moments give its oriented box. Its thresholds are set for the
+//! renderer's default look (the look the simulation service streams), where
+//! `tests/detect.rs` measures it on rendered frames against the simulator's ground truth;
+//! the randomised look (`Appearance::randomized`: darker boxes, blur, noise) is not
+//! measured and would need thresholds of its own.
 
 mod classical;
 mod observe;
@@ -14,10 +16,8 @@ mod observe;
 pub use classical::{ClassicalDetector, DetectorConfig};
 pub use observe::{Layout, detections_to_parcels};
 
-use serde::Serialize;
-
 /// An oriented box in pixels.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
     /// Centre, pixels from the left.
     pub cx: f32,
@@ -34,20 +34,4 @@ pub struct Detection {
     pub score: f32,
     /// `box` or `envelope`.
     pub label: &'static str,
-}
-
-/// What can go wrong.
-#[derive(Debug, thiserror::Error)]
-pub enum VisionError {
-    /// The image could not be decoded or is unusable; names the field.
-    #[error("{field}: {message}")]
-    Image {
-        /// The field.
-        field: &'static str,
-        /// Why.
-        message: String,
-    },
-    /// The task side refused.
-    #[error(transparent)]
-    Task(#[from] actuate_tasks::TaskError),
 }

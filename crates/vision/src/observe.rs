@@ -33,30 +33,35 @@ impl Layout {
         }
     }
 
-    /// World position of pixel (px, py), and metres per pixel.
-    fn to_world(self, px: f32, py: f32) -> ((f32, f32), f32) {
-        let scene = Scene {
-            bounds: self.bounds,
-            surfaces: &[],
-            parcels: &[],
-            goal_lines: &[],
-            polygons: &[],
-            speed_scale_mps: 1.0,
-        };
+    /// The renderer's pixel → world map for frames of this layout, and metres per pixel
+    /// (the map scales uniformly).
+    fn pixel_map(self) -> (impl Fn(f32, f32) -> (f32, f32), f32) {
         let renderer = Renderer::new(self.width, self.height);
-        let at = renderer.pixel_to_world(&scene, px, py);
-        let right = renderer.pixel_to_world(&scene, px + 1.0, py);
-        (at, (right.0 - at.0).abs())
+        let bounds = self.bounds;
+        let to_world = move |px, py| {
+            let scene = Scene {
+                bounds,
+                surfaces: &[],
+                parcels: &[],
+                goal_lines: &[],
+                polygons: &[],
+                speed_scale_mps: 1.0,
+            };
+            renderer.pixel_to_world(&scene, px, py)
+        };
+        let m_per_px = (to_world(1.0, 0.0).0 - to_world(0.0, 0.0).0).abs();
+        (to_world, m_per_px)
     }
 }
 
 /// The parcels `detections` show in frames of `layout`, at rest, ids in detection order.
 pub fn detections_to_parcels(detections: &[Detection], layout: Layout) -> Vec<Parcel> {
+    let (to_world, m_per_px) = layout.pixel_map();
     detections
         .iter()
         .enumerate()
         .map(|(i, d)| {
-            let ((x_m, y_m), m_per_px) = layout.to_world(d.cx, d.cy);
+            let (x_m, y_m) = to_world(d.cx, d.cy);
             Parcel {
                 id: i as u64,
                 kind: if d.label == "envelope" {

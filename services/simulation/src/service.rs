@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex, TryLockError};
 use std::time::Instant;
 
 use actuate_proto::convert::{env_spec, observation, step_info, task_error};
+use actuate_proto::grpc::blocking;
 use actuate_proto::policy::v1::ActRequest;
 use actuate_proto::policy::v1::policy_client::PolicyClient;
 use actuate_proto::sim::v1 as pb;
@@ -144,22 +145,13 @@ impl SimulationService {
         f: impl FnOnce(&mut Live) -> Result<T, ServiceError> + Send + 'static,
     ) -> Result<T, ServiceError> {
         let live = self.live(id)?;
-        blocking(move || {
+        blocking("running the simulation", move || {
             let mut live = lock(&live)?;
             live.last_used = Instant::now();
             f(&mut live)
         })
         .await
     }
-}
-
-/// `f` on tokio's blocking pool.
-async fn blocking<T: Send + 'static>(
-    f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
-) -> Result<T, ServiceError> {
-    tokio::task::spawn_blocking(f)
-        .await
-        .map_err(|_| ServiceError::internal("running the simulation"))?
 }
 
 fn frame_size(width: u32, height: u32, limits: &Limits) -> Result<(u32, u32), ServiceError> {
@@ -271,7 +263,7 @@ impl Simulation for SimulationService {
             .into());
         }
         let seed = r.seed;
-        let envs = blocking(move || {
+        let envs = blocking("running the simulation", move || {
             let built = (0..copies)
                 .map(|i| scenario.build(seed.wrapping_add(u64::from(i))))
                 .collect::<Result<Vec<_>, _>>()
@@ -384,7 +376,7 @@ impl Simulation for SimulationService {
             n => n,
         };
         let seed = r.seed;
-        let mut env = blocking({
+        let mut env = blocking("running the simulation", {
             let scenario = scenario.clone();
             move || scenario.build(seed).map_err(task_error)
         })

@@ -4,10 +4,11 @@ use std::sync::Arc;
 
 use actuate_proto::ServiceError;
 use actuate_proto::convert::{observation, task_error};
+use actuate_proto::grpc::blocking;
 use actuate_proto::tonic::{Request, Response, Status};
 use actuate_proto::vision::v1 as pb;
 use actuate_proto::vision::v1::vision_server::Vision;
-use actuate_tasks::ScenarioCatalog;
+use actuate_tasks::{ScenarioCatalog, TaskError};
 use actuate_vision::{ClassicalDetector, Layout, detections_to_parcels};
 
 use crate::Config;
@@ -38,14 +39,6 @@ impl VisionService {
     }
 }
 
-async fn blocking<T: Send + 'static>(
-    f: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
-) -> Result<T, ServiceError> {
-    tokio::task::spawn_blocking(f)
-        .await
-        .map_err(|_| ServiceError::internal("detecting"))?
-}
-
 #[actuate_proto::tonic::async_trait]
 impl Vision for VisionService {
     async fn detect(
@@ -57,7 +50,7 @@ impl Vision for VisionService {
             return Err(ServiceError::bad_request("min_score", "must be in [0, 1]").into());
         }
         let (detector, max_side) = (self.detector.clone(), self.max_side);
-        let detections = blocking(move || {
+        let detections = blocking("detecting", move || {
             let frame = image(r.image, max_side)?;
             Ok(detector
                 .detect(&frame)
@@ -78,17 +71,21 @@ impl Vision for VisionService {
         request: Request<pb::ObserveRequest>,
     ) -> Result<Response<pb::ObserveResponse>, Status> {
         let r = request.into_inner();
-        let (scenario, _) =
-            self.catalog
-                .resolve(&r.task, &r.layout)
-                .map_err(|e| match e.field().as_str() {
-                    "scenario" => ServiceError::bad_request("layout", e.to_string()),
-                    _ => task_error(e),
-                })?;
+        // The layout is a scenario (a name or TOML): its errors are the layout's fields.
+        let (scenario, _) = self.catalog.resolve(&r.task, &r.layout).map_err(|e| {
+            let field = match &e {
+                TaskError::Scenario { key, .. } => format!("layout.{key}"),
+                _ if e.field() == "scenario" => "layout".to_string(),
+                _ => e.field(),
+            };
+            ServiceError::bad_request(field, e.to_string())
+        })?;
         let (detector, max_side) = (self.detector.clone(), self.max_side);
-        let reply = blocking(move || {
-            let frame = image(r.image, max_side)?;
+        let reply = blocking("observing", move || {
             let mut env = scenario.build(0).map_err(task_error)?;
+            // A task without parcel observations is refused before the frame is decoded.
+            env.observe_parcels(&[]).map_err(task_error)?;
+            let frame = image(r.image, max_side)?;
             let layout = Layout::of(env.as_mut(), frame.width(), frame.height());
             let found = detector.detect(&frame);
             let parcels = detections_to_parcels(&found, layout);

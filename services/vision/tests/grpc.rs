@@ -146,4 +146,26 @@ async fn bad_frames_and_layouts_name_the_field() {
         .await
         .unwrap_err();
     assert_eq!(field(&layout).as_deref(), Some("layout"));
+    // A layout given as TOML: its missing or bad key is named inside the layout.
+    let toml = client
+        .observe(observe("sorting", "task = \"sorting\""))
+        .await
+        .unwrap_err();
+    assert_eq!(field(&toml).as_deref(), Some("layout.fidelity"), "{toml:?}");
+    // A task without parcel observations is refused before the frame is even decoded.
+    let not_parcels = client
+        .observe(ObserveRequest {
+            image: Some(Image {
+                png: b"not a png".to_vec(),
+            }),
+            task: "pendulum".into(),
+            layout: String::new(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(
+        field(&not_parcels).as_deref(),
+        Some("task"),
+        "{not_parcels:?}"
+    );
 }
