@@ -17,32 +17,57 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
     type Rejection = AppError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, AppError> {
-        let json = req
-            .headers()
-            .get(axum::http::header::CONTENT_TYPE)
-            .and_then(|v| v.to_str().ok())
-            .is_some_and(|v| v.starts_with("application/json"));
-        let bytes = Bytes::from_request(req, state).await.map_err(|e| {
-            if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-                AppError::new(
-                    ServiceErrorCode::PayloadTooLarge,
-                    "the body is larger than the limit",
-                )
-            } else {
-                AppError::bad_request("body", e.body_text())
-            }
-        })?;
-        if !json {
-            return Err(AppError::bad_request(
-                "body",
-                "send Content-Type: application/json",
-            ));
-        }
-        let mut de = serde_json::Deserializer::from_slice(&bytes);
-        serde_path_to_error::deserialize(&mut de)
-            .map(ApiJson)
-            .map_err(|e| rejection(e, "body"))
+        let (bytes, json) = body(req, state).await?;
+        parse(&bytes, json).map(ApiJson)
     }
+}
+
+/// A JSON body that may be left out: an empty body is `T::default()` (a reset without a
+/// seed, say); a body that is there is checked as [`ApiJson`] checks it.
+pub struct OptionalJson<T>(pub T);
+
+impl<T: DeserializeOwned + Default, S: Send + Sync> FromRequest<S> for OptionalJson<T> {
+    type Rejection = AppError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, AppError> {
+        let (bytes, json) = body(req, state).await?;
+        if bytes.is_empty() {
+            return Ok(OptionalJson(T::default()));
+        }
+        parse(&bytes, json).map(OptionalJson)
+    }
+}
+
+/// The body's bytes (413 over the limit) and whether it was sent as JSON.
+async fn body<S: Send + Sync>(req: Request, state: &S) -> Result<(Bytes, bool), AppError> {
+    let json = req
+        .headers()
+        .get(axum::http::header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/json"));
+    let bytes = Bytes::from_request(req, state).await.map_err(|e| {
+        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+            AppError::new(
+                ServiceErrorCode::PayloadTooLarge,
+                "the body is larger than the limit",
+            )
+        } else {
+            AppError::bad_request("body", e.body_text())
+        }
+    })?;
+    Ok((bytes, json))
+}
+
+/// A JSON body as `T`; 400 naming the field when it is not one.
+fn parse<T: DeserializeOwned>(bytes: &[u8], json: bool) -> Result<T, AppError> {
+    if !json {
+        return Err(AppError::bad_request(
+            "body",
+            "send Content-Type: application/json",
+        ));
+    }
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| rejection(e, "body"))
 }
 
 /// A query string; a bad parameter is 400 naming it.

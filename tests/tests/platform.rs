@@ -158,7 +158,18 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
         "{e}"
     );
 
-    // Its records.
+    // Its records. The run as submitted comes back with it (the list leaves it out).
+    let (_, got) = get(&http, format!("{}/api/v1/runs/{id}", p.url)).await;
+    assert_eq!(
+        (
+            got["spec"]["config_toml"].as_str(),
+            got["spec"]["name"].as_str()
+        ),
+        (Some(JOB), Some("e2e")),
+        "{got}"
+    );
+    let (_, listed) = get(&http, format!("{}/api/v1/runs", p.url)).await;
+    assert!(listed["runs"][0].get("spec").is_none(), "{listed}");
     let (_, metrics) = get(
         &http,
         format!(
@@ -195,6 +206,18 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     .await;
     assert_eq!(status, 201, "{env}");
     let env_id = env["env_id"].as_str().unwrap();
+    // A reset without a body is a reset with seed 0.
+    let reset_url = format!("{}/api/v1/envs/{env_id}/reset", p.url);
+    let bare = json_of(
+        http.post(&reset_url)
+            .bearer_auth(TOKEN)
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    let (_, seed_0) = post(&http, &reset_url, json!({"seed": 0})).await;
+    assert_eq!(bare, (200, seed_0));
     let (_, reset) = post(
         &http,
         format!("{}/api/v1/envs/{env_id}/reset", p.url),
@@ -513,6 +536,20 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
             (400, Some("png_base64")),
             "{e}"
         );
+    }
+    // Which checkpoint to load: none, or more than one, names a field.
+    let policies = format!("{}/api/v1/policies", p.url);
+    for (body, field) in [
+        (json!({}), "checkpoint_id"),
+        (
+            json!({"checkpoint_id": 1, "latest_of_run": 2}),
+            "latest_of_run",
+        ),
+        (json!({"path": "/x", "latest_of_run": 2}), "latest_of_run"),
+        (json!({"checkpoint_id": 1, "path": "/x"}), "path"),
+    ] {
+        let (status, e) = post(&http, &policies, body).await;
+        assert_eq!((status, e["field"].as_str()), (400, Some(field)), "{e}");
     }
     let (status, e) = get(&http, format!("{}/api/v1/nowhere", p.url)).await;
     assert_eq!(

@@ -1,4 +1,5 @@
-//! One seed gives one trajectory, bit for bit; a VecEnv of N equals N envs stepped alone.
+//! One seed gives one trajectory, bit for bit; a VecEnv of N equals N envs stepped alone; an
+//! env's own parcels encode to its own observation.
 
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::singulation::SingulationFidelity;
@@ -115,5 +116,32 @@ fn vec_env_of_n_equals_n_envs_alone_on_any_thread_count() {
             }
             assert_eq!(got, alone, "{} with {threads} threads", s.task());
         }
+    }
+}
+
+/// What the vision service relies on: the env's own parcels, encoded by `observe_parcels`,
+/// give the observation the env returned, at every step of a random rollout.
+#[test]
+fn observe_parcels_of_the_envs_own_parcels_is_its_observation() {
+    for s in scenarios() {
+        let mut env = s.build(3).unwrap();
+        let spec = env.spec().clone();
+        let mut ctl = make_controller("random", &s, &spec, 3).unwrap();
+        let mut obs = env.reset(3);
+        let mut action = vec![0.0; spec.action.dim()];
+        let mut step = Step::empty();
+        let mut parcels_seen = 0;
+        for _ in 0..60 {
+            assert_eq!(env.observe_parcels(env.parcels()).unwrap(), obs, "{s:?}");
+            parcels_seen += env.parcels().len();
+            ctl.act(&obs, &mut action);
+            env.step_into(&action, &mut step).unwrap();
+            if step.done() {
+                obs = env.reset(4);
+            } else {
+                std::mem::swap(&mut obs, &mut step.obs);
+            }
+        }
+        assert!(parcels_seen > 0, "{s:?}: no parcels to encode");
     }
 }

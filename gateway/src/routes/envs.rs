@@ -15,7 +15,7 @@ use actuate_proto::sim::v1 as pb;
 use super::types::{EnvSpec, Observation};
 use crate::AppState;
 use crate::error::{ApiResult, AppError};
-use crate::extract::{ApiJson, ApiQuery};
+use crate::extract::{ApiJson, ApiQuery, OptionalJson};
 
 /// An env to create.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -48,7 +48,7 @@ pub struct Env {
     pub spec: Option<EnvSpec>,
 }
 
-/// A reset.
+/// A reset (the body may be left out: seed 0).
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Reset {
@@ -146,14 +146,14 @@ async fn create_env(
 }
 
 /// Resets every copy.
-#[utoipa::path(post, path = "/envs/{env_id}/reset", tag = "envs", request_body = Reset,
+#[utoipa::path(post, path = "/envs/{env_id}/reset", tag = "envs", request_body = Option<Reset>,
     params(("env_id" = String, Path, description = "env id")),
     responses((status = 200, body = Observations), (status = 404, body = crate::error::ErrorBody)),
     security(("bearer" = [])))]
 async fn reset_env(
     State(state): State<AppState>,
     Path(env_id): Path<String>,
-    ApiJson(r): ApiJson<Reset>,
+    OptionalJson(r): OptionalJson<Reset>,
 ) -> ApiResult<Json<Observations>> {
     let reply = state
         .peers

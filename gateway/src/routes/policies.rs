@@ -106,14 +106,28 @@ async fn load_policy(
     State(state): State<AppState>,
     ApiJson(r): ApiJson<LoadPolicy>,
 ) -> ApiResult<impl IntoResponse> {
+    // None given names the first field; more than one names the second given.
+    let given = [
+        r.checkpoint_id.is_some(),
+        r.path.is_some(),
+        r.latest_of_run.is_some(),
+    ];
     let source = match (r.checkpoint_id, r.path, r.latest_of_run) {
         (Some(id), None, None) => Source::CheckpointId(id),
         (None, Some(path), None) => Source::Path(path),
         (None, None, Some(run)) => Source::LatestOfRun(run),
-        _ => {
+        (None, None, None) => {
             return Err(AppError::bad_request(
                 "checkpoint_id",
-                "give exactly one of checkpoint_id, path and latest_of_run",
+                "give one of checkpoint_id, path and latest_of_run",
+            ));
+        }
+        _ => {
+            let second = given.iter().enumerate().filter(|(_, g)| **g).nth(1);
+            let field = ["checkpoint_id", "path", "latest_of_run"][second.map_or(0, |(i, _)| i)];
+            return Err(AppError::bad_request(
+                field,
+                "give only one of checkpoint_id, path and latest_of_run",
             ));
         }
     };

@@ -77,6 +77,11 @@ pub struct Run {
     pub finished_ms: Option<i64>,
     /// Why it failed.
     pub error: Option<String>,
+    /// The job as submitted (`config_toml` and the overrides): in `GET /runs/{run_id}`
+    /// only, so that a run can be read back or submitted again.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub spec: Option<serde_json::Value>,
 }
 
 /// A job status and its name in the API, both ways.
@@ -112,6 +117,7 @@ impl From<pb::Job> for Run {
             started_ms: some(j.started_ms),
             finished_ms: some(j.finished_ms),
             error: (!j.error.is_empty()).then_some(j.error),
+            spec: None,
         }
     }
 }
@@ -275,7 +281,9 @@ async fn job(state: &AppState, id: &str) -> ApiResult<pb::Job> {
     params(("run_id" = i64, Path, description = "run id")),
     responses((status = 200, body = Run), (status = 404, body = crate::error::ErrorBody)))]
 async fn get_run(State(state): State<AppState>, Path(id): Path<String>) -> ApiResult<Json<Run>> {
-    Ok(Json(job(&state, &id).await?.into()))
+    let job = job(&state, &id).await?;
+    let spec = serde_json::from_str(&job.spec_json).ok();
+    Ok(Json(Run { spec, ..job.into() }))
 }
 
 /// Cancels a run: a queued one at once, a running one at its next progress point.

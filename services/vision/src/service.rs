@@ -89,7 +89,15 @@ impl Vision for VisionService {
             let layout = Layout::of(env.as_mut(), frame.width(), frame.height());
             let found = detector.detect(&frame);
             let parcels = detections_to_parcels(&found, layout);
-            let obs = env.observe_parcels(&parcels).map_err(task_error)?;
+            // More parcels than the scenario observes is a fault of the frame, not of a field
+            // the client sent under the name `parcels`.
+            let obs = env.observe_parcels(&parcels).map_err(|e| {
+                let mut error = task_error(e);
+                if error.field.as_deref() == Some("parcels") {
+                    error.field = Some("image".into());
+                }
+                error
+            })?;
             Ok(pb::ObserveResponse {
                 observation: Some(observation(&obs)),
                 detections: found.iter().map(detection).collect(),

@@ -31,19 +31,26 @@ async fn start(max_side: u32) -> VisionClient<Channel> {
 /// A frame of the default sorting scenario under the heuristic once two parcels are on the
 /// module, and the env's own observation then.
 fn sorting_frame() -> (Vec<u8>, Vec<f32>) {
-    let scenario = Scenario::default_for("sorting").unwrap();
+    // Until two parcels are on the module (cells with a width), so the test compares
+    // real parcels, not empty states.
+    frame("sorting", "heuristic", |o| {
+        o.values().chunks(4).filter(|c| c[2] > 0.0).count() >= 2
+    })
+}
+
+/// A frame of `task`'s default scenario under `controller` once `enough` holds of the
+/// observation, and the env's own observation then.
+fn frame(task: &str, controller: &str, enough: fn(&Observation) -> bool) -> (Vec<u8>, Vec<f32>) {
+    let scenario = Scenario::default_for(task).unwrap();
     let mut env = scenario.build(4).unwrap();
-    let mut c = make_controller("heuristic", &scenario, env.spec(), 4).unwrap();
+    let mut c = make_controller(controller, &scenario, env.spec(), 4).unwrap();
     let mut obs = env.reset(4);
     let mut action = vec![0.0; env.spec().action.dim()];
     let mut step = Step::empty();
-    // Until two parcels are on the module (cells with a width), so the test compares
-    // real parcels, not empty states.
-    let occupied = |o: &Observation| o.values().chunks(4).filter(|c| c[2] > 0.0).count();
-    while occupied(&obs) < 2 {
+    while !enough(&obs) {
         c.act(&obs, &mut action);
         env.step_into(&action, &mut step).unwrap();
-        assert!(!step.done(), "no parcels reached the module");
+        assert!(!step.done(), "the episode ended first");
         std::mem::swap(&mut obs, &mut step.obs);
     }
     let frame = Renderer::new(800, 600).render(&env.scene());
@@ -167,5 +174,27 @@ async fn bad_frames_and_layouts_name_the_field() {
         field(&not_parcels).as_deref(),
         Some("task"),
         "{not_parcels:?}"
+    );
+}
+
+#[tokio::test]
+async fn more_parcels_in_the_frame_than_the_layout_observes_is_the_frames_fault() {
+    let mut client = start(4096).await;
+    // Five parcels on the array (items of 5 values), a layout that observes at most two.
+    let (png, _) = frame("singulation", "greedy", |o| o.values().len() >= 5 * 5);
+    let layout =
+        "task = \"singulation\"\nfidelity = \"paper-code\"\nmax_parcels = 2\ninitial_parcels = 1";
+    let crowded = client
+        .observe(ObserveRequest {
+            image: Some(Image { png }),
+            task: "singulation".into(),
+            layout: layout.into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(
+        (crowded.code(), field(&crowded).as_deref()),
+        (Code::InvalidArgument, Some("image")),
+        "{crowded:?}"
     );
 }

@@ -418,8 +418,7 @@ impl Env for SortingEnv {
                     &mut self.scratch,
                 );
                 // The step reorders parcels; take their previous y in the new order.
-                self.before_y.clear();
-                self.before_y.extend_from_slice(self.scratch.previous_y());
+                self.scratch.swap_previous_y(&mut self.before_y);
             }
             Some(r) => {
                 // Rigid parcels keep their order: their previous y, index for index.
@@ -491,29 +490,22 @@ impl Env for SortingEnv {
             r.bonus_min_parcels,
         );
 
-        // Leave at the end of the rewarding area.
-        let mut i = 0;
-        while i < self.parcels.len() {
-            if self.parcels[i].y_m >= end {
-                self.parcels.remove(i);
-                if let Some(rg) = &mut self.rigid {
-                    rg.remove(i);
-                }
-                self.counters.removed += 1;
-            } else {
-                i += 1;
+        // Leave at the end of the rewarding area (a prefix: leading first).
+        let gone = self.parcels.partition_point(|p| p.y_m >= end);
+        self.parcels.drain(..gone);
+        if let Some(rg) = &mut self.rigid {
+            for _ in 0..gone {
+                rg.remove(0);
             }
         }
+        self.counters.removed += gone as u32;
 
         // Jam: parcels on the module and none of them moving.
-        let mut any_on_module = false;
-        let mut moving = false;
-        for p in &self.parcels {
-            if p.y_m >= 0.0 && p.y_m < exit {
-                any_on_module = true;
-                moving |= p.vx_mps * p.vx_mps + p.vy_mps * p.vy_mps > 1e-6;
-            }
-        }
+        let on_module = &self.parcels[self.module_range()];
+        let any_on_module = !on_module.is_empty();
+        let moving = on_module
+            .iter()
+            .any(|p| p.vx_mps * p.vx_mps + p.vy_mps * p.vy_mps > 1e-6);
         self.still_steps = if any_on_module && !moving {
             self.still_steps + 1
         } else {

@@ -123,6 +123,12 @@ impl KinematicScratch {
     pub fn previous_y(&self) -> &[f32] {
         &self.prev_y
     }
+
+    /// Swaps [`previous_y`](Self::previous_y) with `other` (the next step refills it): the
+    /// previous positions without a copy.
+    pub fn swap_previous_y(&mut self, other: &mut Vec<f32>) {
+        std::mem::swap(&mut self.prev_y, other);
+    }
 }
 
 /// Below a micrometre rectangles are touching, not overlapping (float slack); the same rule
@@ -199,18 +205,17 @@ pub fn kinematic_step(
     scratch: &mut KinematicScratch,
 ) {
     let n = parcels.len();
-    scratch.prev_y.clear();
-    scratch.xs.clear();
-    scratch.ys.clear();
-    scratch.hxs.clear();
-    scratch.hys.clear();
-    for p in parcels.iter() {
-        scratch.prev_y.push(p.y_m);
-        scratch.xs.push(p.x_m);
-        scratch.ys.push(p.y_m);
-        scratch.hxs.push(0.5 * p.size_x_m);
-        scratch.hys.push(0.5 * p.size_y_m);
-    }
+    let s = &mut *scratch;
+    s.prev_y.clear();
+    s.prev_y.extend(parcels.iter().map(|p| p.y_m));
+    s.ys.clear();
+    s.ys.extend_from_slice(&s.prev_y);
+    s.xs.clear();
+    s.xs.extend(parcels.iter().map(|p| p.x_m));
+    s.hxs.clear();
+    s.hxs.extend(parcels.iter().map(|p| 0.5 * p.size_x_m));
+    s.hys.clear();
+    s.hys.extend(parcels.iter().map(|p| 0.5 * p.size_y_m));
     if scratch.cell_stamp.len() != layout.cells() {
         scratch.cell_stamp = vec![0; layout.cells()];
         scratch.cell_v = vec![(0.0, 0.0); layout.cells()];
@@ -221,24 +226,25 @@ pub fn kinematic_step(
         scratch.stamp = 1;
     }
 
+    // Past the module (a prefix: leading first) every parcel advances at the same fixed
+    // speed: it moves in lockstep with those ahead and away from all behind, so it cannot
+    // collide.
+    let past = parcels.partition_point(|p| p.y_m >= layout.exit_y_m);
+    let (dy, vy) = (dt * layout.outfeed_speed_mps, layout.outfeed_speed_mps);
+    for (p, y) in parcels[..past].iter_mut().zip(&mut scratch.ys[..past]) {
+        p.y_m += dy;
+        p.vx_mps = 0.0;
+        p.vy_mps = vy;
+        *y = p.y_m;
+    }
+
     let max_hy = scratch.hys.iter().copied().fold(0.0, f32::max);
     let max_disp = dt * layout.max_speed_mps;
     let reach = 2.0 * max_hy + 2.0 * max_disp;
     let (mut lo, mut hi) = (0usize, 0usize);
     #[allow(clippy::needless_range_loop)] // k indexes the parcels and the scratch arrays alike
-    for k in 0..n {
+    for k in past..n {
         let p = parcels[k];
-        if p.y_m >= layout.exit_y_m {
-            // Past the module every parcel advances at the same fixed speed: it moves in
-            // lockstep with those ahead and away from all behind, so it cannot collide.
-            let y = p.y_m + dt * layout.outfeed_speed_mps;
-            let p = &mut parcels[k];
-            p.y_m = y;
-            p.vx_mps = 0.0;
-            p.vy_mps = layout.outfeed_speed_mps;
-            scratch.ys[k] = y;
-            continue;
-        }
         let (hx, hy) = (0.5 * p.size_x_m, 0.5 * p.size_y_m);
         let (vx, vy) = match layout.cell_at(p.x_m, p.y_m) {
             Some(cell) => {
