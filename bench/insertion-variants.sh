@@ -3,7 +3,8 @@
 # Box2D (LShape2D where the name says), each a copy of a committed config with the values
 # named changed, trained for STEPS (default 50,000; a variant may name its own) and evaluated
 # every 10k steps (10 episodes from 𝒯, deterministic); and π_BASE under compliant impedance
-# gains. Prints one line per run. ONLY=regex runs the variants whose names match.
+# gains. Prints one line per run. ONLY=regex runs the variants whose names match; SEED=S
+# overrides the configs' seed.
 # Usage: bench/insertion-variants.sh [ppo|gains] (default: both).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -43,7 +44,7 @@ variants=(
   "mlp-perdim-lr3e-5|mlp|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5/||100000"
   "mlp-statestd-lr1e-4|mlp|s/^log_std_init = .*/log_std_init = -2.3\n$SD/;s/^learning_rate = .*/learning_rate = 1e-4/||200000"
   "msvf-perdim-lr3e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5/||300000"
-  "msvf-scale10-perdim-lr3e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/||60000"
+  "msvf-scale10-perdim-lr3e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/||150000"
   "lshape2d-residual-tuned-lr3e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
   "lshape2d-residual-x4.6-statestd-lr1e-4|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0\n$SD/;s/^learning_rate = .*/learning_rate = 1e-4/|lshape2d|150000"
   "lshape2d-residual-x4.6-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
@@ -60,7 +61,7 @@ if [[ $what == all || $what == ppo ]]; then
     sed -e "$shared" "$base" | sed -e "$edit" \
       -e "s|^scenario = \"insertion-$env.toml\"|scenario = \"$PWD/configs/insertion-$env.toml\"|" > "$cfg"
     rm -rf "$OUT/$name"
-    $A train --config "$cfg" --steps "${steps:-${STEPS:-50000}}" --out "$OUT/$name" --json > "$OUT/$name.log"
+    $A train --config "$cfg" ${SEED:+--seed $SEED} --steps "${steps:-${STEPS:-50000}}" --out "$OUT/$name" --json > "$OUT/$name.log"
     python3 - "$name" "$OUT/$name.log" <<'PY'
 import json, sys
 name, log = sys.argv[1], sys.argv[2]

@@ -55,13 +55,61 @@ fn api() -> OpenApiRouter<AppState> {
     OpenApiRouter::with_openapi(ApiDoc::openapi()).nest("/api/v1", v1)
 }
 
+/// The routes and their OpenAPI document, its error responses completed.
+fn parts() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
+    let (api, mut doc) = api().split_for_parts();
+    complete_responses(&mut doc);
+    (api, doc)
+}
+
+/// Adds the error responses that any route of a kind can give, where its annotation leaves
+/// them out: 401 on the routes that need the bearer token (every one but GET), 413 on those
+/// that take a body, 503 on all (a service behind the gateway is unreachable).
+fn complete_responses(doc: &mut utoipa::openapi::OpenApi) {
+    use utoipa::openapi::{ContentBuilder, Ref, RefOr, Response, ResponseBuilder};
+    let error = |description: &str| -> RefOr<Response> {
+        let body = ContentBuilder::new()
+            .schema(Some(Ref::from_schema_name("ErrorBody")))
+            .build();
+        ResponseBuilder::new()
+            .description(description)
+            .content("application/json", body)
+            .build()
+            .into()
+    };
+    for item in doc.paths.paths.values_mut() {
+        let operations = [
+            &mut item.get,
+            &mut item.put,
+            &mut item.post,
+            &mut item.delete,
+        ];
+        for op in operations.into_iter().flatten() {
+            let responses = &mut op.responses.responses;
+            if op.security.is_some() {
+                responses
+                    .entry("401".into())
+                    .or_insert_with(|| error("The bearer token is missing or wrong."));
+            }
+            if op.request_body.is_some() {
+                responses
+                    .entry("413".into())
+                    .or_insert_with(|| error("The body is larger than the limit."));
+            }
+            responses
+                .entry("503".into())
+                .or_insert_with(|| error("A service behind the gateway is unavailable."));
+        }
+    }
+}
+
 /// The OpenAPI document of every route.
 pub fn openapi() -> utoipa::openapi::OpenApi {
-    api().split_for_parts().1
+    parts().1
 }
 
 pub fn router(state: AppState) -> axum::Router {
-    let (api, doc) = api().split_for_parts();
+    let (api, doc) = parts();
     // Serialised once: the document is the same for every request.
     let doc = Bytes::from(
         doc.to_json()
@@ -131,4 +179,35 @@ pub(crate) fn page_error(status: actuate_proto::tonic::Status) -> AppError {
 /// The next page's token, absent on the last page (the wire's empty string).
 pub(crate) fn next_page(token: String) -> Option<String> {
     (!token.is_empty()).then_some(token)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Every mutating route says it needs the token (the middleware asks it of all but GET),
+    /// and the document lists the errors each kind of route can give.
+    #[test]
+    fn every_operation_documents_its_token_and_error_responses() {
+        let doc = super::openapi();
+        let mut mutating = 0;
+        for (path, item) in &doc.paths.paths {
+            let reading = item.get.iter().map(|op| (op, false));
+            let writing = [&item.put, &item.post, &item.delete]
+                .into_iter()
+                .flatten()
+                .map(|op| (op, true));
+            for (op, writes) in reading.chain(writing) {
+                let responses = &op.responses.responses;
+                assert_eq!(op.security.is_some(), writes, "{path}: bearer security");
+                assert!(responses.contains_key("503"), "{path}: 503");
+                if writes {
+                    mutating += 1;
+                    assert!(responses.contains_key("401"), "{path}: 401");
+                }
+                if op.request_body.is_some() {
+                    assert!(responses.contains_key("413"), "{path}: 413");
+                }
+            }
+        }
+        assert!(mutating >= 10, "{mutating} mutating operations");
+    }
 }
