@@ -55,6 +55,11 @@ async fn get(http: &reqwest::Client, url: impl reqwest::IntoUrl) -> (u16, Value)
     json_of(http.get(url).send().await.unwrap()).await
 }
 
+/// Asserts a refusal: its status and the field its error names.
+fn refused((status, e): (u16, Value), want: u16, field: &str) {
+    assert_eq!((status, e["field"].as_str()), (want, Some(field)), "{e}");
+}
+
 /// POST `body` to `url` with the token.
 async fn post(http: &reqwest::Client, url: impl reqwest::IntoUrl, body: Value) -> (u16, Value) {
     json_of(
@@ -144,18 +149,17 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
         .await
         .unwrap();
     assert_eq!(ended.status(), 204);
-    let (status, e) = json_of(
-        http.get(&events)
-            .header("Last-Event-ID", "x")
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("Last-Event-ID")),
-        "{e}"
+    refused(
+        json_of(
+            http.get(&events)
+                .header("Last-Event-ID", "x")
+                .send()
+                .await
+                .unwrap(),
+        )
+        .await,
+        400,
+        "Last-Event-ID",
     );
 
     // Its records. The run as submitted comes back with it (the list leaves it out).
@@ -423,20 +427,18 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     let runs = format!("{}/api/v1/runs", p.url);
     let submit = |body: Value| post(&http, &runs, body);
 
-    let (status, e) = submit(json!({"config_toml": JOB, "total_steps": -5})).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("total_steps")),
-        "{e}"
+    refused(
+        submit(json!({"config_toml": JOB, "total_steps": -5})).await,
+        400,
+        "total_steps",
     );
-    let (status, e) = submit(
-        json!({"config_toml": JOB.replace("\"sorting\"\nscenario", "\"juggling\"\nscenario")}),
-    )
-    .await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("config_toml.env.task")),
-        "{e}"
+    refused(
+        submit(
+            json!({"config_toml": JOB.replace("\"sorting\"\nscenario", "\"juggling\"\nscenario")}),
+        )
+        .await,
+        400,
+        "config_toml.env.task",
     );
     let (status, e) = submit(json!({"config_toml": JOB, "colour": "red"})).await;
     assert_eq!(status, 400, "{e}");
@@ -466,75 +468,58 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
         "no row behind"
     );
 
-    let (status, e) = get(&http, format!("{runs}/987")).await;
-    assert_eq!((status, e["field"].as_str()), (404, Some("run_id")), "{e}");
-    let (status, e) = get(&http, format!("{runs}/abc")).await;
-    assert_eq!((status, e["field"].as_str()), (400, Some("run_id")), "{e}");
-    let (status, e) = get(&http, format!("{runs}?page_size=0")).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("page_size")),
-        "{e}"
-    );
-    let (status, e) = get(&http, format!("{runs}?page_size=ten")).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("page_size")),
-        "{e}"
-    );
-    let (status, e) = get(&http, format!("{runs}?status=sleeping")).await;
-    assert_eq!((status, e["field"].as_str()), (400, Some("status")), "{e}");
-    let (status, e) = get(&http, format!("{runs}?page_token=zz")).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("page_token")),
-        "{e}"
-    );
-    let (status, e) = get(&http, format!("{runs}/1/checkpoints?page_size=0")).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("page_size")),
-        "{e}"
-    );
-    let (status, e) = submit(json!({"name": "no config"})).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("config_toml")),
-        "{e}"
+    for (path, status, field) in [
+        ("/987", 404, "run_id"),
+        ("/abc", 400, "run_id"),
+        ("?page_size=0", 400, "page_size"),
+        ("?page_size=ten", 400, "page_size"),
+        ("?status=sleeping", 400, "status"),
+        ("?page_token=zz", 400, "page_token"),
+        ("/1/checkpoints?page_size=0", 400, "page_size"),
+    ] {
+        refused(get(&http, format!("{runs}{path}")).await, status, field);
+    }
+    refused(
+        submit(json!({"name": "no config"})).await,
+        400,
+        "config_toml",
     );
 
     let envs = format!("{}/api/v1/envs", p.url);
-    let (status, e) = post(&http, &envs, json!({"task": "juggling"})).await;
-    assert_eq!((status, e["field"].as_str()), (400, Some("task")), "{e}");
+    refused(
+        post(&http, &envs, json!({"task": "juggling"})).await,
+        400,
+        "task",
+    );
     let (_, env) = post(&http, &envs, json!({"task": "pendulum"})).await;
     let step = format!("{envs}/{}/step", env["env_id"].as_str().unwrap());
-    let (status, e) = post(&http, &step, json!({"actions": [[1.0, 2.0]]})).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("actions[0]")),
-        "{e}"
+    refused(
+        post(&http, &step, json!({"actions": [[1.0, 2.0]]})).await,
+        400,
+        "actions[0]",
     );
-    let (status, e) = post(&http, &step, json!({"actions": [["NaN"]]})).await;
-    assert_eq!(
-        (status, e["field"].as_str()),
-        (400, Some("actions[0][0]")),
-        "{e}"
+    refused(
+        post(&http, &step, json!({"actions": [["NaN"]]})).await,
+        400,
+        "actions[0][0]",
     );
-    let (status, e) = post(
-        &http,
-        format!("{envs}/env-999/step"),
-        json!({"actions": [[1.0]]}),
-    )
-    .await;
-    assert_eq!((status, e["field"].as_str()), (404, Some("env_id")), "{e}");
+    refused(
+        post(
+            &http,
+            format!("{envs}/env-999/step"),
+            json!({"actions": [[1.0]]}),
+        )
+        .await,
+        404,
+        "env_id",
+    );
     let detect = format!("{}/api/v1/vision/detect", p.url);
     for bad in ["not base64!", "bm90IGEgcG5n"] {
         // The second is base64 of "not a png": the vision service's `image.png` error.
-        let (status, e) = post(&http, &detect, json!({"png_base64": bad})).await;
-        assert_eq!(
-            (status, e["field"].as_str()),
-            (400, Some("png_base64")),
-            "{e}"
+        refused(
+            post(&http, &detect, json!({"png_base64": bad})).await,
+            400,
+            "png_base64",
         );
     }
     // Which checkpoint to load: none, or more than one, names a field.
@@ -548,8 +533,7 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
         (json!({"path": "/x", "latest_of_run": 2}), "latest_of_run"),
         (json!({"checkpoint_id": 1, "path": "/x"}), "path"),
     ] {
-        let (status, e) = post(&http, &policies, body).await;
-        assert_eq!((status, e["field"].as_str()), (400, Some(field)), "{e}");
+        refused(post(&http, &policies, body).await, 400, field);
     }
     let (status, e) = get(&http, format!("{}/api/v1/nowhere", p.url)).await;
     assert_eq!(

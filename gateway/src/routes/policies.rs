@@ -106,12 +106,6 @@ async fn load_policy(
     State(state): State<AppState>,
     ApiJson(r): ApiJson<LoadPolicy>,
 ) -> ApiResult<impl IntoResponse> {
-    // None given names the first field; more than one names the second given.
-    let given = [
-        r.checkpoint_id.is_some(),
-        r.path.is_some(),
-        r.latest_of_run.is_some(),
-    ];
     let source = match (r.checkpoint_id, r.path, r.latest_of_run) {
         (Some(id), None, None) => Source::CheckpointId(id),
         (None, Some(path), None) => Source::Path(path),
@@ -122,9 +116,13 @@ async fn load_policy(
                 "give one of checkpoint_id, path and latest_of_run",
             ));
         }
-        _ => {
-            let second = given.iter().enumerate().filter(|(_, g)| **g).nth(1);
-            let field = ["checkpoint_id", "path", "latest_of_run"][second.map_or(0, |(i, _)| i)];
+        // More than one: the last of them is the one too many.
+        (_, _, latest) => {
+            let field = if latest.is_some() {
+                "latest_of_run"
+            } else {
+                "path"
+            };
             return Err(AppError::bad_request(
                 field,
                 "give only one of checkpoint_id, path and latest_of_run",
