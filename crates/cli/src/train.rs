@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use actuate_rl::train::load_scenario as scenario_of_config;
 use actuate_rl::{Policy, Progress, TrainConfig, Trainer};
+use actuate_tasks::Scenario;
 use anyhow::Context;
 use clap::Args;
 use serde_json::json;
@@ -176,6 +177,63 @@ pub struct EvalArgs {
     /// Insertion start region, T or G (overrides the scenario's).
     #[arg(long)]
     region: Option<String>,
+    /// Check seed 002's stability claims on an MSVF policy instead (the goal a fixed point,
+    /// ‖z‖ falling along the field and along the episodes' free-space steps) over the
+    /// episodes' starts; fails when a claim does not hold.
+    #[arg(long)]
+    stability: bool,
+}
+
+/// Largest |action| at the goal that still counts as a fixed point (the action's units: m
+/// and rad; 2 mm is below the 1 mm-clearance fit's tolerance on either side).
+const GOAL_TOLERANCE: f64 = 2e-3;
+
+fn stability(args: &EvalArgs, policy: &mut Policy, scenario: &Scenario) -> anyhow::Result<()> {
+    let Scenario::Insertion(cfg) = scenario else {
+        anyhow::bail!(
+            "--stability: needs an insertion policy, not {}",
+            scenario.task()
+        );
+    };
+    let r =
+        actuate_rl::stability::check_msvf(policy.learner.as_mut(), cfg, args.episodes, args.seed)?;
+    let holds = r.holds(GOAL_TOLERANCE);
+    if args.json {
+        let mut v = serde_json::to_value(&r)?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("holds".into(), json!(holds));
+            o.insert("checkpoint".into(), json!(args.checkpoint));
+            o.insert("algorithm".into(), json!(policy.manifest.algorithm));
+            o.insert("step".into(), json!(policy.manifest.step));
+            o.insert("episodes".into(), json!(args.episodes));
+            o.insert("seed".into(), json!(args.seed));
+        }
+        println!("{v}");
+    } else {
+        let (f, e) = (&r.field, &r.env);
+        println!(
+            "stability of {} at step {} over {} starts",
+            policy.manifest.algorithm, policy.manifest.step, args.episodes
+        );
+        println!("goal action   max |a| {:.2e}", r.goal_action_max_abs);
+        println!(
+            "field         {} steps, ‖z‖ rose at {}, {}/{} at the goal (largest final ‖z‖ {:.2e})",
+            f.steps, f.increases, f.reached, f.trajectories, f.max_final_norm
+        );
+        println!(
+            "env           {} free steps, ‖z‖ rose at {}; {} contact steps, rose at {} (largest {:.2e}); {}/{} episodes succeeded",
+            e.free_steps,
+            e.free_increases,
+            e.contact_steps,
+            e.contact_increases,
+            e.max_contact_increase,
+            e.successes,
+            e.episodes
+        );
+        println!("holds         {holds}");
+    }
+    anyhow::ensure!(holds, "the stability claims do not hold for this policy");
+    Ok(())
 }
 
 pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
@@ -188,6 +246,9 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         None => policy.scenario()?,
     };
     scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
+    if args.stability {
+        return stability(&args, &mut policy, &scenario);
+    }
     let mut report = policy.evaluate(&scenario, args.episodes, args.seed)?;
     if !args.per_episode {
         report.per_episode.clear();

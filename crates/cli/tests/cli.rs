@@ -440,6 +440,66 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
             );
         }
     }
+    // Seed 002's stability claims hold on the trained field, PPO's and SAC's (loaded from
+    // their checkpoints); a policy without the MSVF is refused by name.
+    let stability = |ckpt: &str| {
+        actuate(&[
+            "eval",
+            "--checkpoint",
+            ckpt,
+            "--stability",
+            "--episodes",
+            "2",
+            "--json",
+        ])
+    };
+    let (code, stdout, stderr) = stability(&ckpt);
+    assert_eq!(code, 0, "{stderr}");
+    let v = json(&stdout);
+    assert_eq!(v["holds"], true, "{v}");
+    assert_eq!(v["field"]["increases"], 0, "{v}");
+    assert!(v["env"]["free_steps"].as_u64().unwrap() > 0, "{v}");
+    let train = |body: &str, name: &str| {
+        std::fs::write(&cfg, body).unwrap();
+        let run = dir.join(name);
+        let (code, stdout, stderr) = actuate(&[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        json(stdout.lines().last().unwrap())["checkpoint"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let sac = train(
+        "algorithm = \"sac\"\ntotal_steps = 60\n[env]\ntask = \"insertion\"\n\
+         [sac]\nlearning_starts = 20\nbatch_size = 16\nhidden = [16]\n\
+         [sac.structure]\nkind = \"msvf\"\node_hidden = [16]\nscale_hidden = [8]\n\
+         euler_steps = 4\npretrain_steps = 10\n[eval]\nepisodes = 1\n",
+        "sac",
+    );
+    let (code, stdout, stderr) = stability(&sac);
+    assert_eq!(code, 0, "{stderr}");
+    let v = json(&stdout);
+    assert_eq!(
+        (v["holds"].clone(), v["algorithm"].clone()),
+        (true.into(), "sac".into()),
+        "{v}"
+    );
+    let mlp = train(
+        "algorithm = \"ppo\"\ntotal_steps = 64\n[env]\ntask = \"insertion\"\n\
+         [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\npi_hidden = [16]\n[eval]\nepisodes = 1\n",
+        "mlp",
+    );
+    let (code, _, stderr) = stability(&mlp);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("structure.kind"), "{stderr}");
+
     // A structured policy on a task without a pose is refused by name.
     std::fs::write(
         &cfg,

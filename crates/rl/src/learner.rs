@@ -36,6 +36,10 @@ pub trait Learner: Send {
     fn observer_mut(&mut self) -> &mut Observer;
     /// Everything needed to continue (or, model only, to act).
     fn save(&self) -> Result<Parts>;
+    /// The MSVF of the policy's structure, if it has one ([`crate::stability`]).
+    fn msvf(&self) -> Option<&crate::msvf::Msvf> {
+        None
+    }
     /// Restores the model (always) and, when `train` is given, the training state.
     fn load(
         &mut self,

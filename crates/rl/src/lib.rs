@@ -13,7 +13,8 @@
 //! - [`state`]: set observations → fixed-size rows; [`rollout`]: observation rows and
 //!   episode bookkeeping; [`normalize`]: running statistics;
 //! - [`config`]: training files; [`train`]: runs, resuming, loaded policies;
-//!   [`checkpoint`]: safetensors + manifest; [`eval`]: the evaluation runner.
+//!   [`checkpoint`]: safetensors + manifest; [`eval`]: the evaluation runner;
+//!   [`stability`]: seed 002's stability claims checked on an MSVF policy.
 #![warn(missing_docs)]
 
 pub mod actor_critic;
@@ -33,6 +34,7 @@ pub mod optim;
 pub mod ppo;
 pub mod rollout;
 pub mod sac;
+pub mod stability;
 pub mod state;
 pub mod structure;
 pub mod train;

@@ -405,6 +405,30 @@ impl Msvf {
     }
 }
 
+/// Seed 002 §4.4.1: "this loss is used to pre-train the diffeomorphism before starting to
+/// learn in the environment": Adam on H_θ (the variables of `varmap` under `ode_prefix`,
+/// PPO's `pi.msvf.ode.`, SAC's `actor.msvf.ode.`) alone, minimising L_FCL.
+pub fn pretrain_fix_center(
+    msvf: &Msvf,
+    varmap: &candle_nn::VarMap,
+    ode_prefix: &str,
+) -> crate::error::Result<()> {
+    let c = msvf.config();
+    if c.pretrain_steps == 0 {
+        return Ok(());
+    }
+    let vars: Vec<_> = crate::init::named_vars(varmap)
+        .into_iter()
+        .filter(|(n, _)| n.starts_with(ode_prefix))
+        .collect();
+    let mut opt = crate::optim::Adam::new(vars, c.pretrain_lr, 1e-8)?;
+    for _ in 0..c.pretrain_steps {
+        let grads = msvf.fix_center_loss()?.backward()?;
+        opt.step(&grads)?;
+    }
+    Ok(())
+}
+
 /// The tangent vector x̂ of an insertion observation (position 3 + rotation matrix 9, goal at
 /// the origin) in the chart ℝⁿ × so(n): planar (x, y, θ), spatial (p, log R).
 pub fn tangent_of_observation(obs: &[f32], planar: bool) -> Vec<f64> {

@@ -29,7 +29,7 @@ use crate::error::{Result, RlError};
 use crate::gae::{Transitions, compute_gae};
 use crate::init::{Init, named_vars, reinit};
 use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars, rng_from, var_tensors};
-use crate::msvf::Msvf;
+use crate::msvf::pretrain_fix_center;
 use crate::nets::Activation;
 use crate::normalize::RunningMeanStd;
 use crate::optim::{Adam, clip_grad_norm};
@@ -356,7 +356,7 @@ impl Ppo {
             })
         })?;
         if let Some(msvf) = model.actor().msvf() {
-            pretrain_fix_center(msvf, &varmap)?;
+            pretrain_fix_center(msvf, &varmap, "pi.msvf.ode.")?;
         }
         let opt = Adam::new(named_vars(&varmap), cfg.learning_rate, cfg.adam_eps)?;
         let observer = Observer::new(encoder, cfg.normalize_obs.then_some(cfg.clip_obs));
@@ -641,25 +641,6 @@ impl Ppo {
     }
 }
 
-/// Seed 002 §4.4.1: "this loss is used to pre-train the diffeomorphism before starting to
-/// learn in the environment": Adam on H_θ (`pi.msvf.ode.*`) alone, minimising L_FCL.
-fn pretrain_fix_center(msvf: &Msvf, varmap: &VarMap) -> Result<()> {
-    let c = msvf.config();
-    if c.pretrain_steps == 0 {
-        return Ok(());
-    }
-    let vars: Vec<_> = named_vars(varmap)
-        .into_iter()
-        .filter(|(n, _)| n.starts_with("pi.msvf.ode."))
-        .collect();
-    let mut opt = Adam::new(vars, c.pretrain_lr, 1e-8)?;
-    for _ in 0..c.pretrain_steps {
-        let grads = msvf.fix_center_loss()?.backward()?;
-        opt.step(&grads)?;
-    }
-    Ok(())
-}
-
 /// 1 − Var(R − V)/Var(R) (NaN-free: 0 when Var(R) = 0).
 fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
     let var = |x: &mut dyn Iterator<Item = f64>| {
@@ -678,6 +659,10 @@ fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
 impl Learner for Ppo {
     fn algorithm(&self) -> &'static str {
         "ppo"
+    }
+
+    fn msvf(&self) -> Option<&crate::msvf::Msvf> {
+        self.model.actor().msvf()
     }
 
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {

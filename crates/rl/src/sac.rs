@@ -25,11 +25,12 @@ use crate::distributions::squashed_gaussian_log_prob;
 use crate::error::{Result, RlError};
 use crate::init::{Init, named_vars, reinit};
 use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars, rng_from, var_tensors};
+use crate::msvf::{Msvf, pretrain_fix_center};
 use crate::nets::{Activation, Mlp, MlpConfig};
 use crate::optim::Adam;
 use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::{Features, StateEncoder};
-use crate::structure::{InsertionLayout, StructureConfig};
+use crate::structure::{Actor as StructuredActor, InsertionLayout, StructureConfig};
 
 /// log σ bounds of the actor (SB3's `LOG_STD_MIN`, `LOG_STD_MAX`).
 const LOG_STD_MIN: f64 = -20.0;
@@ -68,11 +69,11 @@ pub struct SacConfig {
     pub hidden: Vec<usize>,
     /// Hidden nonlinearity (ReLU).
     pub activation: Activation,
-    /// The policy's structure (seed 002): `mlp` (the default) or `residual`, where the env
+    /// The policy's structure (seed 002): `mlp` (the default); `residual`, where the env
     /// gets clip(π_BASE(s) + λ·a) with a the squashed sample scaled to the box (the replay
-    /// buffer and critics keep a: π_BASE is part of the residual agent's environment).
-    /// `msvf` is PPO's only (seed 002 §5 evaluates with PPO; a tanh-squashed MSVF mean is
-    /// not defined here).
+    /// buffer and critics keep a: π_BASE is part of the residual agent's environment); or
+    /// `msvf`, where the Gaussian's mean is the field's step in the box's units (see
+    /// [`Actor`]) and the MLP gives log σ only.
     pub structure: StructureConfig,
 }
 
@@ -141,12 +142,6 @@ impl SacConfig {
             ));
         }
         self.structure.validate("sac.structure")?;
-        if let StructureConfig::Msvf(_) = self.structure {
-            return Err(RlError::config(
-                "sac.structure.kind",
-                "msvf is available with PPO only (algorithm = \"ppo\"); SAC takes mlp or residual",
-            ));
-        }
         if let Some(h) = self.target_entropy
             && !h.is_finite()
         {
@@ -156,26 +151,69 @@ impl SacConfig {
     }
 }
 
-/// The squashed-Gaussian actor: features → MLP → [μ, log σ].
+/// The squashed-Gaussian actor: features → MLP → [μ, log σ]; with the MSVF structure,
+/// features → MLP → log σ and μ from the field.
+///
+/// The MSVF's step Δx (seed 002 §3.3.3, in the env's action units) enters the pre-tanh space
+/// as u = (Δx − c)/h for the action box's centre c and half-width h, so the deterministic
+/// action c + h·tanh(u) is the field's step where it is small (near the goal, tanh(u) ≈ u, the
+/// goal stays a fixed point) and saturates smoothly at the box, where PPO's env clips it; the
+/// gradient reaches θ and ψ everywhere. Ours: seed 002 evaluates with PPO and gives no SAC
+/// form of the field.
 pub struct Actor {
     features: Features,
     net: Mlp,
     act_dim: usize,
+    field: Option<FieldMean>,
+}
+
+/// The MSVF mean of a SAC actor and the box it is mapped from.
+struct FieldMean {
+    msvf: StructuredActor,
+    /// c, `[1, act_dim]`.
+    centre: Tensor,
+    /// 1/h, `[1, act_dim]`.
+    inv_half: Tensor,
 }
 
 impl Actor {
-    fn new(
-        cfg: &SacConfig,
-        enc: &StateEncoder,
-        act_dim: usize,
-        vb: VarBuilder,
-    ) -> candle_core::Result<Self> {
+    fn new(cfg: &SacConfig, enc: &StateEncoder, spec: &EnvSpec, vb: VarBuilder) -> Result<Self> {
+        let act_dim = spec.action.dim();
         let features = enc.features(vb.pp("features"))?;
+        let field = match &cfg.structure {
+            StructureConfig::Msvf(_) => {
+                let (lo, hi) = (&spec.action.low, &spec.action.high);
+                let centre: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| 0.5 * (l + h)).collect();
+                let inv_half: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| 2.0 / (h - l)).collect();
+                let unused = MlpConfig {
+                    input: 0,
+                    hidden: vec![],
+                    output: 0,
+                    activation: cfg.activation,
+                };
+                Some(FieldMean {
+                    msvf: StructuredActor::new(
+                        &cfg.structure,
+                        &unused,
+                        spec,
+                        "sac.structure",
+                        vb.clone(),
+                    )?,
+                    centre: Tensor::from_vec(centre, (1, act_dim), &Device::Cpu)?,
+                    inv_half: Tensor::from_vec(inv_half, (1, act_dim), &Device::Cpu)?,
+                })
+            }
+            _ => None,
+        };
         let net = Mlp::new(
             &MlpConfig {
                 input: features.dim(),
                 hidden: cfg.hidden.clone(),
-                output: 2 * act_dim,
+                output: if field.is_some() {
+                    act_dim
+                } else {
+                    2 * act_dim
+                },
                 activation: cfg.activation,
             },
             vb.pp("net"),
@@ -184,17 +222,41 @@ impl Actor {
             features,
             net,
             act_dim,
+            field,
         })
+    }
+
+    /// The MSVF, if the actor has that structure.
+    pub fn msvf(&self) -> Option<&Msvf> {
+        self.field.as_ref().and_then(|f| f.msvf.msvf())
     }
 
     /// (μ, log σ clamped), each `[batch, act_dim]`.
     fn forward(&self, obs: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
-        let out = self.net.forward(&self.features.forward(obs)?)?;
-        let mean = out.narrow(1, 0, self.act_dim)?;
-        let log_std = out
-            .narrow(1, self.act_dim, self.act_dim)?
-            .clamp(LOG_STD_MIN, LOG_STD_MAX)?;
-        Ok((mean, log_std))
+        let f = self.features.forward(obs)?;
+        let out = self.net.forward(&f)?;
+        let (mean, log_std) = match &self.field {
+            None => (
+                out.narrow(1, 0, self.act_dim)?,
+                out.narrow(1, self.act_dim, self.act_dim)?,
+            ),
+            Some(field) => {
+                let step = field.msvf.mean(&f, obs)?;
+                let u = step
+                    .broadcast_sub(&field.centre)?
+                    .broadcast_mul(&field.inv_half)?;
+                (u, out)
+            }
+        };
+        Ok((mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)?))
+    }
+
+    /// The structure's own loss (MSVF: c·L_FCL), added to the actor's.
+    fn aux_loss(&self) -> candle_core::Result<Option<Tensor>> {
+        match &self.field {
+            Some(f) => f.msvf.aux_loss(),
+            None => Ok(None),
+        }
     }
 
     /// Reparameterised sample: (a = tanh(μ + σ·ε) `[batch, act_dim]`, log π(a|s) `[batch]`).
@@ -426,7 +488,7 @@ impl Sac {
         let act_dim = spec.action.dim();
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
-        let actor = Actor::new(&cfg, &encoder, act_dim, vb.pp("actor"))?;
+        let actor = Actor::new(&cfg, &encoder, spec, vb.pp("actor"))?;
         let critic = Critic::new(&cfg, &encoder, act_dim, vb.pp("critic"))?;
         vb.get_with_hints(
             1,
@@ -435,13 +497,24 @@ impl Sac {
         )?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let alpha0 = cfg.ent_coef_init.ln() as f32;
+        let scale_bias = actor.msvf().map_or(0.0, |m| m.initial_scale_bias() as f32);
         reinit(&varmap, "", &mut rng, |name| {
             Some(if name == "log_alpha" {
                 Init::Const(alpha0)
+            } else if name == "actor.msvf.scale.out.bias" {
+                Init::Const(scale_bias)
+            } else if name.starts_with("actor.msvf.ode.out")
+                || name.starts_with("actor.msvf.scale.out")
+            {
+                // As PPO's: F_θ ≈ identity and S_ψ ≈ its bias (the initial scale) at the start.
+                Init::Orthogonal { gain: 0.01 }
             } else {
                 Init::FanInUniform
             })
         })?;
+        if let Some(msvf) = actor.msvf() {
+            pretrain_fix_center(msvf, &varmap, "actor.msvf.ode.")?;
+        }
         // The target critic starts as a copy of the critic.
         let target_varmap = VarMap::new();
         let tvb = VarBuilder::from_varmap(&target_varmap, DType::F32, &dev);
@@ -503,6 +576,11 @@ impl Sac {
     /// The configuration.
     pub fn config(&self) -> &SacConfig {
         &self.cfg
+    }
+
+    /// The actor.
+    pub fn actor(&self) -> &Actor {
+        &self.actor
     }
 
     /// Env steps taken (all envs).
@@ -666,7 +744,10 @@ impl Sac {
 
         // Actor, through the (updated, frozen) critics.
         let (qp1, qp2) = self.critic_frozen.forward(&obs, &act_pi)?;
-        let actor_loss = (logp_pi.broadcast_mul(&alpha)? - qp1.minimum(&qp2)?)?.mean_all()?;
+        let mut actor_loss = (logp_pi.broadcast_mul(&alpha)? - qp1.minimum(&qp2)?)?.mean_all()?;
+        if let Some(aux) = self.actor.aux_loss()? {
+            actor_loss = (actor_loss + aux)?;
+        }
         self.actor_opt.step(&actor_loss.backward()?)?;
 
         self.n_updates += 1;
@@ -707,6 +788,10 @@ pub fn copy_vars(source: &VarMap, target: &VarMap, tau: f64) -> candle_core::Res
 impl Learner for Sac {
     fn algorithm(&self) -> &'static str {
         "sac"
+    }
+
+    fn msvf(&self) -> Option<&Msvf> {
+        self.actor.msvf()
     }
 
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {

@@ -1,5 +1,5 @@
-//! The residual structure is π_BASE plus a learned correction, for PPO and SAC alike; MSVF is
-//! refused where it is not defined.
+//! The residual structure is π_BASE plus a learned correction, for PPO and SAC alike; SAC's
+//! MSVF mean is the field's step squashed into the action box.
 
 use actuate_rl::ppo::{Ppo, PpoConfig};
 use actuate_rl::sac::{Sac, SacConfig};
@@ -90,22 +90,55 @@ fn residual_with_lambda_zero_is_the_linear_attractor_for_ppo_and_sac() {
 }
 
 #[test]
-fn msvf_is_refused_for_sac_by_name() {
-    let e = env(InsertionKind::Box2d);
-    let spec = e.spec().clone();
-    let cfg = SacConfig {
-        structure: StructureConfig::Msvf(Default::default()),
-        ..SacConfig::default()
-    };
-    let err = Sac::new(
-        cfg,
-        &spec,
-        StateEncoder::new(&StateConfig::Flat, &spec).unwrap(),
-        0,
-    )
-    .err()
-    .expect("refused");
-    assert!(err.to_string().contains("sac.structure.kind"), "{err}");
+fn sac_with_msvf_acts_with_the_fields_step_squashed_into_the_box() {
+    use actuate_rl::msvf::{MsvfConfig, chart_to_action, tangent_of_observation};
+    use candle_core::{DType, Device, Tensor};
+    for kind in [InsertionKind::Box2d, InsertionKind::Box3d] {
+        let mut e = env(kind);
+        let spec = e.spec().clone();
+        let cfg = SacConfig {
+            hidden: vec![16],
+            structure: StructureConfig::Msvf(MsvfConfig {
+                ode_hidden: vec![16],
+                scale_hidden: vec![16],
+                ..MsvfConfig::default()
+            }),
+            ..SacConfig::default()
+        };
+        let encoder = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+        let mut sac = Sac::new(cfg, &spec, encoder, 0).unwrap();
+        let (lo, hi) = (&spec.action.low, &spec.action.high);
+        for seed in 0..5 {
+            let obs = e.reset(seed);
+            // The field's step Δx from the MSVF's own pass, mapped from the chart.
+            let msvf = sac.actor().msvf().unwrap();
+            let x = tangent_of_observation(obs.values(), kind.is_planar());
+            let d = x.len();
+            let xt = Tensor::from_vec(x.iter().map(|&v| v as f32).collect(), (1, d), &Device::Cpu)
+                .unwrap();
+            let delta = msvf.forward(&xt).unwrap().delta;
+            let chart = chart_to_action(&x, d, DType::F32).unwrap();
+            let step: Vec<f32> = chart
+                .matmul(&delta.unsqueeze(2).unwrap())
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap();
+            // Deterministic: c + h·tanh((Δx − c)/h), the step squashed into the box.
+            let a = sac.act(obs.values(), true).unwrap();
+            for i in 0..d {
+                let (c, h) = (0.5 * (lo[i] + hi[i]), 0.5 * (hi[i] - lo[i]));
+                let want = c + h * ((step[i] - c) / h).tanh();
+                assert!(
+                    (a[i] - want).abs() < 1e-5 * h,
+                    "{kind:?} seed {seed}: {a:?} vs step {step:?}"
+                );
+            }
+            // Stochastic: noise about it.
+            assert_ne!(sac.act(obs.values(), false).unwrap(), a);
+        }
+    }
 }
 
 #[test]
