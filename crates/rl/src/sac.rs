@@ -181,24 +181,16 @@ impl Actor {
         let act_dim = spec.action.dim();
         let features = enc.features(vb.pp("features"))?;
         let field = match &cfg.structure {
-            StructureConfig::Msvf(_) => {
+            StructureConfig::Msvf(c) => {
                 let (lo, hi) = (&spec.action.low, &spec.action.high);
                 let centre: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| 0.5 * (l + h)).collect();
                 let inv_half: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| 2.0 / (h - l)).collect();
-                let unused = MlpConfig {
-                    input: 0,
-                    hidden: vec![],
-                    output: 0,
-                    activation: cfg.activation,
-                };
+                let layout = InsertionLayout::of(spec, "sac.structure")?;
                 Some(FieldMean {
-                    msvf: StructuredActor::new(
-                        &cfg.structure,
-                        &unused,
-                        spec,
-                        "sac.structure",
-                        vb.clone(),
-                    )?,
+                    msvf: StructuredActor::Msvf {
+                        msvf: Msvf::new(c, layout.dim(), vb.pp("msvf"))?,
+                        layout,
+                    },
                     centre: Tensor::from_vec(centre, (1, act_dim), &Device::Cpu)?,
                     inv_half: Tensor::from_vec(inv_half, (1, act_dim), &Device::Cpu)?,
                 })
