@@ -430,6 +430,7 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
             "--region",
             region,
             "--json",
+            "--per-episode",
         ]);
         assert_eq!(code, 0, "{stderr}");
         let v = json(&stdout);
@@ -438,6 +439,12 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
                 v["metrics"][k]["mean"].as_f64().is_some(),
                 "{k} missing: {v}"
             );
+        }
+        // Each episode names its start pose (position, rotation matrix).
+        let episodes = v["per_episode"].as_array().unwrap();
+        assert_eq!(episodes.len(), 2, "{v}");
+        for e in episodes {
+            assert_eq!(e["start"].as_array().map(Vec::len), Some(12), "{e}");
         }
     }
     // Seed 002's stability claims hold on the trained field, PPO's and SAC's (loaded from

@@ -61,6 +61,10 @@ pub struct EpisodeResult {
     /// Task metrics (singulation: pass_rate, pph; sorting: accuracy, pph; insertion:
     /// success_rate, out_of_bounds, steps_to_goal).
     pub metrics: BTreeMap<String, f64>,
+    /// Insertion: the start pose, the episode's first observation (position, then the
+    /// rotation matrix row by row, goal frame), so failures can be placed; absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start: Option<Vec<f32>>,
 }
 
 /// An evaluation.
@@ -97,6 +101,7 @@ pub fn evaluate(
     for e in 0..episodes {
         let ep_seed = episode_seed(seed, 0, e);
         let mut obs = env.reset(ep_seed);
+        let start = (task == "insertion").then(|| obs.values().to_vec());
         let mut m = EpisodeMetrics::new(spec.dt_s);
         loop {
             let row = learner
@@ -137,6 +142,7 @@ pub fn evaluate(
             return_: m.return_sum,
             steps: s.steps,
             metrics,
+            start,
         });
     }
     let returns: Vec<f64> = per_episode.iter().map(|e| e.return_).collect();

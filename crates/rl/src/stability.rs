@@ -88,7 +88,7 @@ pub struct EnvCheck {
     pub max_contact_increase: f64,
 }
 
-/// ‖z‖ of each row of poses `obs` (12 values each) under `learner`'s MSVF.
+/// ‖z‖ of the pose observation `obs` (12 values) under `learner`'s MSVF.
 fn latent_norm(learner: &dyn Learner, obs: &[f32], planar: bool) -> Result<f64> {
     let msvf = learner
         .msvf()
