@@ -184,9 +184,15 @@ pub struct EvalArgs {
     stability: bool,
 }
 
-/// Largest |action| at the goal that still counts as a fixed point (the action's units: m
-/// and rad; 2 mm is below the 1 mm-clearance fit's tolerance on either side).
-const GOAL_TOLERANCE: f64 = 2e-3;
+/// `v` (a JSON object) with the checkpoint it is about: its directory, algorithm and step.
+fn about_checkpoint(mut v: serde_json::Value, dir: &Path, policy: &Policy) -> serde_json::Value {
+    if let Some(o) = v.as_object_mut() {
+        o.insert("checkpoint".into(), json!(dir));
+        o.insert("algorithm".into(), json!(policy.manifest.algorithm));
+        o.insert("step".into(), json!(policy.manifest.step));
+    }
+    v
+}
 
 fn stability(args: &EvalArgs, policy: &mut Policy, scenario: &Scenario) -> anyhow::Result<()> {
     let Scenario::Insertion(cfg) = scenario else {
@@ -197,14 +203,11 @@ fn stability(args: &EvalArgs, policy: &mut Policy, scenario: &Scenario) -> anyho
     };
     let r =
         actuate_rl::stability::check_msvf(policy.learner.as_mut(), cfg, args.episodes, args.seed)?;
-    let holds = r.holds(GOAL_TOLERANCE);
+    let holds = r.holds();
     if args.json {
-        let mut v = serde_json::to_value(&r)?;
+        let mut v = about_checkpoint(serde_json::to_value(&r)?, &args.checkpoint, policy);
         if let Some(o) = v.as_object_mut() {
             o.insert("holds".into(), json!(holds));
-            o.insert("checkpoint".into(), json!(args.checkpoint));
-            o.insert("algorithm".into(), json!(policy.manifest.algorithm));
-            o.insert("step".into(), json!(policy.manifest.step));
             o.insert("episodes".into(), json!(args.episodes));
             o.insert("seed".into(), json!(args.seed));
         }
@@ -254,14 +257,11 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         report.per_episode.clear();
     }
     if args.json {
-        let mut v = serde_json::to_value(&report)?;
-        if let Some(o) = v.as_object_mut() {
-            o.insert("checkpoint".into(), json!(args.checkpoint));
-            o.insert("algorithm".into(), json!(policy.manifest.algorithm));
-            o.insert("step".into(), json!(policy.manifest.step));
-            if !args.per_episode {
-                o.remove("per_episode");
-            }
+        let mut v = about_checkpoint(serde_json::to_value(&report)?, &args.checkpoint, &policy);
+        if !args.per_episode
+            && let Some(o) = v.as_object_mut()
+        {
+            o.remove("per_episode");
         }
         println!("{v}");
     } else {

@@ -3,7 +3,8 @@
 //! evaluation.
 //!
 //! # Layout
-//! - [`ppo`], [`sac`]: one file per algorithm, configuration to update, SB3 defaults;
+//! - [`ppo`], [`sac`]: one file per algorithm, configuration to update, SB3 defaults; SAC's
+//!   replay buffer in [`replay`];
 //! - [`gae`]: advantage estimation, a pure function;
 //! - [`distributions`]: Gaussian and tanh-squashed Gaussian log-densities;
 //! - [`structure`]: policy structures of seed 002 (`mlp`, `residual`, `msvf`), the MSVF in
@@ -32,6 +33,7 @@ pub mod normalize;
 pub mod ops;
 pub mod optim;
 pub mod ppo;
+pub mod replay;
 pub mod rollout;
 pub mod sac;
 pub mod stability;

@@ -12,7 +12,6 @@
 //!   largest rise reported, not required to fall (the field is stable, the contact is not
 //!   part of it).
 
-use actuate_tasks::insertion::pose::action_delta;
 use actuate_tasks::insertion::{InsertionConfig, InsertionEnv, Pose};
 use actuate_tasks::vec_env::episode_seed;
 use actuate_tasks::{Env, Observation};
@@ -32,6 +31,10 @@ pub const FIELD_STEPS: usize = 200;
 /// and radians).
 pub const AT_GOAL: f64 = 1e-3;
 
+/// Largest |action| at the goal that still counts as a fixed point (the action's units, m
+/// and rad; 2 mm is below the 1 mm-clearance fit's tolerance on either side).
+pub const GOAL_ACTION_TOLERANCE: f64 = 2e-3;
+
 /// What [`check_msvf`] found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StabilityReport {
@@ -44,10 +47,11 @@ pub struct StabilityReport {
 }
 
 impl StabilityReport {
-    /// Whether every claim holds: the goal a fixed point (|a| < `goal_tolerance`), ‖z‖ falling
-    /// at every field step and every free env step, every field trajectory at the goal.
-    pub fn holds(&self, goal_tolerance: f64) -> bool {
-        self.goal_action_max_abs < goal_tolerance
+    /// Whether every claim holds: the goal a fixed point (|a| < [`GOAL_ACTION_TOLERANCE`]),
+    /// ‖z‖ falling at every field step and every free env step, every field trajectory at the
+    /// goal.
+    pub fn holds(&self) -> bool {
+        self.goal_action_max_abs < GOAL_ACTION_TOLERANCE
             && self.field.increases == 0
             && self.field.reached == self.field.trajectories
             && self.env.free_increases == 0
@@ -165,10 +169,9 @@ pub fn check_msvf(
                 break;
             }
             let a = act(learner, &env, &obs)?;
-            let (dp, dr) = action_delta(&a, planar, &control);
             let mut next = Vec::new();
             Pose::from_observation(obs.values())
-                .shifted(&dp, &dr)
+                .commanded(&a, planar, &control)
                 .observation(&mut next);
             obs = Observation::Vector(next);
             let now = latent_norm(learner, obs.values(), planar)?;

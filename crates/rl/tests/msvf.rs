@@ -12,16 +12,21 @@ use actuate_rl::structure::StructureConfig;
 use actuate_tasks::Env;
 use actuate_tasks::insertion::{InsertionConfig, InsertionEnv, InsertionKind, Region};
 
+/// The MSVF with 2 × 64 networks (the paper's 2 × 256 is slower and no different here).
+fn small_msvf() -> StructureConfig {
+    StructureConfig::Msvf(actuate_rl::msvf::MsvfConfig {
+        ode_hidden: vec![64, 64],
+        scale_hidden: vec![64, 64],
+        ..Default::default()
+    })
+}
+
 fn msvf_ppo(env: &InsertionEnv) -> Ppo {
     let cfg = PpoConfig {
         pi_hidden: vec![64, 64],
         n_steps: 128,
         learning_rate: 1e-3,
-        structure: StructureConfig::Msvf(actuate_rl::msvf::MsvfConfig {
-            ode_hidden: vec![64, 64],
-            scale_hidden: vec![64, 64],
-            ..Default::default()
-        }),
+        structure: small_msvf(),
         ..PpoConfig::default()
     };
     let encoder = StateEncoder::new(&StateConfig::Flat, env.spec()).unwrap();
@@ -33,11 +38,7 @@ fn msvf_sac(env: &InsertionEnv) -> Sac {
         hidden: vec![64, 64],
         batch_size: 32,
         learning_starts: 50,
-        structure: StructureConfig::Msvf(actuate_rl::msvf::MsvfConfig {
-            ode_hidden: vec![64, 64],
-            scale_hidden: vec![64, 64],
-            ..Default::default()
-        }),
+        structure: small_msvf(),
         ..SacConfig::default()
     };
     let encoder = StateEncoder::new(&StateConfig::Flat, env.spec()).unwrap();
@@ -49,18 +50,12 @@ fn check_stability(kind: InsertionKind, learner: &mut dyn Learner, when: &str) {
     let cfg = InsertionConfig::new(kind, Region::T);
     let r = check_msvf(learner, &cfg, 5, 0).unwrap();
     let what = format!("{kind:?} {} {when}: {r:?}", learner.algorithm());
-    // At the goal the policy asks for (almost) nothing.
-    assert!(r.goal_action_max_abs < 2e-3, "{what}");
-    // The field itself, integrated without physics: ‖z‖ falls at every step and reaches the
-    // goal.
-    assert_eq!(r.field.increases, 0, "{what}");
-    assert_eq!(r.field.reached, 5, "{what}");
-    assert!(r.field.steps >= 5, "{what}");
-    // In the env, until the peg can touch the hole: the impedance controller lags its
-    // target but never drives the peg away.
-    assert!(r.env.free_steps >= 5, "{what}");
-    assert_eq!(r.env.free_increases, 0, "{what}");
-    assert!(r.holds(2e-3), "{what}");
+    // The goal a fixed point, ‖z‖ falling at every step of the field (integrated without
+    // physics) and at every env step before the peg can touch the hole, every start's field
+    // at the goal: the impedance controller lags its target but never drives the peg away.
+    assert!(r.holds(), "{what}");
+    // Not vacuously: the field and the free flight took steps.
+    assert!(r.field.steps >= 5 && r.env.free_steps >= 5, "{what}");
 }
 
 fn vec_env(kind: InsertionKind) -> actuate_tasks::VecEnv {

@@ -139,6 +139,25 @@ fn sac_with_msvf_acts_with_the_fields_step_squashed_into_the_box() {
             assert_ne!(sac.act(obs.values(), false).unwrap(), a);
         }
     }
+    // On a task without a pose it is refused by name.
+    let pendulum = actuate_tasks::Scenario::default_for("pendulum")
+        .unwrap()
+        .build(0)
+        .unwrap();
+    let spec = pendulum.spec().clone();
+    let cfg = SacConfig {
+        structure: StructureConfig::Msvf(MsvfConfig::default()),
+        ..SacConfig::default()
+    };
+    let err = Sac::new(
+        cfg,
+        &spec,
+        StateEncoder::new(&StateConfig::Flat, &spec).unwrap(),
+        0,
+    )
+    .err()
+    .expect("refused");
+    assert!(err.to_string().contains("sac.structure"), "{err}");
 }
 
 #[test]

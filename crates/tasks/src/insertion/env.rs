@@ -10,7 +10,7 @@ use super::config::{InsertionConfig, InsertionKind, Region};
 use super::geometry::{Geometry, box_overlap};
 use super::panda::DOF;
 use super::planar::PlanarWorld;
-use super::pose::{Pose, action_delta, at_goal, shaped_reward};
+use super::pose::{Pose, at_goal, shaped_reward};
 use super::spatial::SpatialWorld;
 use crate::conveyor::{Parcel, ParcelDraw, ParcelKind};
 use crate::env::{BoxSpace, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step};
@@ -417,8 +417,9 @@ impl Env for InsertionEnv {
             return Err(TaskError::NeedsReset);
         }
         self.spec.action.validate(action)?;
-        let (dp, dr) = action_delta(action, self.geometry.planar, &self.cfg.control);
-        let target = self.pose.shifted(&dp, &dr);
+        let target = self
+            .pose
+            .commanded(action, self.geometry.planar, &self.cfg.control);
         for _ in 0..self.cfg.control.substeps() {
             self.physics.substep(&target);
             if self.track_penetration {

@@ -78,6 +78,13 @@ impl Pose {
             r: Rotation3::from_scaled_axis(*dr) * self.r,
         }
     }
+
+    /// The pose a policy action commands from here, x_DES = x + Δx with Δx the clipped action
+    /// ([`action_delta`]): what the env's controller drives toward.
+    pub fn commanded(&self, action: &[f32], planar: bool, control: &ControlConfig) -> Self {
+        let (dp, dr) = action_delta(action, planar, control);
+        self.shifted(&dp, &dr)
+    }
 }
 
 /// The rotation vector of `r` (the SO(3) log map), accurate near the identity: the axis
@@ -258,8 +265,7 @@ mod tests {
             let pose = Pose { p: Vector3::new(x, y, z), r: Rotation3::from_euler_angles(a, b, c) };
             let mut act = [0.0f32; 6];
             linear_attractor(&pose, false, &control, &mut act);
-            let (dp, dr) = action_delta(&act, false, &control);
-            let next = pose.shifted(&dp, &dr);
+            let next = pose.commanded(&act, false, &control);
             prop_assert!(next.p.norm() < 1e-6);
             prop_assert!(log_so3(&next.r).norm() < 1e-6);
         }
