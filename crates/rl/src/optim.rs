@@ -43,6 +43,15 @@ impl Adam {
         self.vars.iter().map(|(_, v)| v)
     }
 
+    /// The variables whose names `keep` accepts, in update order (shared handles).
+    pub fn vars_where(&self, keep: impl Fn(&str) -> bool) -> Vec<Var> {
+        self.vars
+            .iter()
+            .filter(|(n, _)| keep(n))
+            .map(|(_, v)| v.clone())
+            .collect()
+    }
+
     /// One update: m ← β₁m + (1−β₁)g, v ← β₂v + (1−β₂)g², θ ← θ − α·m̂/(√v̂ + ε) with the bias
     /// corrections m̂ = m/(1−β₁ᵗ), v̂ = v/(1−β₂ᵗ) (PyTorch's order of operations, in f32).
     /// Variables without a gradient are left alone.
@@ -118,6 +127,17 @@ impl Adam {
     }
 }
 
+/// The joint L2 norm of the gradients of `vars` (those without one count 0).
+pub fn grad_norm<'a>(grads: &GradStore, vars: impl Iterator<Item = &'a Var>) -> Result<f64> {
+    let mut total = 0.0f64;
+    for v in vars {
+        if let Some(g) = grads.get(v) {
+            total += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
+        }
+    }
+    Ok(total.sqrt())
+}
+
 /// Scales the gradients of `vars` so their joint L2 norm is at most `max_norm` (PyTorch's
 /// `clip_grad_norm_`: factor max_norm/(norm + 1e-6) when below 1). Returns the norm before.
 pub fn clip_grad_norm<'a>(
@@ -125,13 +145,7 @@ pub fn clip_grad_norm<'a>(
     vars: impl Iterator<Item = &'a Var> + Clone,
     max_norm: f64,
 ) -> Result<f64> {
-    let mut total = 0.0f64;
-    for v in vars.clone() {
-        if let Some(g) = grads.get(v) {
-            total += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
-        }
-    }
-    let norm = total.sqrt();
+    let norm = grad_norm(grads, vars.clone())?;
     let scale = max_norm / (norm + 1e-6);
     if scale < 1.0 {
         for v in vars {

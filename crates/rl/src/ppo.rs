@@ -12,9 +12,14 @@
 //! - Adam (ε = 1e-5 as SB3), global gradient-norm clipping, optional linear learning-rate
 //!   decay, orthogonal initialisation (gains √2, policy head 0.01, value head 1);
 //! - optional observation and reward normalisation with running statistics (SB3's
-//!   `VecNormalize`), saved with the model.
+//!   `VecNormalize`), saved with the model;
+//! - optional mirror augmentation (ours, not SB3's): for a task with a mirror symmetry
+//!   ([`actuate_tasks::Mirror`]) every minibatch also holds the reflections of its samples,
+//!   (M_s·s, M_a·a) with the same advantage and return and π_old(M_a·a | M_s·s) as the old
+//!   probability — the symmetric data augmentation of Mittal et al. (2024, "Symmetry
+//!   considerations for learning task symmetric robot policies").
 
-use actuate_tasks::{EnvSpec, VecEnv};
+use actuate_tasks::{EnvSpec, Mirror, VecEnv};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 use rand::SeedableRng;
@@ -32,7 +37,7 @@ use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars, rng_from, v
 use crate::msvf::pretrain_fix_center;
 use crate::nets::Activation;
 use crate::normalize::RunningMeanStd;
-use crate::optim::{Adam, clip_grad_norm};
+use crate::optim::{Adam, clip_grad_norm, grad_norm};
 use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::StateEncoder;
 use crate::structure::StructureConfig;
@@ -129,6 +134,12 @@ pub struct PpoConfig {
     /// The policy mean's structure (seed 002 §3.2–3.3): `mlp` (the default), `residual`
     /// (π_BASE + λ·π_θ) or `msvf` ([`crate::structure`]).
     pub structure: StructureConfig,
+    /// Add each minibatch's mirror images to it (off; ours): the task must declare a mirror
+    /// symmetry (`EnvSpec::mirror`: Pendulum, Box2D, Box3D). The minibatch doubles, the
+    /// number of gradient steps stays. A policy that has learned one side of a symmetric
+    /// task learns the other from the same episodes (seed 002's Box2D: PPO + MSVF learned
+    /// the detour from the left of the hole only, BENCHMARKS.md).
+    pub mirror_augment: bool,
 }
 
 impl Default for PpoConfig {
@@ -162,6 +173,7 @@ impl Default for PpoConfig {
             adam_eps: 1e-5,
             normalize_actions: false,
             structure: StructureConfig::Mlp,
+            mirror_augment: false,
         }
     }
 }
@@ -251,7 +263,47 @@ impl PpoConfig {
                 }
             }
         }
+        if self.mirror_augment && self.normalize_obs {
+            return Err(RlError::config(
+                k("mirror_augment"),
+                "needs ppo.normalize_obs = false (the reflection acts on the env's observation)",
+            ));
+        }
         Ok(())
+    }
+
+    /// The task's mirror when `mirror_augment` is on (`None` off), checked against what the
+    /// learner sees: `obs_dim` encoded values, the action box symmetric where a sign flips.
+    fn mirror(&self, spec: &EnvSpec, obs_dim: usize) -> Result<Option<Mirror>> {
+        if !self.mirror_augment {
+            return Ok(None);
+        }
+        let bad = |m: String| RlError::config("ppo.mirror_augment", m);
+        let Some(m) = spec.mirror.clone() else {
+            return Err(bad(format!(
+                "the task `{}` ({}) declares no mirror symmetry",
+                spec.task, spec.fidelity
+            )));
+        };
+        if m.observation_sign.len() != obs_dim || m.action_sign.len() != spec.action.dim() {
+            return Err(bad(format!(
+                "the mirror has {} observation and {} action signs; the learner sees {obs_dim} \
+                 and {} (set states have no mirror)",
+                m.observation_sign.len(),
+                m.action_sign.len(),
+                spec.action.dim()
+            )));
+        }
+        let a = &spec.action;
+        if let Some(d) = (0..a.dim()).find(|&d| m.action_sign[d] < 0.0 && a.low[d] != -a.high[d]) {
+            return Err(bad(format!(
+                "action `{}` flips sign but its box [{}, {}] is not symmetric",
+                a.names.get(d).map_or("?", String::as_str),
+                a.low[d],
+                a.high[d]
+            )));
+        }
+        Ok(Some(m))
     }
 }
 
@@ -274,6 +326,12 @@ pub struct PpoStats {
     pub learning_rate: f64,
     /// σ averaged over action dimensions (and, state-dependent, over the minibatches).
     pub std: f32,
+    /// Mean gradient norm of the policy (every variable but the value network's) before
+    /// clipping. Far above `grad_norm_value` (insertion with σ of 0.3 mm: ~400 against ~1.5),
+    /// the joint clip leaves the critic a tiny step.
+    pub grad_norm_policy: f32,
+    /// Mean gradient norm of the value network (`vf.*`) before clipping.
+    pub grad_norm_value: f32,
 }
 
 /// A PPO learner with its rollout state.
@@ -291,6 +349,8 @@ pub struct Ppo {
     ret_acc: Vec<f64>,
     /// Normalised current observation rows, one per env (empty before the first rollout).
     obs: Vec<f32>,
+    /// The task's mirror with `mirror_augment` on.
+    mirror: Option<Mirror>,
 }
 
 impl Ppo {
@@ -360,7 +420,9 @@ impl Ppo {
         }
         let opt = Adam::new(named_vars(&varmap), cfg.learning_rate, cfg.adam_eps)?;
         let observer = Observer::new(encoder, cfg.normalize_obs.then_some(cfg.clip_obs));
+        let mirror = cfg.mirror(spec, observer.dim())?;
         Ok(Self {
+            mirror,
             ret_rms: cfg.normalize_reward.then(|| RunningMeanStd::new(1)),
             ret_acc: vec![0.0; num_envs],
             cfg,
@@ -528,7 +590,7 @@ impl Ppo {
                 b_next[*k] = v;
             }
         }
-        let (adv, ret) = compute_gae(
+        let (mut adv, mut ret) = compute_gae(
             &Transitions {
                 rewards: &b_rew,
                 values: &b_val,
@@ -545,19 +607,40 @@ impl Ppo {
         if self.cfg.linear_lr_decay {
             self.opt.lr = self.cfg.learning_rate * (1.0 - progress).max(0.0);
         }
-        let t_obs = Tensor::from_vec(b_obs, (len, o_dim), &dev)?;
-        let t_act = Tensor::from_vec(b_act, (len, a_dim), &dev)?;
-        let t_logp = Tensor::from_vec(b_logp, len, &dev)?;
-        let t_adv = Tensor::from_slice(&adv, len, &dev)?;
-        let t_ret = Tensor::from_slice(&ret, len, &dev)?;
-        let t_val = Tensor::from_slice(&b_val, len, &dev)?;
+        let explained = explained_variance(&b_val, &ret);
+        if let Some(m) = &self.mirror {
+            self.add_mirror_images(m, [&mut b_obs, &mut b_act, &mut b_logp, &mut b_val])?;
+            adv.extend_from_within(..);
+            ret.extend_from_within(..);
+        }
+        let rows = b_logp.len();
+        let t_obs = Tensor::from_vec(b_obs, (rows, o_dim), &dev)?;
+        let t_act = Tensor::from_vec(b_act, (rows, a_dim), &dev)?;
+        let t_logp = Tensor::from_vec(b_logp, rows, &dev)?;
+        let t_adv = Tensor::from_slice(&adv, rows, &dev)?;
+        let t_ret = Tensor::from_slice(&ret, rows, &dev)?;
+        let t_val = Tensor::from_slice(&b_val, rows, &dev)?;
         let mut idx: Vec<u32> = (0..len as u32).collect();
+        let mut mb_idx: Vec<u32> = Vec::with_capacity(2 * self.cfg.batch_size);
         let (mut pg_sum, mut v_sum, mut e_sum, mut kl_sum, mut cf_sum, mut std_sum, mut count) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
+        let (mut gp_sum, mut gv_sum) = (0.0, 0.0);
+        let is_value = |name: &str| name.starts_with("vf.");
+        let (pi_vars, vf_vars) = (
+            self.opt.vars_where(|n| !is_value(n)),
+            self.opt.vars_where(is_value),
+        );
         let clip = self.cfg.clip_range as f64;
         'epochs: for _ in 0..self.cfg.n_epochs {
             idx.shuffle(&mut self.rng);
             for mb in idx.chunks(self.cfg.batch_size) {
+                // With the mirror, row k + len is the image of row k.
+                mb_idx.clear();
+                mb_idx.extend_from_slice(mb);
+                if self.mirror.is_some() {
+                    mb_idx.extend(mb.iter().map(|k| k + len as u32));
+                }
+                let mb = &mb_idx[..];
                 let i = Tensor::from_slice(mb, mb.len(), &dev)?;
                 let (obs, act) = (t_obs.index_select(&i, 0)?, t_act.index_select(&i, 0)?);
                 let (old_logp, ret, old_v) = (
@@ -610,6 +693,10 @@ impl Ppo {
                     break 'epochs;
                 }
                 let mut grads = loss.backward()?;
+                let (gp, gv) = (
+                    grad_norm(&grads, pi_vars.iter())?,
+                    grad_norm(&grads, vf_vars.iter())?,
+                );
                 let norm = clip_grad_norm(&mut grads, self.opt.vars(), self.cfg.max_grad_norm)?;
                 if !norm.is_finite() {
                     return Err(RlError::Diverged(format!(
@@ -624,6 +711,8 @@ impl Ppo {
                 kl_sum += approx_kl as f64;
                 cf_sum += clipped_frac as f64;
                 std_sum += log_std.exp()?.mean_all()?.to_scalar::<f32>()? as f64;
+                gp_sum += gp;
+                gv_sum += gv;
                 count += 1;
             }
         }
@@ -634,10 +723,37 @@ impl Ppo {
             entropy_loss: (e_sum / c) as f32,
             approx_kl: (kl_sum / c) as f32,
             clip_fraction: (cf_sum / c) as f32,
-            explained_variance: explained_variance(&b_val, &ret),
+            explained_variance: explained,
             learning_rate: self.opt.lr,
             std: (std_sum / c) as f32,
+            grad_norm_policy: (gp_sum / c) as f32,
+            grad_norm_value: (gv_sum / c) as f32,
         })
+    }
+}
+
+impl Ppo {
+    /// Appends the rollout's mirror images to its buffers (observations, unclipped actions,
+    /// old log-probabilities, old values): row k + len reflects row k, and its old
+    /// log-probability and value are the pre-update policy's at the reflected state.
+    fn add_mirror_images(
+        &self,
+        m: &Mirror,
+        [obs, act, logp, val]: [&mut Vec<f32>; 4],
+    ) -> Result<()> {
+        let (len, dev) = (logp.len(), Device::Cpu);
+        let mut m_obs = obs.clone();
+        Mirror::apply(&m.observation_sign, &mut m_obs);
+        let mut m_act = act.clone();
+        Mirror::apply(&m.action_sign, &mut m_act);
+        let x = Tensor::from_slice(&m_obs, (len, self.observer.dim()), &dev)?;
+        let out = self.model.forward(&x)?;
+        let a = Tensor::from_slice(&m_act, (len, self.act_dim), &dev)?;
+        logp.extend(gaussian_log_prob(&a, &out.mean, &out.log_std)?.to_vec1::<f32>()?);
+        val.extend(out.value.to_vec1::<f32>()?);
+        obs.extend(m_obs);
+        act.extend(m_act);
+        Ok(())
     }
 }
 
@@ -805,6 +921,9 @@ mod tests {
                 .update(&mut envs, &mut episodes, i as f64 / 3.0)
                 .unwrap();
             assert!(stats.std.is_finite() && stats.std > 0.0);
+            // Both networks get a gradient, reported apart.
+            assert!(stats.grad_norm_policy.is_finite() && stats.grad_norm_policy > 0.0);
+            assert!(stats.grad_norm_value.is_finite() && stats.grad_norm_value > 0.0);
         }
         let after = log_std_rows(&ppo, &states);
         let moved: Vec<f32> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
@@ -820,6 +939,120 @@ mod tests {
         assert!(
             (sample - mean).abs() < 10.0 * after[0].exp(),
             "{sample} vs {mean}"
+        );
+    }
+
+    /// |μ(M_s·s) − M_a·μ(s)| averaged over a grid of Pendulum states.
+    fn asymmetry(ppo: &Ppo) -> f32 {
+        let mut rows = Vec::new();
+        for i in 0..16 {
+            let th = i as f32 * std::f32::consts::PI / 8.0;
+            for w in [-4.0f32, -1.0, 0.5, 3.0] {
+                rows.extend([th.cos(), th.sin(), w]);
+            }
+        }
+        let mut mirrored = rows.clone();
+        Mirror::apply(&[1.0, -1.0, -1.0], &mut mirrored);
+        let mean = |r: &[f32]| {
+            let x = Tensor::from_slice(r, (r.len() / 3, 3), &Device::Cpu).unwrap();
+            ppo.model()
+                .forward(&x)
+                .unwrap()
+                .mean
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap()
+        };
+        let (a, b) = (mean(&rows), mean(&mirrored));
+        a.iter().zip(&b).map(|(x, y)| (x + y).abs()).sum::<f32>() / a.len() as f32
+    }
+
+    #[test]
+    fn mirror_images_carry_the_old_policy_at_the_reflected_state() {
+        let cfg = PpoConfig {
+            mirror_augment: true,
+            ..PpoConfig::default()
+        };
+        let (ppo, _) = pendulum_ppo(cfg, 1);
+        let m = ppo.mirror.clone().expect("Pendulum declares θ ↦ −θ");
+        let mut obs = vec![0.6, 0.8, 2.0, -1.0, 0.0, -5.0];
+        let mut act = vec![0.7, -1.5];
+        let (mut logp, mut val) = (vec![0.0, 0.0], vec![0.0, 0.0]);
+        ppo.add_mirror_images(&m, [&mut obs, &mut act, &mut logp, &mut val])
+            .unwrap();
+        assert_eq!(obs[6..], [0.6, -0.8, -2.0, -1.0, -0.0, 5.0]);
+        assert_eq!(act[2..], [-0.7, 1.5]);
+        let x = Tensor::from_slice(&obs[6..], (2, 3), &Device::Cpu).unwrap();
+        let out = ppo.model().forward(&x).unwrap();
+        let a = Tensor::from_slice(&act[2..], (2, 1), &Device::Cpu).unwrap();
+        let want: Vec<f32> = gaussian_log_prob(&a, &out.mean, &out.log_std)
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        assert_eq!(logp[2..], want[..]);
+        assert_eq!(val[2..], out.value.to_vec1::<f32>().unwrap()[..]);
+    }
+
+    #[test]
+    fn mirror_augmentation_makes_the_policy_symmetric() {
+        let run = |mirror_augment: bool| {
+            let cfg = PpoConfig {
+                mirror_augment,
+                n_steps: 256,
+                n_epochs: 4,
+                learning_rate: 3e-3,
+                ..PpoConfig::default()
+            };
+            let (mut ppo, scenario) = pendulum_ppo(cfg, 2);
+            let built = (0..2).map(|_| scenario.build(0).unwrap()).collect();
+            let mut envs = actuate_tasks::VecEnv::new(built, 1).unwrap();
+            envs.reset(0);
+            let mut episodes = EpisodeTracker::new(2);
+            let before = asymmetry(&ppo);
+            for i in 0..4 {
+                ppo.update(&mut envs, &mut episodes, i as f64 / 4.0)
+                    .unwrap();
+            }
+            (before, asymmetry(&ppo))
+        };
+        let (plain, mirrored) = (run(false), run(true));
+        println!("asymmetry before → after: plain {plain:?}, mirrored {mirrored:?}");
+        assert_eq!(plain.0, mirrored.0, "the same initial policy");
+        assert!(
+            mirrored.1 < 0.5 * plain.1,
+            "plain {plain:?}, mirrored {mirrored:?}"
+        );
+    }
+
+    #[test]
+    fn mirror_augmentation_needs_a_mirrored_task() {
+        let scenario = Scenario::Insertion(actuate_tasks::insertion::InsertionConfig::new(
+            actuate_tasks::insertion::InsertionKind::Lshape2d,
+            actuate_tasks::insertion::Region::T,
+        ));
+        let spec = scenario.build(0).unwrap().spec().clone();
+        let enc = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+        let cfg = PpoConfig {
+            mirror_augment: true,
+            ..PpoConfig::default()
+        };
+        let err = Ppo::new(cfg.clone(), &spec, enc.clone(), 1, 0)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            err.contains("ppo.mirror_augment") && err.contains("lshape2d"),
+            "{err}"
+        );
+        let cfg = PpoConfig {
+            normalize_obs: true,
+            ..cfg
+        };
+        let err = cfg.validate(1).unwrap_err().to_string();
+        assert!(
+            err.contains("ppo.mirror_augment") && err.contains("normalize_obs"),
+            "{err}"
         );
     }
 

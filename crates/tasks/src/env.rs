@@ -115,6 +115,35 @@ pub struct EnvSpec {
     pub dt_s: f32,
     /// Steps after which an episode is truncated.
     pub max_episode_steps: u32,
+    /// A reflection that maps the task onto itself, if it has one ([`Mirror`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mirror: Option<Mirror>,
+}
+
+/// A mirror symmetry of a task: reflecting the state maps trajectories onto trajectories, so
+/// (observation ⊙ `observation_sign`, action ⊙ `action_sign`) is as valid a transition, with
+/// the same reward, as the one it mirrors. Learners may use it to double their data
+/// (`ppo.mirror_augment`). Only sign flips: every reflection here keeps each component in
+/// place, and the action box is symmetric where a sign flips.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Mirror {
+    /// What is reflected, in words (`x ↦ −x`).
+    pub about: String,
+    /// +1 or −1 per observation component.
+    pub observation_sign: Vec<f32>,
+    /// +1 or −1 per action component.
+    pub action_sign: Vec<f32>,
+}
+
+impl Mirror {
+    /// Mirrors `rows` of `sign.len()` values each in place.
+    pub fn apply(sign: &[f32], rows: &mut [f32]) {
+        for row in rows.chunks_exact_mut(sign.len()) {
+            for (v, s) in row.iter_mut().zip(sign) {
+                *v *= s;
+            }
+        }
+    }
 }
 
 /// One observation.

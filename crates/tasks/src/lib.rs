@@ -38,7 +38,7 @@ pub mod vec_env;
 
 pub use catalog::ScenarioCatalog;
 pub use env::{
-    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
+    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Mirror, Observation, ObservationSpace, Step,
     StepCounts, StepInfo,
 };
 pub use error::TaskError;

@@ -13,7 +13,9 @@ use super::planar::PlanarWorld;
 use super::pose::{Pose, at_goal, shaped_reward};
 use super::spatial::SpatialWorld;
 use crate::conveyor::{Parcel, ParcelDraw, ParcelKind};
-use crate::env::{BoxSpace, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step};
+use crate::env::{
+    BoxSpace, Env, EnvSpec, EpisodeCounters, Mirror, Observation, ObservationSpace, Step,
+};
 use crate::error::TaskError;
 use crate::render::{Polygon, Scene, Surface};
 
@@ -386,7 +388,33 @@ fn spec(cfg: &InsertionConfig) -> EnvSpec {
         action,
         dt_s: (1.0 / c.policy_hz) as f32,
         max_episode_steps: cfg.max_episode_steps,
+        mirror: mirror_x(cfg.env),
     }
+}
+
+/// The reflection x ↦ −x (M = diag(−1, 1, 1)) for the envs it maps onto themselves: the
+/// square pegs and holes, centred on x = 0, with start regions symmetric in x (Box2D,
+/// Box3D). Not the L-shapes (the L points one way) nor the Panda (its base stands aside).
+/// Position (−x, y, z); rotation M·R·M, which flips R_ij where exactly one of i, j is x;
+/// action Δp ↦ M·Δp and the rotation (Δθ in 2D, a rotation vector in 3D, an axial vector)
+/// ↦ det(M)·M·Δr = (Δr_x, −Δr_y, −Δr_z).
+fn mirror_x(kind: InsertionKind) -> Option<Mirror> {
+    let mut observation_sign = vec![-1.0, 1.0, 1.0];
+    for i in 0..3 {
+        for j in 0..3 {
+            observation_sign.push(if (i == 0) != (j == 0) { -1.0 } else { 1.0 });
+        }
+    }
+    let action_sign = match kind {
+        InsertionKind::Box2d => vec![-1.0, 1.0, -1.0],
+        InsertionKind::Box3d => vec![-1.0, 1.0, 1.0, 1.0, -1.0, -1.0],
+        _ => return None,
+    };
+    Some(Mirror {
+        about: "x ↦ −x".into(),
+        observation_sign,
+        action_sign,
+    })
 }
 
 impl Env for InsertionEnv {
@@ -625,6 +653,67 @@ mod tests {
             if sa.done() {
                 break;
             }
+        }
+    }
+
+    /// The declared mirror is a symmetry of the physics: from a start and its reflection,
+    /// reflected actions give reflected observations and the same rewards — the scripted
+    /// insertion to the bottom of the hole, and the first steps of random actions (every
+    /// action component at random). Random actions pressed onto the block diverge after the
+    /// first touch: contact rounding grows chaotically, up to ~1 cm within 60 steps.
+    #[test]
+    fn mirrored_starts_and_actions_give_mirrored_trajectories() {
+        use crate::controllers::make_controller;
+        for kind in [InsertionKind::Box2d, InsertionKind::Box3d] {
+            let scenario = crate::Scenario::Insertion(InsertionConfig::new(kind, Region::T));
+            let (mut a, mut b) = (env(kind), env(kind));
+            let m = a
+                .spec()
+                .mirror
+                .clone()
+                .expect("Box2D and Box3D declare x ↦ −x");
+            assert_eq!(m.observation_sign.len(), 12);
+            assert_eq!(m.action_sign.len(), a.spec().action.dim());
+            let (mut compared, mut goals) = (0, 0);
+            for name in ["scripted", "random"] {
+                let mut ctl = make_controller(name, &scenario, a.spec(), 0).unwrap();
+                let mut action = vec![0.0f32; m.action_sign.len()];
+                for seed in 0..5 {
+                    let mut oa = a.reset(seed).values().to_vec();
+                    b.reset(seed);
+                    let mut start = oa.clone();
+                    Mirror::apply(&m.observation_sign, &mut start);
+                    b.place(&Pose::from_observation(&start)).unwrap();
+                    let steps = if name == "random" { 2 } else { 60 };
+                    for _ in 0..steps {
+                        ctl.act(&Observation::Vector(oa.clone()), &mut action);
+                        let mut mirrored = action.clone();
+                        Mirror::apply(&m.action_sign, &mut mirrored);
+                        let (sa, sb) = (a.step(&action).unwrap(), b.step(&mirrored).unwrap());
+                        let mut ob = sb.obs.values().to_vec();
+                        Mirror::apply(&m.observation_sign, &mut ob);
+                        oa = sa.obs.values().to_vec();
+                        for (x, y) in oa.iter().zip(&ob) {
+                            assert!(
+                                (x - y).abs() < 1e-4,
+                                "{kind:?} {name} seed {seed}: {oa:?} vs {ob:?}"
+                            );
+                        }
+                        assert!(
+                            (sa.reward - sb.reward).abs() < 1e-4,
+                            "{kind:?} {name} seed {seed}"
+                        );
+                        assert_eq!(sa.done(), sb.done(), "{kind:?} {name} seed {seed}");
+                        compared += 1;
+                        if sa.done() {
+                            goals += sa.info.goal_reached as usize;
+                            break;
+                        }
+                    }
+                }
+            }
+            assert_eq!(goals, 5, "{kind:?}: the scripted insertions succeed");
+            assert!(compared > 50, "{kind:?}: {compared} steps compared");
         }
     }
 

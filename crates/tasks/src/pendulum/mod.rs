@@ -16,7 +16,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::conveyor::Parcel;
-use crate::env::{BoxSpace, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step};
+use crate::env::{
+    BoxSpace, Env, EnvSpec, EpisodeCounters, Mirror, Observation, ObservationSpace, Step,
+};
 use crate::error::TaskError;
 use crate::render::Scene;
 use crate::scenario::check_range;
@@ -128,6 +130,12 @@ impl PendulumEnv {
             },
             dt_s: cfg.dt_s as f32,
             max_episode_steps: cfg.max_episode_steps,
+            // θ ↦ −θ: the dynamics (θ̈ ∝ sin θ + u), the cost and the start are symmetric.
+            mirror: Some(Mirror {
+                about: "theta ↦ −theta".into(),
+                observation_sign: vec![1.0, -1.0, -1.0],
+                action_sign: vec![-1.0],
+            }),
         };
         let mut env = Self {
             cfg,
@@ -231,6 +239,25 @@ impl Env for PendulumEnv {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_declared_mirror_maps_trajectories_onto_trajectories() {
+        let mut a = PendulumEnv::new(PendulumConfig::default(), 0).unwrap();
+        let mut b = PendulumEnv::new(PendulumConfig::default(), 0).unwrap();
+        let m = a.spec().mirror.clone().unwrap();
+        a.set_state(0.7, -1.3);
+        b.set_state(-0.7, 1.3);
+        for t in 0..50 {
+            let u = [1.9 * (t as f32 * 0.7).sin()];
+            let mut mirrored = u;
+            Mirror::apply(&m.action_sign, &mut mirrored);
+            let (sa, sb) = (a.step(&u).unwrap(), b.step(&mirrored).unwrap());
+            let mut ob = sb.obs.values().to_vec();
+            Mirror::apply(&m.observation_sign, &mut ob);
+            assert_eq!(sa.obs.values(), &ob[..], "step {t}");
+            assert_eq!(sa.reward, sb.reward, "step {t}");
+        }
+    }
 
     #[test]
     fn matches_gymnasium_by_hand() {

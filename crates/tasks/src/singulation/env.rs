@@ -314,6 +314,7 @@ fn make_spec(cfg: &SingulationConfig, array: &BeltArray, max_side: f32) -> EnvSp
         },
         dt_s: cfg.dt_s,
         max_episode_steps: cfg.max_episode_steps,
+        mirror: None,
     }
 }
 

@@ -369,6 +369,7 @@ fn make_spec(cfg: &SortingConfig, layout: &AmsLayout, max_side: f32) -> EnvSpec 
         },
         dt_s: cfg.dt_s,
         max_episode_steps: cfg.max_episode_steps,
+        mirror: None,
     }
 }
 
