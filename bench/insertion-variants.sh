@@ -49,6 +49,7 @@ variants=(
   "msvf-scale10-perdim-lr6e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 6e-5/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "msvf-scale10-perdim-mirror-lr1e-4|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\nmirror_augment = true/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "msvf-scale10-perdim-mirror-lr3e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5\nmirror_augment = true/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
+  "box3d-residual-tuned-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-8.0, -8.0, -2.3, -5.0, -5.0, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|box3d|150000"
   "lshape2d-residual-tuned-lr3e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
   "lshape2d-residual-x4.6-statestd-lr1e-4|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0\n$SD/;s/^learning_rate = .*/learning_rate = 1e-4/|lshape2d|150000"
   "lshape2d-residual-x4.6-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
