@@ -43,13 +43,9 @@ impl Adam {
         self.vars.iter().map(|(_, v)| v)
     }
 
-    /// The variables whose names `keep` accepts, in update order (shared handles).
-    pub fn vars_where(&self, keep: impl Fn(&str) -> bool) -> Vec<Var> {
-        self.vars
-            .iter()
-            .filter(|(n, _)| keep(n))
-            .map(|(_, v)| v.clone())
-            .collect()
+    /// The variables' names, in update order.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        self.vars.iter().map(|(n, _)| n.as_str())
     }
 
     /// One update: m ← β₁m + (1−β₁)g, v ← β₂v + (1−β₂)g², θ ← θ − α·m̂/(√v̂ + ε) with the bias
@@ -127,15 +123,16 @@ impl Adam {
     }
 }
 
-/// The joint L2 norm of the gradients of `vars` (those without one count 0).
-pub fn grad_norm<'a>(grads: &GradStore, vars: impl Iterator<Item = &'a Var>) -> Result<f64> {
-    let mut total = 0.0f64;
-    for v in vars {
-        if let Some(g) = grads.get(v) {
-            total += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
-        }
-    }
-    Ok(total.sqrt())
+/// Each variable's squared gradient norm, in the order of `vars` (0 without a gradient).
+pub fn grad_sq_norms<'a>(
+    grads: &GradStore,
+    vars: impl Iterator<Item = &'a Var>,
+) -> Result<Vec<f64>> {
+    vars.map(|v| match grads.get(v) {
+        Some(g) => Ok(g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64),
+        None => Ok(0.0),
+    })
+    .collect()
 }
 
 /// Scales the gradients of `vars` so their joint L2 norm is at most `max_norm` (PyTorch's
@@ -145,7 +142,21 @@ pub fn clip_grad_norm<'a>(
     vars: impl Iterator<Item = &'a Var> + Clone,
     max_norm: f64,
 ) -> Result<f64> {
-    let norm = grad_norm(grads, vars.clone())?;
+    let norm = grad_sq_norms(grads, vars.clone())?
+        .iter()
+        .sum::<f64>()
+        .sqrt();
+    scale_to_norm(grads, vars, norm, max_norm)?;
+    Ok(norm)
+}
+
+/// The scaling of [`clip_grad_norm`] for gradients whose joint norm is known to be `norm`.
+pub fn scale_to_norm<'a>(
+    grads: &mut GradStore,
+    vars: impl Iterator<Item = &'a Var>,
+    norm: f64,
+    max_norm: f64,
+) -> Result<()> {
     let scale = max_norm / (norm + 1e-6);
     if scale < 1.0 {
         for v in vars {
@@ -154,7 +165,7 @@ pub fn clip_grad_norm<'a>(
             }
         }
     }
-    Ok(norm)
+    Ok(())
 }
 
 #[cfg(test)]

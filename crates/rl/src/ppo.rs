@@ -37,7 +37,7 @@ use crate::learner::{Learner, Parts, RngState, TensorMap, load_vars, rng_from, v
 use crate::msvf::pretrain_fix_center;
 use crate::nets::Activation;
 use crate::normalize::RunningMeanStd;
-use crate::optim::{Adam, clip_grad_norm, grad_norm};
+use crate::optim::{Adam, grad_sq_norms, scale_to_norm};
 use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::StateEncoder;
 use crate::structure::StructureConfig;
@@ -625,11 +625,7 @@ impl Ppo {
         let (mut pg_sum, mut v_sum, mut e_sum, mut kl_sum, mut cf_sum, mut std_sum, mut count) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
         let (mut gp_sum, mut gv_sum) = (0.0, 0.0);
-        let is_value = |name: &str| name.starts_with("vf.");
-        let (pi_vars, vf_vars) = (
-            self.opt.vars_where(|n| !is_value(n)),
-            self.opt.vars_where(is_value),
-        );
+        let is_value: Vec<bool> = self.opt.names().map(|n| n.starts_with("vf.")).collect();
         let clip = self.cfg.clip_range as f64;
         'epochs: for _ in 0..self.cfg.n_epochs {
             idx.shuffle(&mut self.rng);
@@ -693,11 +689,16 @@ impl Ppo {
                     break 'epochs;
                 }
                 let mut grads = loss.backward()?;
-                let (gp, gv) = (
-                    grad_norm(&grads, pi_vars.iter())?,
-                    grad_norm(&grads, vf_vars.iter())?,
-                );
-                let norm = clip_grad_norm(&mut grads, self.opt.vars(), self.cfg.max_grad_norm)?;
+                // One pass over the gradients: the global norm for clipping (summed in the
+                // variables' order, as always) and the two networks' parts for the stats.
+                let sq = grad_sq_norms(&grads, self.opt.vars())?;
+                let norm = sq.iter().sum::<f64>().sqrt();
+                let part = |value: bool| {
+                    let it = sq.iter().zip(&is_value).filter(|&(_, &v)| v == value);
+                    it.map(|(s, _)| s).sum::<f64>().sqrt()
+                };
+                let (gp, gv) = (part(false), part(true));
+                scale_to_norm(&mut grads, self.opt.vars(), norm, self.cfg.max_grad_norm)?;
                 if !norm.is_finite() {
                     return Err(RlError::Diverged(format!(
                         "PPO gradient norm is {norm} (loss {}); try a smaller ppo.learning_rate",
