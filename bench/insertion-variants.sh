@@ -5,7 +5,8 @@
 # every 10k steps (10 episodes from 𝒯, deterministic); and π_BASE under compliant impedance
 # gains. Prints one line per run. ONLY=regex runs the variants whose names match; SEED=S
 # overrides the configs' seed.
-# Usage: bench/insertion-variants.sh [ppo|gains] (default: both).
+# Usage: bench/insertion-variants.sh [ppo|gains|pibase] (default: all three). pibase: π_BASE on
+# Box2D with one value changed at a time (friction, the start region, the rotational gain).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p actuate-cli
@@ -99,5 +100,27 @@ PY
         echo "{\"kp\": $kp, \"kp_rotation\": $kpr, \"controller\": \"$c\", \"success_rate\": $(python3 -c "import json,sys; print(json.loads(sys.argv[1])['success_rate'])" "$r")}"
       done
     done
+  done
+fi
+
+if [[ $what == all || $what == pibase ]]; then
+  s=$OUT/box2d-pibase.toml
+  rate() {  # controller, then the scenario's extra TOML lines
+    local c=$1; shift
+    printf 'task = "insertion"\nenv = "box2d"\n%b\n' "$*" > "$s"
+    $A rollout --task insertion --scenario "$s" --controller "$c" --episodes 100 --seed 0 --json \
+      | python3 -c "import json,sys; print(json.load(sys.stdin)['success_rate'])"
+  }
+  for mu in 0.4 0.2 0.1 0.0; do
+    echo "{\"physics.friction\": $mu, \"linear_attractor\": $(rate linear_attractor "[physics]\nfriction = $mu")}"
+  done
+  for low in 0.10 0.06; do
+    for hw in 0.05 0.02 0.01; do
+      echo "{\"start.low_m\": $low, \"start.half_width_m\": $hw, \"linear_attractor\": $(rate linear_attractor "[start]\nlow_m = $low\nhalf_width_m = $hw")}"
+    done
+  done
+  for kpr in 16000 64000; do
+    gains="[control]\nkp_rotation = $kpr\nkd_rotation = $(python3 -c "import math; print(2 * math.sqrt($kpr))")"
+    echo "{\"control.kp_rotation\": $kpr, \"linear_attractor\": $(rate linear_attractor "$gains"), \"scripted\": $(rate scripted "$gains")}"
   done
 fi
