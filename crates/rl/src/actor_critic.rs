@@ -1,7 +1,7 @@
 //! PPO's networks: μ_θ(s) (through the policy structure) and V_φ(s) on a shared feature
 //! extractor, and log σ — SB3's state-independent vector, or log σ_φ(s) from its own MLP.
 
-use actuate_tasks::EnvSpec;
+use actuate_tasks::{EnvSpec, Scenario};
 use candle_core::{D, Module, Tensor};
 use candle_nn::VarBuilder;
 
@@ -42,11 +42,11 @@ pub struct PolicyOutput {
 
 impl ActorCritic {
     /// The networks under `vb` (`features.*`, `pi.*`, `vf.*`, and `log_std` or
-    /// `log_std_net.*`).
+    /// `log_std_net.*`) for envs of `scenario` with `spec`.
     pub fn new(
         cfg: &PpoConfig,
         encoder: &StateEncoder,
-        spec: &EnvSpec,
+        (scenario, spec): (&Scenario, &EnvSpec),
         vb: VarBuilder,
     ) -> Result<Self> {
         let act_dim = spec.action.dim();
@@ -60,7 +60,7 @@ impl ActorCritic {
         let pi = Actor::new(
             &cfg.structure,
             &mlp(&cfg.pi_hidden, act_dim),
-            spec,
+            (scenario, spec),
             "ppo.structure",
             vb.pp("pi"),
         )?;

@@ -107,7 +107,7 @@ pub fn evaluate(
             let row = learner
                 .observer()
                 .observe_one(&obs, env.as_ref(), &mut rng)?;
-            let action = learner.act(&row, true)?;
+            let action = learner.act_observed(std::slice::from_ref(&obs), &row, true)?;
             env.step_into(&action, &mut step)?;
             m.record(step.reward, step.done(), &step.info);
             if step.done() {

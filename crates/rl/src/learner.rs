@@ -2,6 +2,7 @@
 
 use std::collections::HashMap;
 
+use actuate_tasks::Observation;
 use candle_core::Tensor;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -30,6 +31,17 @@ pub trait Learner: Send {
     fn algorithm(&self) -> &'static str;
     /// Actions (in the env's box) for rows of encoded observations.
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>>;
+    /// The same, given also the observations the rows encode (one each): what a residual
+    /// over a controller reading a set observation needs.
+    fn act_observed(
+        &mut self,
+        obs: &[Observation],
+        rows: &[f32],
+        deterministic: bool,
+    ) -> Result<Vec<f32>> {
+        let _ = obs;
+        self.act(rows, deterministic)
+    }
     /// The observation encoder and normaliser.
     fn observer(&self) -> &Observer;
     /// The same, to restore its statistics.

@@ -13,7 +13,7 @@
 //! - uniform random actions for the first `learning_starts` steps, then one gradient step
 //!   per env step (`train_freq` 1, `gradient_steps` 1).
 
-use actuate_tasks::{EnvSpec, VecEnv};
+use actuate_tasks::{EnvSpec, Observation, Scenario, VecEnv};
 use candle_core::{D, DType, Device, Module, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 use rand::{Rng, SeedableRng};
@@ -31,7 +31,7 @@ use crate::optim::Adam;
 use crate::replay::ReplayBuffer;
 use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::{Features, StateEncoder};
-use crate::structure::{Actor as StructuredActor, InsertionLayout, StructureConfig};
+use crate::structure::{Actor as StructuredActor, BasePolicy, InsertionLayout, StructureConfig};
 
 /// log σ bounds of the actor (SB3's `LOG_STD_MIN`, `LOG_STD_MAX`).
 const LOG_STD_MIN: f64 = -20.0;
@@ -344,7 +344,7 @@ pub struct Sac {
     high: Vec<f32>,
     act_dim: usize,
     /// λ and π_BASE of the residual structure.
-    residual: Option<(f64, InsertionLayout)>,
+    residual: Option<(f64, BasePolicy)>,
     rng: ChaCha8Rng,
     obs: Vec<f32>,
     env_steps: u64,
@@ -353,13 +353,19 @@ pub struct Sac {
 }
 
 impl Sac {
-    /// A fresh learner for envs of `spec`, initialised from `seed`.
-    pub fn new(cfg: SacConfig, spec: &EnvSpec, encoder: StateEncoder, seed: u64) -> Result<Self> {
+    /// A fresh learner for envs of `scenario` with `spec`, initialised from `seed`.
+    pub fn new(
+        cfg: SacConfig,
+        (scenario, spec): (&Scenario, &EnvSpec),
+        encoder: StateEncoder,
+        seed: u64,
+    ) -> Result<Self> {
         cfg.validate()?;
-        let residual = match cfg.structure {
-            StructureConfig::Residual { lambda } => {
-                Some((lambda, InsertionLayout::of(spec, "sac.structure")?))
-            }
+        let residual = match &cfg.structure {
+            StructureConfig::Residual { lambda, base } => Some((
+                *lambda,
+                BasePolicy::new(base.as_deref(), scenario, spec, "sac.structure")?,
+            )),
             _ => None,
         };
         let dev = Device::Cpu;
@@ -467,22 +473,38 @@ impl Sac {
     }
 
     /// Actions in the env's box for `rows` of encoded observations: tanh(μ) (deterministic) or
-    /// a sample.
+    /// a sample. A residual over a controller that reads a set observation needs the
+    /// observations themselves: [`act_observed`](Self::act_observed).
     pub fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
+        let base = match &self.residual {
+            Some((_, b)) => Some(b.actions(rows)?),
+            None => None,
+        };
         let squashed = self.act_squashed(rows, deterministic)?;
-        Ok(self.to_env(rows, &squashed))
+        Ok(self.to_env(base.as_deref(), &squashed))
+    }
+
+    /// As [`act`](Self::act), π_BASE read off the observations `obs` (one per row).
+    pub fn act_observed(
+        &mut self,
+        obs: &[Observation],
+        rows: &[f32],
+        deterministic: bool,
+    ) -> Result<Vec<f32>> {
+        let base = self.residual.as_ref().map(|(_, b)| b.actions_of(obs));
+        let squashed = self.act_squashed(rows, deterministic)?;
+        Ok(self.to_env(base.as_deref(), &squashed))
     }
 
     /// Squashed actions → env actions: scaled to the box; with the residual structure
-    /// clip(π_BASE(s) + λ·a), a scaled about the box's centre.
-    fn to_env(&self, rows: &[f32], squashed: &[f32]) -> Vec<f32> {
-        let Some((lambda, layout)) = &self.residual else {
+    /// clip(π_BASE(s) + λ·a), a scaled about the box's centre (`base`: π_BASE of each row).
+    fn to_env(&self, base: Option<&[f32]>, squashed: &[f32]) -> Vec<f32> {
+        let (Some((lambda, _)), Some(base)) = (&self.residual, base) else {
             return self.scale(squashed);
         };
-        let base = layout.base_actions(rows);
         squashed
             .iter()
-            .zip(&base)
+            .zip(base)
             .enumerate()
             .map(|(i, (&a, &b))| {
                 let d = i % self.act_dim;
@@ -542,7 +564,22 @@ impl Sac {
             self.obs = rows;
             a
         };
-        envs.step(&self.to_env(&self.obs, &squashed))?;
+        // π_BASE of the residual from the envs' own observations (a set task's rows are an
+        // encoding).
+        let base = match &self.residual {
+            Some((_, b)) => {
+                let raw: Vec<Observation> = (0..n)
+                    .map(|i| {
+                        let mut o = Observation::Vector(Vec::new());
+                        envs.env(i).observe_into(&mut o);
+                        o
+                    })
+                    .collect();
+                Some(b.actions_of(&raw))
+            }
+            None => None,
+        };
+        envs.step(&self.to_env(base.as_deref(), &squashed))?;
         self.env_steps += n as u64;
         let next = self.observer.observe_all(envs, &mut self.rng, false)?;
         let d = self.observer.dim();
@@ -674,6 +711,15 @@ impl Learner for Sac {
 
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
         Sac::act(self, rows, deterministic)
+    }
+
+    fn act_observed(
+        &mut self,
+        obs: &[Observation],
+        rows: &[f32],
+        deterministic: bool,
+    ) -> Result<Vec<f32>> {
+        Sac::act_observed(self, obs, rows, deterministic)
     }
 
     fn observer(&self) -> &Observer {

@@ -2,17 +2,22 @@
 //!
 //! - `mlp`: μ = π_θ(x), the unstructured baseline;
 //! - `residual`: μ = π_BASE(x) + λ·π_θ(x) (Silver et al. 2018; §3.2), π_BASE the linear
-//!   attractor of §4.2 — a constant of θ, so ∇_θ μ = λ·∇_θ π_θ;
+//!   attractor of §4.2 — a constant of θ, so ∇_θ μ = λ·∇_θ π_θ. Outside insertion, π_BASE is
+//!   any deterministic baseline controller of the task (`base = "heuristic"` for sorting):
+//!   residual policy learning over the floor the learner must beat;
 //! - `msvf`: μ = the manifold stable vector field's Δx ([`crate::msvf`]).
 //!
-//! `residual` and `msvf` read the insertion observation itself (goal-frame pose, §4.1.1), so
-//! they need the flat state and no observation normalisation (§4.1.1: "no further scaling of
-//! the observations is needed").
+//! `residual` and `msvf` read the observation itself (for insertion the goal-frame pose,
+//! §4.1.1), so they need the flat state and no observation normalisation (§4.1.1: "no further
+//! scaling of the observations is needed").
 
+use std::sync::Mutex;
+
+use actuate_tasks::controllers::{Controller, controller_names, make_controller};
 use actuate_tasks::insertion::ControlConfig;
 use actuate_tasks::insertion::Pose;
 use actuate_tasks::insertion::pose::toward;
-use actuate_tasks::{EnvSpec, ObservationSpace};
+use actuate_tasks::{EnvSpec, Observation, ObservationSpace, Scenario};
 use candle_core::{Device, Module, Tensor};
 use candle_nn::VarBuilder;
 use serde::{Deserialize, Serialize};
@@ -33,6 +38,10 @@ pub enum StructureConfig {
         /// λ, the weight of the learned correction (ours: 1; §3.2 gives none).
         #[serde(default = "one")]
         lambda: f64,
+        /// π_BASE: a deterministic controller of the task (`actuate rollout --controller`
+        /// names); none means insertion's linear attractor (§4.2).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        base: Option<String>,
     },
     /// μ = the MSVF's Δx.
     Msvf(MsvfConfig),
@@ -56,14 +65,19 @@ impl StructureConfig {
     pub fn validate(&self, prefix: &str) -> Result<()> {
         match self {
             Self::Mlp => Ok(()),
-            Self::Residual { lambda } => {
-                if lambda.is_finite() && *lambda >= 0.0 {
-                    Ok(())
-                } else {
-                    Err(RlError::config(
+            Self::Residual { lambda, base } => {
+                if !(lambda.is_finite() && *lambda >= 0.0) {
+                    return Err(RlError::config(
                         format!("{prefix}.lambda"),
                         format!("must be ≥ 0, got {lambda}"),
-                    ))
+                    ));
+                }
+                match base.as_deref() {
+                    Some("random") => Err(RlError::config(
+                        format!("{prefix}.base"),
+                        "must be a deterministic controller, not `random`",
+                    )),
+                    _ => Ok(()),
                 }
             }
             Self::Msvf(c) => c.validate(prefix).map_err(|(k, m)| RlError::config(k, m)),
@@ -122,6 +136,111 @@ impl InsertionLayout {
     }
 }
 
+/// π_BASE of the residual structure, a function of the raw observation.
+pub enum BasePolicy {
+    /// Insertion's linear attractor (§4.2), limits from the action box.
+    Attractor(InsertionLayout),
+    /// A baseline controller of the task ([`actuate_tasks::controllers`]); the lock only
+    /// guards its scratch buffers (a controller acts with `&mut self`).
+    Controller {
+        /// Its name, for messages.
+        name: String,
+        /// The controller.
+        controller: Mutex<Box<dyn Controller>>,
+        /// Observation values per row when the task observes a vector; `None` for a set
+        /// (the rows are then an encoding, and π_BASE needs the observations themselves).
+        obs_dim: Option<usize>,
+        /// Action values per row.
+        act_dim: usize,
+    },
+}
+
+impl BasePolicy {
+    /// The base `name` (none: the linear attractor) for envs of `scenario` with `spec`; errors
+    /// name `key` (the structure's config key).
+    pub fn new(name: Option<&str>, scenario: &Scenario, spec: &EnvSpec, key: &str) -> Result<Self> {
+        let Some(name) = name else {
+            return Ok(Self::Attractor(InsertionLayout::of(spec, key)?));
+        };
+        let controller = make_controller(name, scenario, spec, 0).map_err(|_| {
+            RlError::config(
+                format!("{key}.base"),
+                format!(
+                    "unknown controller `{name}` for {} (expected one of: {})",
+                    spec.task,
+                    controller_names(scenario.task()).join(", ")
+                ),
+            )
+        })?;
+        Ok(Self::Controller {
+            name: name.to_string(),
+            controller: Mutex::new(controller),
+            obs_dim: match &spec.observation {
+                ObservationSpace::Box(b) => Some(b.dim()),
+                ObservationSpace::Set { .. } => None,
+            },
+            act_dim: spec.action.dim(),
+        })
+    }
+
+    /// Whether π_BASE can be read off the encoded rows (the task observes a vector, taken as
+    /// it is), or needs the observations ([`actions_of`](Self::actions_of)).
+    pub fn reads_rows(&self) -> bool {
+        !matches!(self, Self::Controller { obs_dim: None, .. })
+    }
+
+    /// π_BASE of every row of `rows` (raw vector observations, one after another): `act_dim`
+    /// values per row. For a task observing a set, use [`actions_of`](Self::actions_of).
+    pub fn actions(&self, rows: &[f32]) -> Result<Vec<f32>> {
+        match self {
+            Self::Attractor(layout) => Ok(layout.base_actions(rows)),
+            Self::Controller {
+                obs_dim: Some(d), ..
+            } => {
+                let obs: Vec<Observation> = rows
+                    .chunks_exact(*d)
+                    .map(|r| Observation::Vector(r.to_vec()))
+                    .collect();
+                Ok(self.actions_of(&obs))
+            }
+            Self::Controller { name, .. } => Err(RlError::config(
+                "structure.base",
+                format!("`{name}` reads the task's set observation, not its encoding"),
+            )),
+        }
+    }
+
+    /// π_BASE of each observation: `act_dim` values each.
+    pub fn actions_of(&self, obs: &[Observation]) -> Vec<f32> {
+        match self {
+            Self::Attractor(layout) => {
+                let rows: Vec<f32> = obs.iter().flat_map(|o| o.values().to_vec()).collect();
+                layout.base_actions(&rows)
+            }
+            Self::Controller {
+                controller,
+                act_dim,
+                ..
+            } => {
+                let mut c = controller.lock().unwrap_or_else(|e| e.into_inner());
+                let mut out = vec![0.0f32; obs.len() * act_dim];
+                for (o, a) in obs.iter().zip(out.chunks_exact_mut(*act_dim)) {
+                    c.act(o, a);
+                }
+                out
+            }
+        }
+    }
+
+    /// Action values per row.
+    pub fn dim(&self) -> usize {
+        match self {
+            Self::Attractor(layout) => layout.dim(),
+            Self::Controller { act_dim, .. } => *act_dim,
+        }
+    }
+}
+
 /// The policy mean μ(x) of one structure.
 pub enum Actor {
     /// μ = π_θ(f(x)).
@@ -132,8 +251,8 @@ pub enum Actor {
         mlp: Mlp,
         /// λ.
         lambda: f64,
-        /// Where π_BASE comes from.
-        layout: InsertionLayout,
+        /// π_BASE.
+        base: BasePolicy,
     },
     /// μ = the MSVF's Δx, mapped from the chart to the action.
     Msvf {
@@ -145,21 +264,36 @@ pub enum Actor {
 }
 
 impl Actor {
-    /// The actor for `cfg` under `vb` (`pi.*` for the MLPs, `pi.msvf.*` for the MSVF).
+    /// The actor for `cfg` under `vb` (`pi.*` for the MLPs, `pi.msvf.*` for the MSVF), for
+    /// envs of `scenario` with `spec`.
     pub fn new(
         cfg: &StructureConfig,
         mlp: &MlpConfig,
-        spec: &EnvSpec,
+        (scenario, spec): (&Scenario, &EnvSpec),
         key: &str,
         vb: VarBuilder,
     ) -> Result<Self> {
         Ok(match cfg {
             StructureConfig::Mlp => Self::Mlp(Mlp::new(mlp, vb)?),
-            StructureConfig::Residual { lambda } => Self::Residual {
-                mlp: Mlp::new(mlp, vb)?,
-                lambda: *lambda,
-                layout: InsertionLayout::of(spec, key)?,
-            },
+            StructureConfig::Residual { lambda, base } => {
+                let base = BasePolicy::new(base.as_deref(), scenario, spec, key)?;
+                if !base.reads_rows() {
+                    // The mean is recomputed from stored rows in every minibatch.
+                    return Err(RlError::config(
+                        format!("{key}.base"),
+                        format!(
+                            "this structure needs a task observing a vector; {} observes a \
+                             set (SAC's residual supports it)",
+                            spec.task
+                        ),
+                    ));
+                }
+                Self::Residual {
+                    mlp: Mlp::new(mlp, vb)?,
+                    lambda: *lambda,
+                    base,
+                }
+            }
             StructureConfig::Msvf(c) => {
                 let layout = InsertionLayout::of(spec, key)?;
                 Self::Msvf {
@@ -175,14 +309,12 @@ impl Actor {
     pub fn mean(&self, f: &Tensor, obs: &Tensor) -> candle_core::Result<Tensor> {
         match self {
             Self::Mlp(m) => m.forward(f),
-            Self::Residual {
-                mlp,
-                lambda,
-                layout,
-            } => {
+            Self::Residual { mlp, lambda, base } => {
                 let rows = obs.flatten_all()?.to_vec1::<f32>()?;
-                let base = layout.base_actions(&rows);
-                let base = Tensor::from_vec(base, (obs.dim(0)?, layout.dim()), &Device::Cpu)?;
+                let a = base
+                    .actions(&rows)
+                    .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+                let base = Tensor::from_vec(a, (obs.dim(0)?, base.dim()), &Device::Cpu)?;
                 base + (mlp.forward(f)? * *lambda)?
             }
             Self::Msvf { msvf, layout } => {

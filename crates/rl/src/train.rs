@@ -101,27 +101,32 @@ fn scenario_from_text(task: &str, text: &str) -> Result<Scenario> {
     })
 }
 
-/// A learner for `cfg` on envs of `spec`, initialised from `seed` (no training state).
-pub fn new_learner(cfg: &TrainConfig, spec: &EnvSpec) -> Result<Box<dyn Learner>> {
-    Ok(match new_algo(cfg, spec)? {
+/// A learner for `cfg` on envs of `scenario` with `spec`, initialised from `seed` (no
+/// training state).
+pub fn new_learner(
+    cfg: &TrainConfig,
+    scenario: &Scenario,
+    spec: &EnvSpec,
+) -> Result<Box<dyn Learner>> {
+    Ok(match new_algo(cfg, scenario, spec)? {
         Algo::Ppo(p) => p,
         Algo::Sac(s) => s,
     })
 }
 
-fn new_algo(cfg: &TrainConfig, spec: &EnvSpec) -> Result<Algo> {
+fn new_algo(cfg: &TrainConfig, scenario: &Scenario, spec: &EnvSpec) -> Result<Algo> {
     let encoder = StateEncoder::new(&cfg.state, spec)?;
     Ok(match cfg.algorithm {
         Algorithm::Ppo => Algo::Ppo(Box::new(Ppo::new(
             cfg.ppo.clone(),
-            spec,
+            (scenario, spec),
             encoder,
             cfg.env.num_envs,
             cfg.seed,
         )?)),
         Algorithm::Sac => Algo::Sac(Box::new(Sac::new(
             cfg.sac.clone(),
-            spec,
+            (scenario, spec),
             encoder,
             cfg.seed,
         )?)),
@@ -149,7 +154,7 @@ impl Trainer {
         cfg.validate()?;
         let envs = build_envs(&cfg, &scenario)?;
         let spec = envs.spec().clone();
-        let algo = new_algo(&cfg, &spec)?;
+        let algo = new_algo(&cfg, &scenario, &spec)?;
         Ok(Self {
             episodes: EpisodeTracker::new(cfg.env.num_envs),
             cfg,
@@ -176,7 +181,7 @@ impl Trainer {
             .map_err(|e| RlError::checkpoint(dir, format!("envs: {e}")))?;
         let spec = envs.spec().clone();
         checkpoint::check_contract(dir, &m, &spec)?;
-        let mut algo = new_algo(&cfg, &spec)?;
+        let mut algo = new_algo(&cfg, &scenario, &spec)?;
         let train = checkpoint::load_train(dir)?;
         let learner = algo.learner();
         learner
@@ -382,7 +387,7 @@ impl Policy {
         let scenario = scenario_from_text(&m.task, &m.scenario_toml)?;
         let spec = scenario.build(0)?.spec().clone();
         checkpoint::check_contract(dir, &m, &spec)?;
-        let mut learner = new_learner(&m.config, &spec)?;
+        let mut learner = new_learner(&m.config, &scenario, &spec)?;
         learner
             .load(&loaded.model, None)
             .map_err(|e| RlError::checkpoint(dir, e.to_string()))?;

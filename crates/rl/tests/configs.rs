@@ -21,7 +21,7 @@ fn every_training_config_builds() {
         let (scenario, _) =
             load_scenario(&cfg, &dir).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let spec = scenario.build(0).unwrap().spec().clone();
-        new_learner(&cfg, &spec).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        new_learner(&cfg, &scenario, &spec).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         seen.push(path.file_stem().unwrap().to_string_lossy().into_owned());
     }
     // Seed 002's issue: one PPO config per (insertion env × policy structure).

@@ -9,8 +9,8 @@ use actuate_rl::sac::{Sac, SacConfig};
 use actuate_rl::stability::check_msvf;
 use actuate_rl::state::{StateConfig, StateEncoder};
 use actuate_rl::structure::StructureConfig;
-use actuate_tasks::Env;
 use actuate_tasks::insertion::{InsertionConfig, InsertionEnv, InsertionKind, Region};
+use actuate_tasks::{Env, Scenario};
 
 /// The MSVF with 2 × 64 networks (the paper's 2 × 256 is slower and no different here).
 fn small_msvf() -> StructureConfig {
@@ -19,6 +19,10 @@ fn small_msvf() -> StructureConfig {
         scale_hidden: vec![64, 64],
         ..Default::default()
     })
+}
+
+fn scenario(env: &InsertionEnv) -> Scenario {
+    Scenario::Insertion(env.config().clone())
 }
 
 fn msvf_ppo(env: &InsertionEnv) -> Ppo {
@@ -30,7 +34,7 @@ fn msvf_ppo(env: &InsertionEnv) -> Ppo {
         ..PpoConfig::default()
     };
     let encoder = StateEncoder::new(&StateConfig::Flat, env.spec()).unwrap();
-    Ppo::new(cfg, env.spec(), encoder, 1, 0).unwrap()
+    Ppo::new(cfg, (&scenario(env), env.spec()), encoder, 1, 0).unwrap()
 }
 
 fn msvf_sac(env: &InsertionEnv) -> Sac {
@@ -42,7 +46,7 @@ fn msvf_sac(env: &InsertionEnv) -> Sac {
         ..SacConfig::default()
     };
     let encoder = StateEncoder::new(&StateConfig::Flat, env.spec()).unwrap();
-    Sac::new(cfg, env.spec(), encoder, 0).unwrap()
+    Sac::new(cfg, (&scenario(env), env.spec()), encoder, 0).unwrap()
 }
 
 /// The claims of [`check_msvf`] on `learner`'s current field, over five starts from 𝒯.
@@ -103,7 +107,14 @@ fn the_goal_is_a_fixed_point_and_the_latent_norm_decreases_along_rollouts() {
 fn the_stability_check_refuses_a_policy_without_the_msvf_by_name() {
     let env = InsertionEnv::new(InsertionConfig::new(InsertionKind::Box2d, Region::T), 0).unwrap();
     let encoder = StateEncoder::new(&StateConfig::Flat, env.spec()).unwrap();
-    let mut ppo = Ppo::new(PpoConfig::default(), env.spec(), encoder, 1, 0).unwrap();
+    let mut ppo = Ppo::new(
+        PpoConfig::default(),
+        (&scenario(&env), env.spec()),
+        encoder,
+        1,
+        0,
+    )
+    .unwrap();
     let cfg = InsertionConfig::new(InsertionKind::Box2d, Region::T);
     let err = check_msvf(&mut ppo, &cfg, 1, 0).unwrap_err();
     assert!(err.to_string().contains("structure.kind"), "{err}");

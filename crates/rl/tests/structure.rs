@@ -5,14 +5,19 @@ use actuate_rl::ppo::{Ppo, PpoConfig};
 use actuate_rl::sac::{Sac, SacConfig};
 use actuate_rl::state::{StateConfig, StateEncoder};
 use actuate_rl::structure::StructureConfig;
-use actuate_tasks::Env;
 use actuate_tasks::insertion::pose::linear_attractor;
 use actuate_tasks::insertion::{
     ControlConfig, InsertionConfig, InsertionEnv, InsertionKind, Pose, Region,
 };
+use actuate_tasks::{Env, Scenario};
+use rand::SeedableRng;
 
 fn env(kind: InsertionKind) -> InsertionEnv {
     InsertionEnv::new(InsertionConfig::new(kind, Region::T), 0).unwrap()
+}
+
+fn scenario(kind: InsertionKind) -> Scenario {
+    Scenario::Insertion(InsertionConfig::new(kind, Region::T))
 }
 
 fn base(obs: &[f32], planar: bool) -> Vec<f32> {
@@ -32,13 +37,16 @@ fn residual_with_lambda_zero_is_the_linear_attractor_for_ppo_and_sac() {
         let mut e = env(kind);
         let spec = e.spec().clone();
         let encoder = || StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
-        let structure = StructureConfig::Residual { lambda: 0.0 };
+        let structure = StructureConfig::Residual {
+            lambda: 0.0,
+            base: None,
+        };
         let mut ppo = Ppo::new(
             PpoConfig {
                 structure: structure.clone(),
                 ..PpoConfig::default()
             },
-            &spec,
+            (&scenario(kind), &spec),
             encoder(),
             1,
             0,
@@ -49,7 +57,7 @@ fn residual_with_lambda_zero_is_the_linear_attractor_for_ppo_and_sac() {
                 structure,
                 ..SacConfig::default()
             },
-            &spec,
+            (&scenario(kind), &spec),
             encoder(),
             0,
         )
@@ -73,10 +81,13 @@ fn residual_with_lambda_zero_is_the_linear_attractor_for_ppo_and_sac() {
         // With λ = 1 the correction shows: a stochastic SAC action differs from π_BASE.
         let mut sac = Sac::new(
             SacConfig {
-                structure: StructureConfig::Residual { lambda: 1.0 },
+                structure: StructureConfig::Residual {
+                    lambda: 1.0,
+                    base: None,
+                },
                 ..SacConfig::default()
             },
-            &spec,
+            (&scenario(kind), &spec),
             encoder(),
             0,
         )
@@ -106,7 +117,7 @@ fn sac_with_msvf_acts_with_the_fields_step_squashed_into_the_box() {
             ..SacConfig::default()
         };
         let encoder = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
-        let mut sac = Sac::new(cfg, &spec, encoder, 0).unwrap();
+        let mut sac = Sac::new(cfg, (&scenario(kind), &spec), encoder, 0).unwrap();
         let (lo, hi) = (&spec.action.low, &spec.action.high);
         for seed in 0..5 {
             let obs = e.reset(seed);
@@ -140,18 +151,15 @@ fn sac_with_msvf_acts_with_the_fields_step_squashed_into_the_box() {
         }
     }
     // On a task without a pose it is refused by name.
-    let pendulum = actuate_tasks::Scenario::default_for("pendulum")
-        .unwrap()
-        .build(0)
-        .unwrap();
-    let spec = pendulum.spec().clone();
+    let pendulum = Scenario::default_for("pendulum").unwrap();
+    let spec = pendulum.build(0).unwrap().spec().clone();
     let cfg = SacConfig {
         structure: StructureConfig::Msvf(MsvfConfig::default()),
         ..SacConfig::default()
     };
     let err = Sac::new(
         cfg,
-        &spec,
+        (&pendulum, &spec),
         StateEncoder::new(&StateConfig::Flat, &spec).unwrap(),
         0,
     )
@@ -166,7 +174,10 @@ fn a_zero_policy_head_starts_the_residual_at_the_linear_attractor_with_per_dimen
     let mut e = env(InsertionKind::Box2d);
     let spec = e.spec().clone();
     let cfg = PpoConfig {
-        structure: StructureConfig::Residual { lambda: 1.0 },
+        structure: StructureConfig::Residual {
+            lambda: 1.0,
+            base: None,
+        },
         policy_head_gain: 0.0,
         log_std_init: LogStdInit::PerDimension(vec![-8.0, -2.3, -5.0]),
         ..PpoConfig::default()
@@ -174,7 +185,7 @@ fn a_zero_policy_head_starts_the_residual_at_the_linear_attractor_with_per_dimen
     let new = |cfg: PpoConfig| {
         Ppo::new(
             cfg,
-            &spec,
+            (&scenario(InsertionKind::Box2d), &spec),
             StateEncoder::new(&StateConfig::Flat, &spec).unwrap(),
             1,
             0,
@@ -208,4 +219,143 @@ fn a_zero_policy_head_starts_the_residual_at_the_linear_attractor_with_per_dimen
         let c: PpoConfig = toml::from_str(text).unwrap();
         assert!(c.log_std_init.values(Some(3)).len() == 3, "{text}");
     }
+}
+
+#[test]
+fn a_residual_over_a_task_controller_starts_at_that_controller_and_bad_bases_are_named() {
+    use actuate_rl::structure::BasePolicy;
+    use actuate_tasks::controllers::make_controller;
+    let scenario = Scenario::default_for("sorting").unwrap();
+    let mut e = scenario.build(0).unwrap();
+    let spec = e.spec().clone();
+    let encoder = || StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+    let residual = |lambda| StructureConfig::Residual {
+        lambda,
+        base: Some("heuristic".into()),
+    };
+    // PPO with a zero head and SAC with λ = 0: exactly the heuristic, deterministically.
+    let mut ppo = Ppo::new(
+        PpoConfig {
+            structure: residual(1.0),
+            policy_head_gain: 0.0,
+            ..PpoConfig::default()
+        },
+        (&scenario, &spec),
+        encoder(),
+        1,
+        0,
+    )
+    .unwrap();
+    let mut sac = Sac::new(
+        SacConfig {
+            structure: residual(0.0),
+            ..SacConfig::default()
+        },
+        (&scenario, &spec),
+        encoder(),
+        0,
+    )
+    .unwrap();
+    let mut heuristic = make_controller("heuristic", &scenario, &spec, 0).unwrap();
+    let mut want = vec![0.0; spec.action.dim()];
+    let mut obs = e.reset(3);
+    let mut slowed = 0;
+    for t in 0..400 {
+        heuristic.act(&obs, &mut want);
+        if t % 40 == 39 {
+            assert_eq!(ppo.act(obs.values(), true).unwrap(), want, "PPO, step {t}");
+            assert_eq!(sac.act(obs.values(), true).unwrap(), want, "SAC, step {t}");
+            // The heuristic has parcels to slow here, so the states are not all alike.
+            slowed += usize::from(want.chunks(2).any(|c| c[1] < 0.5));
+        }
+        obs = e.step(&want).unwrap().obs;
+    }
+    assert!(slowed > 0, "no state with a slowed parcel was compared");
+    // Stochastic PPO actions are noise about it.
+    assert_ne!(ppo.act(obs.values(), false).unwrap(), want);
+
+    // Bad bases are refused by key: unknown, random, and a task observing a set.
+    let err = BasePolicy::new(Some("greedy"), &scenario, &spec, "ppo.structure")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("ppo.structure.base") && err.contains("heuristic"),
+        "{err}"
+    );
+    let random = StructureConfig::Residual {
+        lambda: 1.0,
+        base: Some("random".into()),
+    };
+    let err = random.validate("ppo.structure").unwrap_err().to_string();
+    assert!(err.contains("ppo.structure.base"), "{err}");
+}
+
+#[test]
+fn sac_residual_over_a_set_reading_controller_takes_the_observations_ppo_refuses_it() {
+    use actuate_rl::learner::Learner;
+    use actuate_tasks::controllers::make_controller;
+    let scenario = Scenario::default_for("singulation").unwrap();
+    let mut e = scenario.build(0).unwrap();
+    let spec = e.spec().clone();
+    let s3 = StateConfig::S3 { slots: 10 };
+    let encoder = || StateEncoder::new(&s3, &spec).unwrap();
+    let structure = StructureConfig::Residual {
+        lambda: 0.0,
+        base: Some("greedy".into()),
+    };
+    let mut sac = Sac::new(
+        SacConfig {
+            structure: structure.clone(),
+            ..SacConfig::default()
+        },
+        (&scenario, &spec),
+        encoder(),
+        0,
+    )
+    .unwrap();
+    let mut greedy = make_controller("greedy", &scenario, &spec, 0).unwrap();
+    let mut want = vec![0.0; spec.action.dim()];
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut obs = e.reset(1);
+    let mut compared = 0;
+    for t in 0..300 {
+        greedy.act(&obs, &mut want);
+        if t % 30 == 29 {
+            let row = sac
+                .observer()
+                .observe_one(&obs, e.as_ref(), &mut rng)
+                .unwrap();
+            // λ = 0: the greedy controller's speeds, read off the set, not the padded rows.
+            let a = sac
+                .act_observed(std::slice::from_ref(&obs), &row, true)
+                .unwrap();
+            assert_eq!(a, want, "step {t}");
+            // Without the observations it is refused (S3's rows hold re-drawn parcels).
+            let err = sac.act(&row, true).unwrap_err().to_string();
+            assert!(err.contains("base") && err.contains("greedy"), "{err}");
+            compared += 1;
+        }
+        let step = e.step(&want).unwrap();
+        obs = if step.done() { e.reset(2) } else { step.obs };
+    }
+    assert_eq!(compared, 10);
+    // PPO recomputes its mean from the stored rows: refused by key.
+    let err = Ppo::new(
+        PpoConfig {
+            structure,
+            ..PpoConfig::default()
+        },
+        (&scenario, &spec),
+        encoder(),
+        1,
+        0,
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(
+        err.contains("ppo.structure.base") && err.contains("set"),
+        "{err}"
+    );
 }

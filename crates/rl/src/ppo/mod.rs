@@ -19,7 +19,7 @@
 //!   probability — the symmetric data augmentation of Mittal et al. (2024, "Symmetry
 //!   considerations for learning task symmetric robot policies").
 
-use actuate_tasks::{EnvSpec, Mirror, VecEnv};
+use actuate_tasks::{EnvSpec, Mirror, Scenario, VecEnv};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 use rand::SeedableRng;
@@ -90,10 +90,10 @@ pub struct Ppo {
 }
 
 impl Ppo {
-    /// A fresh learner for envs of `spec`, initialised from `seed`.
+    /// A fresh learner for envs of `scenario` with `spec`, initialised from `seed`.
     pub fn new(
         cfg: PpoConfig,
-        spec: &EnvSpec,
+        (scenario, spec): (&Scenario, &EnvSpec),
         encoder: StateEncoder,
         num_envs: usize,
         seed: u64,
@@ -103,7 +103,7 @@ impl Ppo {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
         let act_dim = spec.action.dim();
-        let model = ActorCritic::new(&cfg, &encoder, spec, vb)?;
+        let model = ActorCritic::new(&cfg, &encoder, (scenario, spec), vb)?;
         let scale_bias = model
             .actor()
             .msvf()
@@ -595,13 +595,15 @@ impl Learner for Ppo {
 mod tests {
     use super::*;
     use crate::state::StateConfig;
-    use actuate_tasks::Scenario;
 
     fn pendulum_ppo(cfg: PpoConfig, num_envs: usize) -> (Ppo, Scenario) {
         let scenario = Scenario::default_for("pendulum").unwrap();
         let spec = scenario.build(0).unwrap().spec().clone();
         let enc = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
-        (Ppo::new(cfg, &spec, enc, num_envs, 0).unwrap(), scenario)
+        (
+            Ppo::new(cfg, (&scenario, &spec), enc, num_envs, 0).unwrap(),
+            scenario,
+        )
     }
 
     fn ppo(normalize_actions: bool) -> Ppo {
@@ -772,7 +774,7 @@ mod tests {
             mirror_augment: true,
             ..PpoConfig::default()
         };
-        let err = Ppo::new(cfg.clone(), &spec, enc.clone(), 1, 0)
+        let err = Ppo::new(cfg.clone(), (&scenario, &spec), enc.clone(), 1, 0)
             .err()
             .unwrap()
             .to_string();
