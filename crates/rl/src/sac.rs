@@ -76,6 +76,13 @@ pub struct SacConfig {
     /// `msvf`, where the Gaussian's mean is the field's step in the box's units (see
     /// [`Actor`]) and the MLP gives log σ only.
     pub structure: StructureConfig,
+    /// Start the actor's mean outputs (their weights and biases) at zero, so tanh(μ) = 0: a
+    /// residual policy then starts at π_BASE exactly (Silver et al. 2018, "Residual Policy
+    /// Learning", initialise the residual at zero). SB3: off.
+    pub mean_head_zero: bool,
+    /// Gradient steps in which only the critics learn, the actor and α waiting: the burn-in
+    /// of Silver et al. 2018, so a residual is not steered by an untrained critic. SB3: 0.
+    pub actor_burn_in: u64,
 }
 
 impl Default for SacConfig {
@@ -96,6 +103,8 @@ impl Default for SacConfig {
             hidden: vec![256, 256],
             activation: Activation::Relu,
             structure: StructureConfig::Mlp,
+            mean_head_zero: false,
+            actor_burn_in: 0,
         }
     }
 }
@@ -143,6 +152,12 @@ impl SacConfig {
             ));
         }
         self.structure.validate("sac.structure")?;
+        if self.mean_head_zero && matches!(self.structure, StructureConfig::Msvf(_)) {
+            return Err(RlError::config(
+                k("mean_head_zero"),
+                "the msvf structure's mean is the field's step, not an output of the MLP",
+            ));
+        }
         if let Some(h) = self.target_entropy
             && !h.is_finite()
         {
@@ -399,6 +414,9 @@ impl Sac {
         if let Some(msvf) = actor.msvf() {
             pretrain_fix_center(msvf, &varmap, "actor.msvf.ode.")?;
         }
+        if cfg.mean_head_zero {
+            zero_mean_head(&varmap, act_dim)?;
+        }
         // The target critic starts as a copy of the critic.
         let target_varmap = VarMap::new();
         let tvb = VarBuilder::from_varmap(&target_varmap, DType::F32, &dev);
@@ -623,12 +641,13 @@ impl Sac {
         let bs = self.cfg.batch_size.min(self.buffer.len());
         let [obs, act, rew, next_obs, term] = self.buffer.sample(bs, &mut self.rng)?;
 
-        // Temperature, on the current policy's log-probabilities.
+        // Temperature, on the current policy's log-probabilities (after the burn-in).
+        let actor_learns = self.n_updates >= self.cfg.actor_burn_in;
         let eps = self.noise(bs)?;
         let (act_pi, logp_pi) = self.actor.sample(&obs, &eps)?;
         let alpha = self.log_alpha.as_tensor().detach().exp()?;
         let mut ent_coef_loss = 0.0;
-        if let Some(opt) = &mut self.alpha_opt {
+        if let Some(opt) = self.alpha_opt.as_mut().filter(|_| actor_learns) {
             let loss = self
                 .log_alpha
                 .as_tensor()
@@ -663,7 +682,9 @@ impl Sac {
         if let Some(aux) = self.actor.aux_loss()? {
             actor_loss = (actor_loss + aux)?;
         }
-        self.actor_opt.step(&actor_loss.backward()?)?;
+        if actor_learns {
+            self.actor_opt.step(&actor_loss.backward()?)?;
+        }
 
         self.n_updates += 1;
         if self
@@ -681,6 +702,21 @@ impl Sac {
         };
         Ok(())
     }
+}
+
+/// Zeroes the rows of the actor's output layer that give μ (the first `act_dim`).
+fn zero_mean_head(varmap: &VarMap, act_dim: usize) -> candle_core::Result<()> {
+    let vars = varmap.data().lock().expect("varmap lock");
+    for name in ["actor.net.out.weight", "actor.net.out.bias"] {
+        let v = vars
+            .get(name)
+            .ok_or_else(|| candle_core::Error::Msg(format!("no variable {name}")))?;
+        let t = v.as_tensor();
+        let rest = t.narrow(0, act_dim, t.dim(0)? - act_dim)?;
+        let zeros = rest.narrow(0, 0, act_dim)?.zeros_like()?;
+        v.set(&Tensor::cat(&[&zeros, &rest], 0)?)?;
+    }
+    Ok(())
 }
 
 /// θ̄ ← τ·θ + (1 − τ)·θ̄ for every variable of `target` (its name found in `source`).

@@ -359,3 +359,75 @@ fn sac_residual_over_a_set_reading_controller_takes_the_observations_ppo_refuses
         "{err}"
     );
 }
+
+#[test]
+fn sac_can_start_its_residual_at_zero_and_hold_the_actor_through_a_burn_in() {
+    use actuate_rl::learner::Learner;
+    use actuate_rl::rollout::EpisodeTracker;
+    use actuate_tasks::VecEnv;
+    let scenario = Scenario::default_for("sorting").unwrap();
+    let spec = scenario.build(0).unwrap().spec().clone();
+    let cfg = SacConfig {
+        hidden: vec![16],
+        batch_size: 16,
+        learning_starts: 10,
+        structure: StructureConfig::Residual {
+            lambda: 1.0,
+            base: Some("heuristic".into()),
+        },
+        mean_head_zero: true,
+        actor_burn_in: 30,
+        ..SacConfig::default()
+    };
+    let encoder = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+    let mut sac = Sac::new(cfg.clone(), (&scenario, &spec), encoder.clone(), 0).unwrap();
+    let weights = |sac: &Sac, prefix: &str| -> Vec<f32> {
+        let parts = sac.save().unwrap();
+        parts
+            .model
+            .iter()
+            .filter(|(n, _)| n.starts_with(prefix))
+            .flat_map(|(_, t)| t.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect()
+    };
+    // λ = 1 and a zero mean head: the deterministic action is the heuristic's.
+    let mut e = scenario.build(0).unwrap();
+    let mut heuristic =
+        actuate_tasks::controllers::make_controller("heuristic", &scenario, &spec, 0).unwrap();
+    let mut want = vec![0.0; spec.action.dim()];
+    let mut obs = e.reset(5);
+    for _ in 0..200 {
+        heuristic.act(&obs, &mut want);
+        obs = e.step(&want).unwrap().obs;
+    }
+    heuristic.act(&obs, &mut want);
+    assert_eq!(sac.act(obs.values(), true).unwrap(), want);
+    // Through the burn-in (30 gradient steps after 10 random ones) only the critics move.
+    let mut envs = VecEnv::new(vec![scenario.build(0).unwrap()], 1).unwrap();
+    envs.reset(0);
+    let mut episodes = EpisodeTracker::new(1);
+    let (actor0, critic0) = (weights(&sac, "actor."), weights(&sac, "critic."));
+    for _ in 0..40 {
+        sac.step(&mut envs, &mut episodes).unwrap();
+    }
+    assert_eq!(
+        weights(&sac, "actor."),
+        actor0,
+        "the actor moved in the burn-in"
+    );
+    assert_ne!(weights(&sac, "critic."), critic0);
+    for _ in 0..5 {
+        sac.step(&mut envs, &mut episodes).unwrap();
+    }
+    assert_ne!(weights(&sac, "actor."), actor0, "the actor never learned");
+    // With the msvf structure there is no mean head to zero: refused by key.
+    let err = SacConfig {
+        structure: StructureConfig::Msvf(Default::default()),
+        mean_head_zero: true,
+        ..SacConfig::default()
+    }
+    .validate()
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("sac.mean_head_zero"), "{err}");
+}
