@@ -118,14 +118,20 @@ pub fn evaluate(
         let s = m.summary();
         let mut metrics = BTreeMap::new();
         match task {
+            // The counts too, so the pooled rate (mean passed / mean out, what `actuate
+            // rollout` reports) can be set beside the mean of the episodes' rates.
             "singulation" => {
                 metrics.insert("pass_rate".into(), s.pass_rate);
                 metrics.insert("pph".into(), s.pph);
                 metrics.insert("efficiency_pph".into(), s.efficiency_pph);
+                metrics.insert("passed".into(), s.passed as f64);
+                metrics.insert("parcels_out".into(), s.parcels_out as f64);
             }
             "sorting" => {
                 metrics.insert("accuracy".into(), s.pass_rate);
                 metrics.insert("pph".into(), s.pph);
+                metrics.insert("passed".into(), s.passed as f64);
+                metrics.insert("parcels_out".into(), s.parcels_out as f64);
             }
             // Seed 002 Figure 3: success rate and steps to the goal (the episode's length
             // when it succeeds, the time limit otherwise).

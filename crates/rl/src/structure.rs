@@ -214,7 +214,10 @@ impl BasePolicy {
     pub fn actions_of(&self, obs: &[Observation]) -> Vec<f32> {
         match self {
             Self::Attractor(layout) => {
-                let rows: Vec<f32> = obs.iter().flat_map(|o| o.values().to_vec()).collect();
+                let rows: Vec<f32> = obs
+                    .iter()
+                    .flat_map(|o| o.values().iter().copied())
+                    .collect();
                 layout.base_actions(&rows)
             }
             Self::Controller {

@@ -50,6 +50,9 @@ impl Engine {
         let act_dim = self.env.spec().action.dim();
         self.rows.clear();
         let mut batch = Vec::with_capacity(jobs.len());
+        // The observations themselves too: a residual over a controller reading a set
+        // observation takes π_BASE from them, not from their encoding.
+        let mut observed = Vec::new();
         for (observations, reply) in jobs {
             let start = self.rows.len();
             let encoded: Result<(), ServiceError> = observations.iter().try_for_each(|obs| {
@@ -63,7 +66,10 @@ impl Engine {
                 Ok(())
             });
             match encoded {
-                Ok(()) => batch.push((observations.len(), reply)),
+                Ok(()) => {
+                    batch.push((observations.len(), reply));
+                    observed.extend(observations);
+                }
                 Err(e) => {
                     self.rows.truncate(start);
                     reply(Err(e));
@@ -73,7 +79,11 @@ impl Engine {
         if batch.is_empty() {
             return;
         }
-        match self.policy.learner.act(&self.rows, true) {
+        match self
+            .policy
+            .learner
+            .act_observed(&observed, &self.rows, true)
+        {
             Ok(actions) => {
                 let mut chunks = actions.chunks(act_dim);
                 for (n, reply) in batch {
@@ -181,5 +191,76 @@ fn run(engine: &Mutex<Engine>, queued: &AtomicUsize, max_batch: usize, rx: Recei
             })
             .collect();
         lock(engine).answer(jobs);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use actuate_rl::train::load_scenario;
+    use actuate_rl::{TrainConfig, Trainer};
+    use actuate_tasks::controllers::make_controller;
+
+    /// S3-SAC as a residual over greedy, its actor held at the zero mean head: the served
+    /// answers must be greedy's speeds, read off the observed parcels (the S3 rows hold
+    /// re-drawn ones), one call and a batch alike.
+    #[test]
+    fn a_served_residual_over_a_set_reading_controller_takes_the_observations() {
+        let cfg = TrainConfig::from_toml(
+            r#"
+algorithm = "sac"
+total_steps = 60
+seed = 3
+[env]
+task = "singulation"
+num_envs = 1
+[state]
+kind = "s3"
+slots = 10
+[sac]
+learning_starts = 20
+batch_size = 8
+hidden = [16]
+mean_head_zero = true
+actor_burn_in = 1_000_000
+[sac.structure]
+kind = "residual"
+lambda = 0.5
+base = "greedy"
+[eval]
+episodes = 1
+every_steps = 0
+"#,
+        )
+        .unwrap();
+        let (scenario, toml) = load_scenario(&cfg, std::path::Path::new(".")).unwrap();
+        let out = tempfile::tempdir().unwrap();
+        let mut trainer = Trainer::new(cfg, scenario.clone(), toml, out.path().into()).unwrap();
+        let dir = trainer.run(None, |_| {}).unwrap();
+        let policy = Policy::load(&dir).unwrap();
+        let mut env = scenario.build(0).unwrap();
+        let spec = env.spec().clone();
+        let batcher = Batcher::start(policy, scenario.build(0).unwrap(), 8, "test");
+        let mut greedy = make_controller("greedy", &scenario, &spec, 0).unwrap();
+        let mut want = vec![0.0; spec.action.dim()];
+        let (mut observations, mut wanted) = (Vec::new(), Vec::new());
+        let mut obs = env.reset(4);
+        for t in 0..120 {
+            greedy.act(&obs, &mut want);
+            if t % 40 == 39 {
+                observations.push(obs.clone());
+                wanted.push(want.clone());
+            }
+            obs = env.step(&want).unwrap().obs;
+        }
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap();
+        let one = rt
+            .block_on(batcher.act(vec![observations[0].clone()]))
+            .unwrap();
+        assert_eq!(one, vec![wanted[0].clone()]);
+        let all = rt.block_on(batcher.act(observations)).unwrap();
+        assert_eq!(all, wanted);
     }
 }
