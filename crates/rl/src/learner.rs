@@ -35,11 +35,10 @@ pub trait Learner: Send {
     /// over a controller reading a set observation needs.
     fn act_observed(
         &mut self,
-        obs: &[Observation],
+        _obs: &[Observation],
         rows: &[f32],
         deterministic: bool,
     ) -> Result<Vec<f32>> {
-        let _ = obs;
         self.act(rows, deterministic)
     }
     /// The observation encoder and normaliser.

@@ -135,22 +135,9 @@ pub fn grad_sq_norms<'a>(
     .collect()
 }
 
-/// Scales the gradients of `vars` so their joint L2 norm is at most `max_norm` (PyTorch's
-/// `clip_grad_norm_`: factor max_norm/(norm + 1e-6) when below 1). Returns the norm before.
-pub fn clip_grad_norm<'a>(
-    grads: &mut GradStore,
-    vars: impl Iterator<Item = &'a Var> + Clone,
-    max_norm: f64,
-) -> Result<f64> {
-    let norm = grad_sq_norms(grads, vars.clone())?
-        .iter()
-        .sum::<f64>()
-        .sqrt();
-    scale_to_norm(grads, vars, norm, max_norm)?;
-    Ok(norm)
-}
-
-/// The scaling of [`clip_grad_norm`] for gradients whose joint norm is known to be `norm`.
+/// Scales the gradients of `vars`, whose joint L2 norm is `norm` (√ of the sum of
+/// [`grad_sq_norms`]), so it is at most `max_norm` (PyTorch's `clip_grad_norm_`: factor
+/// max_norm/(norm + 1e-6) when below 1).
 pub fn scale_to_norm<'a>(
     grads: &mut GradStore,
     vars: impl Iterator<Item = &'a Var>,
@@ -193,8 +180,10 @@ mod tests {
         let loss = x.as_tensor().sum_all().unwrap().affine(10.0, 0.0).unwrap();
         let mut g = loss.backward().unwrap();
         // ∇ = (10, 10), norm 14.142.
-        let norm = clip_grad_norm(&mut g, [x.clone()].iter(), 1.0).unwrap();
+        let sq = grad_sq_norms(&g, [x.clone()].iter()).unwrap();
+        let norm = sq.iter().sum::<f64>().sqrt();
         assert!((norm - 200f64.sqrt()).abs() < 1e-4);
+        scale_to_norm(&mut g, [x.clone()].iter(), norm, 1.0).unwrap();
         let clipped = g.get(&x).unwrap().to_vec1::<f32>().unwrap();
         let n = (clipped[0].powi(2) + clipped[1].powi(2)).sqrt();
         assert!((n - 1.0).abs() < 1e-5, "{n}");

@@ -145,6 +145,8 @@ pub enum BasePolicy {
     Controller {
         /// Its name, for messages.
         name: String,
+        /// The structure's config key (`ppo.structure`, `sac.structure`).
+        key: String,
         /// The controller.
         controller: Mutex<Box<dyn Controller>>,
         /// Observation values per row when the task observes a vector; `None` for a set
@@ -163,17 +165,20 @@ impl BasePolicy {
             return Ok(Self::Attractor(InsertionLayout::of(spec, key)?));
         };
         let controller = make_controller(name, scenario, spec, 0).map_err(|_| {
+            let names = controller_names(scenario.task()).iter();
+            let deterministic: Vec<&str> = names.copied().filter(|n| *n != "random").collect();
             RlError::config(
                 format!("{key}.base"),
                 format!(
                     "unknown controller `{name}` for {} (expected one of: {})",
                     spec.task,
-                    controller_names(scenario.task()).join(", ")
+                    deterministic.join(", ")
                 ),
             )
         })?;
         Ok(Self::Controller {
             name: name.to_string(),
+            key: key.to_string(),
             controller: Mutex::new(controller),
             obs_dim: match &spec.observation {
                 ObservationSpace::Box(b) => Some(b.dim()),
@@ -203,8 +208,8 @@ impl BasePolicy {
                     .collect();
                 Ok(self.actions_of(&obs))
             }
-            Self::Controller { name, .. } => Err(RlError::config(
-                "structure.base",
+            Self::Controller { name, key, .. } => Err(RlError::config(
+                format!("{key}.base"),
                 format!("`{name}` reads the task's set observation, not its encoding"),
             )),
         }

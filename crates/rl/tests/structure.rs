@@ -5,11 +5,12 @@ use actuate_rl::ppo::{Ppo, PpoConfig};
 use actuate_rl::sac::{Sac, SacConfig};
 use actuate_rl::state::{StateConfig, StateEncoder};
 use actuate_rl::structure::StructureConfig;
+use actuate_tasks::controllers::make_controller;
 use actuate_tasks::insertion::pose::linear_attractor;
 use actuate_tasks::insertion::{
     ControlConfig, InsertionConfig, InsertionEnv, InsertionKind, Pose, Region,
 };
-use actuate_tasks::{Env, Scenario};
+use actuate_tasks::{Env, Observation, Scenario};
 use rand::SeedableRng;
 
 fn env(kind: InsertionKind) -> InsertionEnv {
@@ -29,6 +30,36 @@ fn base(obs: &[f32], planar: bool) -> Vec<f32> {
         &mut a,
     );
     a
+}
+
+/// Every `every`-th state of episodes of `scenario` from `seed` on, driven by its controller
+/// `name` (the next seed's episode after one ends), with that controller's action there.
+fn driven(
+    scenario: &Scenario,
+    name: &str,
+    seed: u64,
+    steps: usize,
+    every: usize,
+) -> Vec<(Observation, Vec<f32>)> {
+    let mut e = scenario.build(0).unwrap();
+    let spec = e.spec().clone();
+    let mut c = make_controller(name, scenario, &spec, 0).unwrap();
+    let mut a = vec![0.0; spec.action.dim()];
+    let (mut obs, mut episode, mut out) = (e.reset(seed), seed, Vec::new());
+    for t in 1..=steps {
+        c.act(&obs, &mut a);
+        if t % every == 0 {
+            out.push((obs.clone(), a.clone()));
+        }
+        let step = e.step(&a).unwrap();
+        obs = if step.done() {
+            episode += 1;
+            e.reset(episode)
+        } else {
+            step.obs
+        };
+    }
+    out
 }
 
 #[test]
@@ -224,10 +255,8 @@ fn a_zero_policy_head_starts_the_residual_at_the_linear_attractor_with_per_dimen
 #[test]
 fn a_residual_over_a_task_controller_starts_at_that_controller_and_bad_bases_are_named() {
     use actuate_rl::structure::BasePolicy;
-    use actuate_tasks::controllers::make_controller;
     let scenario = Scenario::default_for("sorting").unwrap();
-    let mut e = scenario.build(0).unwrap();
-    let spec = e.spec().clone();
+    let spec = scenario.build(0).unwrap().spec().clone();
     let encoder = || StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
     let residual = |lambda| StructureConfig::Residual {
         lambda,
@@ -256,31 +285,32 @@ fn a_residual_over_a_task_controller_starts_at_that_controller_and_bad_bases_are
         0,
     )
     .unwrap();
-    let mut heuristic = make_controller("heuristic", &scenario, &spec, 0).unwrap();
-    let mut want = vec![0.0; spec.action.dim()];
-    let mut obs = e.reset(3);
-    let mut slowed = 0;
-    for t in 0..400 {
-        heuristic.act(&obs, &mut want);
-        if t % 40 == 39 {
-            assert_eq!(ppo.act(obs.values(), true).unwrap(), want, "PPO, step {t}");
-            assert_eq!(sac.act(obs.values(), true).unwrap(), want, "SAC, step {t}");
-            // The heuristic has parcels to slow here, so the states are not all alike.
-            slowed += usize::from(want.chunks(2).any(|c| c[1] < 0.5));
-        }
-        obs = e.step(&want).unwrap().obs;
+    let states = driven(&scenario, "heuristic", 3, 400, 40);
+    for (t, (obs, want)) in states.iter().enumerate() {
+        assert_eq!(
+            &ppo.act(obs.values(), true).unwrap(),
+            want,
+            "PPO, state {t}"
+        );
+        assert_eq!(
+            &sac.act(obs.values(), true).unwrap(),
+            want,
+            "SAC, state {t}"
+        );
     }
-    assert!(slowed > 0, "no state with a slowed parcel was compared");
+    // The heuristic slows parcels in some of these states, so they are not all alike.
+    assert!(states.iter().any(|(_, a)| a.chunks(2).any(|c| c[1] < 0.5)));
     // Stochastic PPO actions are noise about it.
-    assert_ne!(ppo.act(obs.values(), false).unwrap(), want);
+    let (obs, want) = &states[0];
+    assert_ne!(&ppo.act(obs.values(), false).unwrap(), want);
 
-    // Bad bases are refused by key: unknown, random, and a task observing a set.
+    // Bad bases are refused by key: another task's controller, and `random`.
     let err = BasePolicy::new(Some("greedy"), &scenario, &spec, "ppo.structure")
         .err()
         .unwrap()
         .to_string();
     assert!(
-        err.contains("ppo.structure.base") && err.contains("heuristic"),
+        err.contains("ppo.structure.base") && err.contains("heuristic") && !err.contains("random"),
         "{err}"
     );
     let random = StructureConfig::Residual {
@@ -294,10 +324,8 @@ fn a_residual_over_a_task_controller_starts_at_that_controller_and_bad_bases_are
 #[test]
 fn sac_residual_over_a_set_reading_controller_takes_the_observations_ppo_refuses_it() {
     use actuate_rl::learner::Learner;
-    use actuate_tasks::controllers::make_controller;
     let scenario = Scenario::default_for("singulation").unwrap();
-    let mut e = scenario.build(0).unwrap();
-    let spec = e.spec().clone();
+    let spec = scenario.build(0).unwrap().spec().clone();
     let s3 = StateConfig::S3 { slots: 10 };
     let encoder = || StateEncoder::new(&s3, &spec).unwrap();
     let structure = StructureConfig::Residual {
@@ -314,32 +342,27 @@ fn sac_residual_over_a_set_reading_controller_takes_the_observations_ppo_refuses
         0,
     )
     .unwrap();
-    let mut greedy = make_controller("greedy", &scenario, &spec, 0).unwrap();
-    let mut want = vec![0.0; spec.action.dim()];
+    let e = scenario.build(0).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut obs = e.reset(1);
-    let mut compared = 0;
-    for t in 0..300 {
-        greedy.act(&obs, &mut want);
-        if t % 30 == 29 {
-            let row = sac
-                .observer()
-                .observe_one(&obs, e.as_ref(), &mut rng)
-                .unwrap();
-            // λ = 0: the greedy controller's speeds, read off the set, not the padded rows.
-            let a = sac
-                .act_observed(std::slice::from_ref(&obs), &row, true)
-                .unwrap();
-            assert_eq!(a, want, "step {t}");
-            // Without the observations it is refused (S3's rows hold re-drawn parcels).
-            let err = sac.act(&row, true).unwrap_err().to_string();
-            assert!(err.contains("base") && err.contains("greedy"), "{err}");
-            compared += 1;
-        }
-        let step = e.step(&want).unwrap();
-        obs = if step.done() { e.reset(2) } else { step.obs };
+    let states = driven(&scenario, "greedy", 1, 3000, 300);
+    assert_eq!(states.len(), 10);
+    for (t, (obs, want)) in states.iter().enumerate() {
+        let row = sac
+            .observer()
+            .observe_one(obs, e.as_ref(), &mut rng)
+            .unwrap();
+        // λ = 0: the greedy controller's speeds, read off the set, not the padded rows.
+        let a = sac
+            .act_observed(std::slice::from_ref(obs), &row, true)
+            .unwrap();
+        assert_eq!(&a, want, "state {t}");
+        // Without the observations it is refused by key (S3's rows hold re-drawn parcels).
+        let err = sac.act(&row, true).unwrap_err().to_string();
+        assert!(
+            err.contains("sac.structure.base") && err.contains("greedy"),
+            "{err}"
+        );
     }
-    assert_eq!(compared, 10);
     // PPO recomputes its mean from the stored rows: refused by key.
     let err = Ppo::new(
         PpoConfig {
@@ -391,17 +414,9 @@ fn sac_can_start_its_residual_at_zero_and_hold_the_actor_through_a_burn_in() {
             .collect()
     };
     // λ = 1 and a zero mean head: the deterministic action is the heuristic's.
-    let mut e = scenario.build(0).unwrap();
-    let mut heuristic =
-        actuate_tasks::controllers::make_controller("heuristic", &scenario, &spec, 0).unwrap();
-    let mut want = vec![0.0; spec.action.dim()];
-    let mut obs = e.reset(5);
-    for _ in 0..200 {
-        heuristic.act(&obs, &mut want);
-        obs = e.step(&want).unwrap().obs;
+    for (obs, want) in driven(&scenario, "heuristic", 5, 200, 50) {
+        assert_eq!(sac.act(obs.values(), true).unwrap(), want);
     }
-    heuristic.act(&obs, &mut want);
-    assert_eq!(sac.act(obs.values(), true).unwrap(), want);
     // Through the burn-in (30 gradient steps after 10 random ones) only the critics move.
     let mut envs = VecEnv::new(vec![scenario.build(0).unwrap()], 1).unwrap();
     envs.reset(0);

@@ -212,7 +212,7 @@ impl PpoConfig {
         positive("adam_eps", self.adam_eps)?;
         self.structure.validate("ppo.structure")?;
         if self.structure != StructureConfig::Mlp {
-            // The structured means read the raw pose and produce actions in the env's units.
+            // The structured means read the raw observation and act in the env's units.
             for (f, on) in [
                 ("normalize_obs", self.normalize_obs),
                 ("normalize_actions", self.normalize_actions),
@@ -221,8 +221,8 @@ impl PpoConfig {
                     return Err(RlError::config(
                         k(f),
                         format!(
-                            "must be false with structure `{}` (it reads the pose itself and \
-                             acts in the env's units)",
+                            "must be false with structure `{}` (it reads the observation itself \
+                             and acts in the env's units)",
                             self.structure.name()
                         ),
                     ));
