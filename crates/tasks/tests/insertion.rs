@@ -112,10 +112,12 @@ fn a_linear_policy_that_descends_slowly_solves_box2d_but_not_lshape2d() {
 /// Random actions for `episodes` episodes (pushed downward when `down`); the deepest
 /// peg–hole penetration seen, metres.
 fn deepest_penetration(kind: InsertionKind, episodes: u64, down: bool) -> f64 {
-    deepest_penetration_with(InsertionConfig::new(kind, Region::T), episodes, down)
+    deepest_penetration_with(InsertionConfig::new(kind, Region::T), episodes, down).0
 }
 
-fn deepest_penetration_with(cfg: InsertionConfig, episodes: u64, down: bool) -> f64 {
+/// [`deepest_penetration`] with `cfg`; also the physics steps after which
+/// `physics.depenetration` moved the peg, and the env steps.
+fn deepest_penetration_with(cfg: InsertionConfig, episodes: u64, down: bool) -> (f64, u64, u64) {
     let kind = cfg.env;
     let scenario = Scenario::Insertion(cfg.clone());
     let mut env = InsertionEnv::new(cfg, 0).unwrap();
@@ -124,9 +126,11 @@ fn deepest_penetration_with(cfg: InsertionConfig, episodes: u64, down: bool) -> 
     let mut action = vec![0.0f32; env.spec().action.dim()];
     let mut step = Step::empty();
     let mut deepest = 0.0f64;
+    let (mut steps, mut fixes) = (0u64, 0u64);
     for e in 0..episodes {
         let mut obs = env.reset(episode_seed(1, 0, e));
         loop {
+            steps += 1;
             ctl.act(&obs, &mut action);
             // Uniform random actions from 𝒯 often fly off without touching the hole; the
             // harsher variant pushes them downward so the peg hits the block, its edges and
@@ -142,8 +146,9 @@ fn deepest_penetration_with(cfg: InsertionConfig, episodes: u64, down: bool) -> 
             std::mem::swap(&mut obs, &mut step.obs);
         }
         deepest = deepest.max(env.max_penetration_m());
+        fixes += env.depenetrations();
     }
-    deepest
+    (deepest, fixes, steps)
 }
 
 #[test]
@@ -154,12 +159,11 @@ fn downward_random_actions_never_push_the_peg_into_the_walls_2d() {
     }
 }
 
-/// A regression bound, not the target: the 3D envs do not meet seed 002's issue's 0.5 mm
-/// yet (about 1 % of episodes sink a tilted, wedged peg 0.5–2.6 mm into the rim; the full
-/// check below and BENCHMARKS.md, "Insertion"). The mesh hole sinks PandaStick 5.2 mm in
-/// 30 such episodes (`convex_blocks_sink_less_than_the_mesh`).
+/// The 3D envs within seed 002's issue's 0.5 mm over 30 episodes each (the full 1,000 below;
+/// rapier's contacts alone, without `physics.depenetration`, reach 1.2–2.6 mm there:
+/// BENCHMARKS.md, "No tunnelling").
 #[test]
-fn random_actions_never_push_a_3d_peg_more_than_a_millimetre_and_a_half_into_the_walls() {
+fn random_actions_never_push_a_3d_peg_more_than_half_a_millimetre_into_the_walls() {
     for kind in [
         InsertionKind::Box3d,
         InsertionKind::PandaStick,
@@ -168,7 +172,7 @@ fn random_actions_never_push_a_3d_peg_more_than_a_millimetre_and_a_half_into_the
         for down in [false, true] {
             let d = deepest_penetration(kind, 30, down);
             assert!(
-                d <= 1.5e-3,
+                d <= 5e-4,
                 "{kind:?} (down: {down}): penetration {:.3} mm",
                 d * 1e3
             );
@@ -191,7 +195,9 @@ fn convex_blocks_sink_less_than_the_mesh() {
         {
             let mut cfg = InsertionConfig::new(kind, Region::T);
             cfg.physics.hole_collision = shape;
-            depth[i] = deepest_penetration_with(cfg, 30, true);
+            // The engine's contacts alone, as when this was measured.
+            cfg.physics.depenetration = false;
+            depth[i] = deepest_penetration_with(cfg, 30, true).0;
             println!("{kind:?} {shape:?}: {:.3} mm", depth[i] * 1e3);
         }
         assert!(depth[1] < depth[0], "{kind:?}: {depth:?}");
@@ -238,16 +244,18 @@ fn the_scripted_panda_fails_from_g_only_at_its_joint_limits() {
 
 /// The full check of seed 002's issue: 1,000 uniform random-action episodes per env, and
 /// 1,000 pushed downward (`cargo test --release -p actuate-tasks --test insertion --
-/// --ignored --nocapture`; one test per group of envs). The 3D envs do not pass yet
-/// (BENCHMARKS.md, "Insertion").
+/// --ignored --nocapture`; one test per group of envs; BENCHMARKS.md, "No tunnelling", quotes
+/// the printed lines).
 fn thousand_random_episodes(kinds: &[InsertionKind]) {
     let mut failed = Vec::new();
     for &kind in kinds {
         for down in [false, true] {
-            let d = deepest_penetration(kind, 1000, down);
+            let cfg = InsertionConfig::new(kind, Region::T);
+            let (d, fixes, steps) = deepest_penetration_with(cfg, 1000, down);
             let how = if down { "pushed down" } else { "uniform" };
             println!(
-                "{kind:?} ({how}): deepest penetration {:.4} mm over 1000 episodes",
+                "{kind:?} ({how}): deepest penetration {:.4} mm over 1000 episodes \
+                 ({steps} env steps; physics.depenetration acted after {fixes} physics steps)",
                 d * 1e3
             );
             if d > 5e-4 {

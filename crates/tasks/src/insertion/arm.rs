@@ -21,7 +21,7 @@ use rapier3d::prelude::*;
 
 use super::config::{ArmConfig, InsertionConfig};
 use super::env::{Physics, Stepping};
-use super::geometry::{Block, Geometry};
+use super::geometry::{Block, Depenetration, Geometry};
 use super::panda::{self, DOF, Inertial};
 use super::pose::{Pose, log_so3};
 use super::spatial::{hole_collider, to_quat, v3};
@@ -160,6 +160,16 @@ impl Arm {
 
     /// Puts the joints at `q`, at rest.
     pub fn set_joints(&self, world: &mut PhysicsWorld, q: &[f64; DOF]) {
+        self.move_joints(world, q, true);
+        for h in &self.links {
+            let body = &mut world.bodies[*h];
+            body.reset_forces(true);
+            body.reset_torques(true);
+        }
+    }
+
+    /// Moves the joints to `q`, at rest or keeping their velocities.
+    fn move_joints(&self, world: &mut PhysicsWorld, q: &[f64; DOF], at_rest: bool) {
         let (now, _) = self.joints(world);
         let (mb, _) = world.multibody_joints.get_mut(self.joint).unwrap();
         let mut disp = vec![0.0f32; mb.ndofs()];
@@ -167,14 +177,11 @@ impl Arm {
             disp[mb.link(id).unwrap().assembly_id()] = (q[k] - now[k]) as f32;
         }
         mb.apply_displacements(&disp);
-        mb.generalized_velocity_mut().fill(0.0);
+        if at_rest {
+            mb.generalized_velocity_mut().fill(0.0);
+        }
         mb.forward_kinematics(&world.bodies, true);
         mb.update_rigid_bodies(&mut world.bodies, true);
-        for h in &self.links {
-            let body = &mut world.bodies[*h];
-            body.reset_forces(true);
-            body.reset_torques(true);
-        }
     }
 
     /// Applies joint torques `tau` (N·m): +τ_k·z_k on link k, −τ_k·z_k on link k − 1, which
@@ -235,6 +242,8 @@ pub struct PandaWorld {
     links: [Inertial; DOF],
     arm_cfg: ArmConfig,
     stepping: Stepping,
+    fix: Option<Depenetration>,
+    corrections: u64,
 }
 
 impl PandaWorld {
@@ -273,7 +282,35 @@ impl PandaWorld {
             links,
             arm_cfg: cfg.arm.clone(),
             stepping: Stepping::new(geometry, cfg),
+            fix: Depenetration::configured(geometry, &cfg.physics),
+            corrections: 0,
         }
+    }
+
+    /// `physics.depenetration` after a physics step: the peg's push Δp through the joints,
+    /// Δq = J⁺·(Δp, 0) with J⁺ = Jᵀ·(J·Jᵀ + εI)⁻¹ (orientation kept to first order; two
+    /// passes for the linearisation), clamped to the joint limits; velocities are kept.
+    fn depenetrate(&mut self) {
+        let Some(fix) = &self.fix else { return };
+        let mut moved = false;
+        for _ in 0..2 {
+            let pose = Physics::pose(self);
+            let Some(push) = fix.push(&pose.p, &pose.r) else {
+                break;
+            };
+            let (q, _) = self.joints();
+            let (_, j, _) = self.peg_kinematics(&q);
+            let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * 1e-9;
+            let Some(inv) = jjt.try_inverse() else { break };
+            let dq = j.transpose() * (inv * Vector6::new(push.x, push.y, push.z, 0.0, 0.0, 0.0));
+            let to: [f64; DOF] = std::array::from_fn(|k| {
+                let (lo, hi) = panda::Q_LIMITS[k];
+                (q[k] + dq[k]).clamp(lo, hi)
+            });
+            self.arm.move_joints(&mut self.world, &to, false);
+            moved = true;
+        }
+        self.corrections += moved as u64;
     }
 
     /// Joint angles and velocities.
@@ -414,7 +451,12 @@ impl Physics for PandaWorld {
         self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();
+            self.depenetrate();
         }
+    }
+
+    fn depenetrations(&self) -> u64 {
+        self.corrections
     }
 
     fn joint_speed_sq(&self) -> f64 {

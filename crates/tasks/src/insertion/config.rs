@@ -225,6 +225,16 @@ pub struct PhysicsConfig {
     pub soft_ccd_m: f64,
     /// How the 3D hole collides (ours: `hulls`; see [`HoleCollision`]).
     pub hole_collision: HoleCollision,
+    /// After every physics step, move a peg that overlaps the hole's solid by more than
+    /// `depenetration_slop_m` back out along the separating axis (ours: on;
+    /// [`Depenetration`](super::geometry::Depenetration)). Rapier's contacts alone let a
+    /// tilted, spinning box sink up to 1.5–2.6 mm into the rim in the 3D tasks (BENCHMARKS.md,
+    /// "No tunnelling"). The Panda's peg moves through its joints: Δq = J⁺·(Δp, 0).
+    pub depenetration: bool,
+    /// The overlap left to the engine's contacts, metres (ours: 0.4 mm: above the deepest
+    /// the 2D tasks reach without the correction, 0.27 mm, so it never acts there; under the
+    /// 0.5 mm of seed 002's issue).
+    pub depenetration_slop_m: f64,
 }
 
 impl PhysicsConfig {
@@ -262,6 +272,8 @@ impl Default for PhysicsConfig {
             max_internal_steps: 16,
             soft_ccd_m: 0.01,
             hole_collision: HoleCollision::Hulls,
+            depenetration: true,
+            depenetration_slop_m: 0.0004,
         }
     }
 }
@@ -498,6 +510,12 @@ impl InsertionConfig {
             256.0,
         )?;
         check_range("physics.soft_ccd_m", p.soft_ccd_m, 0.0, 1.0)?;
+        check_range(
+            "physics.depenetration_slop_m",
+            p.depenetration_slop_m,
+            0.0,
+            0.01,
+        )?;
         let r = &self.reward;
         for (key, value) in [
             ("reward.omega_p", r.omega_p),

@@ -37,6 +37,9 @@ pub trait Physics: Send {
     fn arm_joints(&self) -> Option<[f64; DOF]> {
         None
     }
+    /// Physics steps after which [`Depenetration`](super::geometry::Depenetration) moved the
+    /// peg, since the world was built (every episode builds a new one).
+    fn depenetrations(&self) -> u64;
 }
 
 /// What the physics backends share: the impedance gains and how a controller period is cut
@@ -243,6 +246,12 @@ impl InsertionEnv {
     /// The deepest penetration seen since the last reset, metres (with tracking on).
     pub fn max_penetration_m(&self) -> f64 {
         self.max_penetration
+    }
+
+    /// Physics steps after which `physics.depenetration` moved the peg out of the hole's
+    /// solid, this episode.
+    pub fn depenetrations(&self) -> u64 {
+        self.physics.depenetrations()
     }
 
     /// A start pose from the configured region (§4.1.4, §5.4).
@@ -635,6 +644,47 @@ mod tests {
         // Beside the block counts too, not only above it.
         assert_eq!(s.steps(&Vector3::new(0.6, 0.0, 0.0), 2.0, 0.0, 0.0, 0.0), 1);
         assert!(s.steps(&Vector3::new(0.18, 0.0, 0.0), 2.0, 0.0, 0.0, 0.0) > 1);
+    }
+
+    #[test]
+    fn a_peg_sunk_into_the_rim_is_moved_out_to_the_slop() {
+        for kind in [
+            InsertionKind::Box2d,
+            InsertionKind::Box3d,
+            InsertionKind::PandaStick,
+        ] {
+            for on in [true, false] {
+                let mut cfg = InsertionConfig::new(kind, Region::T);
+                cfg.physics.depenetration = on;
+                let slop = cfg.physics.depenetration_slop_m;
+                let clearance = cfg.clearance();
+                let mut env = InsertionEnv::new(cfg, 0).unwrap();
+                let g = env.geometry().clone();
+                let up = if g.planar { 1 } else { 2 };
+                // 2 mm past the clearance aside, its bottom 2 mm below the rim's top.
+                let mut p = g.entry;
+                p[0] += clearance + 0.002;
+                p[up] = g.top + g.peg_below - 0.002;
+                env.place(&Pose {
+                    p,
+                    r: Rotation3::identity(),
+                })
+                .unwrap();
+                assert!(env.penetration_m() > 1.5e-3, "{kind:?}");
+                let zero = vec![0.0; env.spec().action.dim()];
+                env.step(&zero).unwrap();
+                if on {
+                    assert!(env.depenetrations() > 0, "{kind:?}");
+                    assert!(
+                        env.penetration_m() <= slop + 1e-6,
+                        "{kind:?}: {:.3} mm",
+                        env.penetration_m() * 1e3
+                    );
+                } else {
+                    assert_eq!(env.depenetrations(), 0, "{kind:?}");
+                }
+            }
+        }
     }
 
     #[test]

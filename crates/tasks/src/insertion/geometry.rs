@@ -11,7 +11,7 @@
 
 use nalgebra::Vector3;
 
-use super::config::InsertionKind;
+use super::config::{InsertionKind, PhysicsConfig};
 
 /// An axis-aligned box, metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -229,11 +229,23 @@ pub fn box_overlap(
     half: &Vector3<f64>,
     block: &Block,
 ) -> f64 {
+    box_separation(centre, r, half, block).map_or(0.0, |(depth, _)| depth)
+}
+
+/// [`box_overlap`] with its direction: the depth and the unit axis along which moving the box
+/// by the depth separates it from the block (pointing away from the block); `None` when
+/// apart or touching.
+pub fn box_separation(
+    centre: &Vector3<f64>,
+    r: &nalgebra::Rotation3<f64>,
+    half: &Vector3<f64>,
+    block: &Block,
+) -> Option<(f64, Vector3<f64>)> {
     let ua: [Vector3<f64>; 3] = [0, 1, 2].map(|i| r.matrix().column(i).into_owned());
     let ub = [Vector3::x(), Vector3::y(), Vector3::z()];
     let hb = block.half();
     let d = block.centre() - centre;
-    let mut depth = f64::INFINITY;
+    let mut best = (f64::INFINITY, Vector3::zeros());
     let mut test = |axis: Vector3<f64>| {
         let n = axis.norm();
         if n < 1e-9 {
@@ -242,23 +254,136 @@ pub fn box_overlap(
         let axis = axis / n;
         let ra: f64 = (0..3).map(|i| half[i] * ua[i].dot(&axis).abs()).sum();
         let rb: f64 = (0..3).map(|i| hb[i] * ub[i].dot(&axis).abs()).sum();
-        let overlap = ra + rb - d.dot(&axis).abs();
-        depth = depth.min(overlap);
+        let along = d.dot(&axis);
+        let overlap = ra + rb - along.abs();
+        if overlap < best.0 {
+            // Away from the block: against the centre-to-centre direction.
+            best = (overlap, if along > 0.0 { -axis } else { axis });
+        }
         overlap > 0.0
     };
     for a in ua.iter().chain(&ub) {
         if !test(*a) {
-            return 0.0;
+            return None;
         }
     }
     for a in &ua {
         for b in &ub {
             if !test(a.cross(b)) {
-                return 0.0;
+                return None;
             }
         }
     }
-    depth.max(0.0)
+    Some(best)
+}
+
+/// Our position correction behind the engine's contacts (`physics.depenetration`): after a
+/// physics step, a peg that overlaps the hole's solid by more than the slop is moved out,
+/// along the separating axis of its deepest overlap (by [`box_separation`], the exact
+/// measure the penetration checks use), until no overlap exceeds the slop — a few
+/// Gauss–Seidel passes over the peg's and the hole's boxes, like the position iterations of
+/// Box2D or PhysX. Rapier's contacts keep almost every step inside the slop; this catches
+/// the rest (BENCHMARKS.md, "No tunnelling": a tilted, spinning box's edges crossing the
+/// rim's, which parry's manifolds miss).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Depenetration {
+    peg: Vec<Block>,
+    hole: Vec<Block>,
+    slop: f64,
+    planar: bool,
+    /// A lift that takes the peg's lowest point above the hole from anywhere inside it.
+    lift_bound: f64,
+}
+
+/// Passes of [`Depenetration::push`] over the deepest overlap.
+const DEPENETRATION_PASSES: usize = 8;
+
+/// Bisections of a wedged peg's lift: to 2⁻²⁴ of the bound (~10 nm).
+const LIFT_BISECTIONS: usize = 24;
+
+impl Depenetration {
+    /// The correction `physics` asks for (`physics.depenetration`), if any.
+    pub fn configured(geometry: &Geometry, physics: &PhysicsConfig) -> Option<Self> {
+        physics
+            .depenetration
+            .then(|| Self::new(geometry, physics.depenetration_slop_m))
+    }
+
+    /// The correction for `geometry`, leaving overlaps up to `slop_m` to the engine.
+    pub fn new(geometry: &Geometry, slop_m: f64) -> Self {
+        let up = if geometry.planar { 1 } else { 2 };
+        let bottom = geometry
+            .hole
+            .iter()
+            .map(|b| b.min[up])
+            .fold(f64::INFINITY, f64::min);
+        Self {
+            peg: geometry.peg.clone(),
+            hole: geometry.hole.clone(),
+            slop: slop_m,
+            planar: geometry.planar,
+            lift_bound: (geometry.top - bottom).abs() + 2.0 * geometry.peg_radius(),
+        }
+    }
+
+    /// The deepest overlap of the peg at (`p`, `r`) with the hole: depth and the direction
+    /// out of it.
+    fn deepest(&self, p: &Vector3<f64>, r: &nalgebra::Rotation3<f64>) -> (f64, Vector3<f64>) {
+        let mut deepest = (0.0, Vector3::zeros());
+        for part in &self.peg {
+            let centre = r * part.centre() + p;
+            for wall in &self.hole {
+                if let Some((d, n)) = box_separation(&centre, r, &part.half(), wall)
+                    && d > deepest.0
+                {
+                    deepest = (d, n);
+                }
+            }
+        }
+        deepest
+    }
+
+    /// The translation that moves the peg at (`p`, `r`) out of the hole to within the slop
+    /// (in the plane for the planar tasks); `None` when it is within the slop already.
+    ///
+    /// A peg wedged across the opening (tilted, touching both sides) has no sideways way
+    /// out: the passes then push it back and forth between the walls, so after
+    /// [`DEPENETRATION_PASSES`] the push is instead the smallest lift along the up axis that
+    /// clears every wall (by bisection; above the hole's top nothing is in the way).
+    pub fn push(&self, p: &Vector3<f64>, r: &nalgebra::Rotation3<f64>) -> Option<Vector3<f64>> {
+        let mut push = Vector3::zeros();
+        for _ in 0..DEPENETRATION_PASSES {
+            let (depth, mut n) = self.deepest(&(p + push), r);
+            if depth <= self.slop {
+                return (push != Vector3::zeros()).then_some(push);
+            }
+            if self.planar {
+                n.z = 0.0;
+                let norm = n.norm();
+                if norm < 1e-9 {
+                    break;
+                }
+                n /= norm;
+            }
+            push += (depth - self.slop) * n;
+        }
+        if self.deepest(&(p + push), r).0 <= self.slop {
+            return Some(push);
+        }
+        let mut up = Vector3::zeros();
+        up[if self.planar { 1 } else { 2 }] = 1.0;
+        let clear = |h: f64| self.deepest(&(p + h * up), r).0 <= self.slop;
+        let mut hi = self.lift_bound;
+        if !clear(hi) {
+            return Some(hi * up);
+        }
+        let mut lo = 0.0;
+        for _ in 0..LIFT_BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            if clear(mid) { hi = mid } else { lo = mid }
+        }
+        Some(hi * up)
+    }
 }
 
 /// Peg, hole and the waypoints of the scripted insertion, in the goal frame.
@@ -488,6 +613,7 @@ fn lshape(planar: bool, l: LShape, c: f64) -> Geometry {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::insertion::{InsertionConfig, Region};
 
     fn overlaps(a: &Block, b: &Block, tol: f64) -> bool {
         (0..3).all(|i| a.min[i] + tol < b.max[i] && b.min[i] + tol < a.max[i])
@@ -515,6 +641,91 @@ mod tests {
         let c = Vector3::new(0.5, 0.5, 1.0 + 0.1 * 2f64.sqrt() - 0.01);
         let d = box_overlap(&c, &r, &half, &block);
         assert!((d - 0.01).abs() < 1e-9, "{d}");
+    }
+
+    #[test]
+    fn the_separation_points_out_of_the_block_and_its_push_clears_it() {
+        let block = Block::new([0.0, 0.0, 0.0], [1.0, 1.0, 1.0]);
+        let half = Vector3::new(0.1, 0.1, 0.1);
+        let id = nalgebra::Rotation3::identity();
+        let (d, n) = box_separation(&Vector3::new(0.5, 0.5, 1.07), &id, &half, &block).unwrap();
+        assert!(
+            (d - 0.03).abs() < 1e-12 && (n - Vector3::z()).norm() < 1e-12,
+            "{d} {n}"
+        );
+        let (d, n) = box_separation(&Vector3::new(-0.08, 0.5, 0.5), &id, &half, &block).unwrap();
+        assert!(
+            (d - 0.02).abs() < 1e-12 && (n + Vector3::x()).norm() < 1e-12,
+            "{d} {n}"
+        );
+        // Edge-on at 45°, 1 cm deep: moving along the axis by the depth leaves it touching.
+        let r = nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(Vector3::new(1.0, 1.0, 0.3)),
+            0.7,
+        );
+        let c = Vector3::new(0.93, 0.95, 1.05);
+        let (d, n) = box_separation(&c, &r, &half, &block).unwrap();
+        assert!(box_overlap(&(c + d * n), &r, &half, &block) < 1e-9);
+        assert!(box_overlap(&(c + 0.5 * d * n), &r, &half, &block) > 0.4 * d);
+    }
+
+    #[test]
+    fn depenetration_leaves_the_peg_within_the_slop_of_every_wall() {
+        for kind in [
+            InsertionKind::Box2d,
+            InsertionKind::Box3d,
+            InsertionKind::PandaLshape,
+        ] {
+            let clearance = InsertionConfig::new(kind, Region::T).clearance();
+            let g = Geometry::new(kind, clearance);
+            let fix = Depenetration::new(&g, 3e-4);
+            let up = if g.planar { 1 } else { 2 };
+            let depth = |p: &Vector3<f64>, r: &nalgebra::Rotation3<f64>| {
+                let mut deepest = 0.0f64;
+                for part in &g.peg {
+                    for wall in &g.hole {
+                        deepest = deepest.max(box_overlap(
+                            &(r * part.centre() + p),
+                            r,
+                            &part.half(),
+                            wall,
+                        ));
+                    }
+                }
+                deepest
+            };
+            // Tilted and sunk into the rim beside the opening: 2 mm past the clearance, 5 mm low.
+            let axis = if g.planar {
+                Vector3::z_axis()
+            } else {
+                nalgebra::Unit::new_normalize(Vector3::new(1.0, 0.5, 0.0))
+            };
+            let r = nalgebra::Rotation3::from_axis_angle(&axis, 0.05);
+            let mut p = g.entry;
+            p[0] += clearance + 0.002;
+            p[up] = g.top + g.peg_below - 0.005;
+            assert!(depth(&p, &r) > 1e-3, "{kind:?}: the start must overlap");
+            let push = fix
+                .push(&p, &r)
+                .expect("an overlap beyond the slop is pushed");
+            assert!(
+                depth(&(p + push), &r) <= 3e-4 + 1e-9,
+                "{kind:?}: {}",
+                depth(&(p + push), &r)
+            );
+            assert!(push.norm() < 0.01, "{kind:?}: a small correction, {push:?}");
+            if g.planar {
+                assert_eq!(push.z, 0.0);
+            }
+            // Within the slop already: nothing.
+            assert_eq!(
+                fix.push(
+                    &(g.entry + Vector3::new(0.0, 0.0, 0.0)),
+                    &nalgebra::Rotation3::identity()
+                ),
+                None
+            );
+        }
     }
 
     #[test]

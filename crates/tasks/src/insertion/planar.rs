@@ -16,7 +16,7 @@ use rapier2d::prelude::*;
 
 use super::config::InsertionConfig;
 use super::env::{Physics, Stepping};
-use super::geometry::{Block, Geometry};
+use super::geometry::{Block, Depenetration, Geometry};
 use super::pose::Pose;
 
 /// The peg and hole in rapier2d.
@@ -26,6 +26,8 @@ pub struct PlanarWorld {
     mass: f64,
     inertia: f64,
     stepping: Stepping,
+    fix: Option<Depenetration>,
+    corrections: u64,
 }
 
 fn cuboid(b: &Block) -> Cuboid {
@@ -90,6 +92,20 @@ impl PlanarWorld {
             mass,
             inertia,
             stepping: Stepping::new(geometry, cfg),
+            fix: Depenetration::configured(geometry, &cfg.physics),
+            corrections: 0,
+        }
+    }
+
+    /// `physics.depenetration` after a physics step.
+    fn depenetrate(&mut self) {
+        let Some(fix) = &self.fix else { return };
+        let pose = self.pose();
+        if let Some(push) = fix.push(&pose.p, &pose.r) {
+            let at = pose.p + push;
+            self.world.bodies[self.peg]
+                .set_translation(Vector::new(at.x as f32, at.y as f32), true);
+            self.corrections += 1;
         }
     }
 }
@@ -137,7 +153,12 @@ impl Physics for PlanarWorld {
         self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();
+            self.depenetrate();
         }
+    }
+
+    fn depenetrations(&self) -> u64 {
+        self.corrections
     }
 }
 

@@ -11,7 +11,7 @@ use rapier3d::prelude::*;
 
 use super::config::{HoleCollision, InsertionConfig, PhysicsConfig};
 use super::env::{Physics, Stepping};
-use super::geometry::{Block, Geometry};
+use super::geometry::{Block, Depenetration, Geometry};
 use super::pose::{Pose, log_so3};
 
 /// The peg and hole in rapier3d.
@@ -20,6 +20,8 @@ pub struct SpatialWorld {
     peg: RigidBodyHandle,
     mass: f64,
     stepping: Stepping,
+    fix: Option<Depenetration>,
+    corrections: u64,
 }
 
 pub(crate) fn v3(v: &Vector3<f64>) -> Vector {
@@ -108,6 +110,18 @@ impl SpatialWorld {
             peg,
             mass,
             stepping: Stepping::new(geometry, cfg),
+            fix: Depenetration::configured(geometry, &cfg.physics),
+            corrections: 0,
+        }
+    }
+
+    /// `physics.depenetration` after a physics step.
+    fn depenetrate(&mut self) {
+        let Some(fix) = &self.fix else { return };
+        let pose = self.pose();
+        if let Some(push) = fix.push(&pose.p, &pose.r) {
+            self.world.bodies[self.peg].set_translation(v3(&(pose.p + push)), true);
+            self.corrections += 1;
         }
     }
 }
@@ -157,6 +171,11 @@ impl Physics for SpatialWorld {
         self.world.integration_parameters.dt = (self.stepping.period / n as f64) as f32;
         for _ in 0..n {
             self.world.step();
+            self.depenetrate();
         }
+    }
+
+    fn depenetrations(&self) -> u64 {
+        self.corrections
     }
 }
