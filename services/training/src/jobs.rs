@@ -391,6 +391,7 @@ impl Jobs {
                 return;
             };
             let id = run.id;
+            let mut finished = None;
             if !flag.load(Ordering::Relaxed) {
                 let outcome = jobs.train(run, flag.clone()).await;
                 let (status, error) = match outcome {
@@ -398,22 +399,27 @@ impl Jobs {
                     Ok(false) => (RunStatus::Succeeded, None),
                     Err(e) => (RunStatus::Failed, Some(e.message)),
                 };
-                if let Ok(run) = jobs
+                finished = jobs
                     .inner
                     .store
                     .finish_run(id, status, error.as_deref())
                     .await
-                {
-                    jobs.publish(id, JobEvent::Finished(run));
-                }
+                    .ok();
             }
             // Only this job's entries: `recover` may have queued the run again already (a
-            // new flag), and its watchers must keep their channel.
+            // new flag), and its watchers must keep their channel. The entries go before
+            // `Finished` is sent, under the same locks, so a watcher that has received it
+            // finds the run no longer live.
             let mut events = jobs.inner.events.lock().unwrap_or_else(|p| p.into_inner());
             let mut live = jobs.inner.live.lock().unwrap_or_else(|p| p.into_inner());
-            if live.get(&id).is_some_and(|f| Arc::ptr_eq(f, &flag)) {
+            let tx = if live.get(&id).is_some_and(|f| Arc::ptr_eq(f, &flag)) {
                 live.remove(&id);
-                events.remove(&id);
+                events.remove(&id)
+            } else {
+                events.get(&id).cloned()
+            };
+            if let (Some(tx), Some(run)) = (tx, finished) {
+                let _ = tx.send(JobEvent::Finished(run));
             }
         });
     }
