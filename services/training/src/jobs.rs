@@ -324,20 +324,23 @@ impl Jobs {
             )
             .with_field("run_id"));
         }
-        if let Some(flag) = self
+        let flag = self
             .inner
             .live
             .lock()
             .ok()
-            .and_then(|l| l.get(&id).cloned())
-        {
+            .and_then(|l| l.get(&id).cloned());
+        if let Some(flag) = &flag {
             flag.store(true, Ordering::Relaxed);
         }
         if run.status == RunStatus::Queued {
             // Not started: finish it here (the queued task sees the flag and leaves).
             match store.finish_run(id, RunStatus::Cancelled, None).await {
                 Ok(run) => {
-                    self.publish(id, JobEvent::Finished(run.clone()));
+                    match &flag {
+                        Some(flag) => self.retire(id, flag, Some(run.clone())),
+                        None => self.publish(id, JobEvent::Finished(run.clone())),
+                    }
                     return Ok(run);
                 }
                 // It started meanwhile: the flag stops it.
@@ -406,22 +409,27 @@ impl Jobs {
                     .await
                     .ok();
             }
-            // Only this job's entries: `recover` may have queued the run again already (a
-            // new flag), and its watchers must keep their channel. The entries go before
-            // `Finished` is sent, under the same locks, so a watcher that has received it
-            // finds the run no longer live.
-            let mut events = jobs.inner.events.lock().unwrap_or_else(|p| p.into_inner());
-            let mut live = jobs.inner.live.lock().unwrap_or_else(|p| p.into_inner());
-            let tx = if live.get(&id).is_some_and(|f| Arc::ptr_eq(f, &flag)) {
-                live.remove(&id);
-                events.remove(&id)
-            } else {
-                events.get(&id).cloned()
-            };
-            if let (Some(tx), Some(run)) = (tx, finished) {
-                let _ = tx.send(JobEvent::Finished(run));
-            }
+            jobs.retire(id, &flag, finished);
         });
+    }
+
+    /// Drops run `id`'s live entry and channel if they are still the job of `flag`'s
+    /// (`recover` may have queued the run again already, with a new flag, and its watchers
+    /// must keep their channel), then sends `finished` on the channel. Both under the same
+    /// locks, so a watcher that has received `Finished` finds the run no longer live.
+    fn retire(&self, id: i64, flag: &Arc<AtomicBool>, finished: Option<Run>) {
+        // Lock order events → live, as in `subscribe`.
+        let mut events = self.inner.events.lock().unwrap_or_else(|p| p.into_inner());
+        let mut live = self.inner.live.lock().unwrap_or_else(|p| p.into_inner());
+        let tx = if live.get(&id).is_some_and(|f| Arc::ptr_eq(f, flag)) {
+            live.remove(&id);
+            events.remove(&id)
+        } else {
+            events.get(&id).cloned()
+        };
+        if let (Some(tx), Some(run)) = (tx, finished) {
+            let _ = tx.send(JobEvent::Finished(run));
+        }
     }
 
     /// Trains run `run` to its end; `Ok(true)` when it was cancelled.

@@ -332,6 +332,10 @@ async fn a_queued_job_cancels_at_once_and_the_queue_runs_one_at_a_time() {
         .unwrap()
         .into_inner();
     assert_eq!(cancelled.status, JobStatus::Cancelled as i32);
+    assert!(
+        !server.jobs.is_live(second.run_id),
+        "a cancelled queued job is gone at once, not when a slot frees"
+    );
 
     let stopping = client
         .cancel_job(CancelJobRequest {
