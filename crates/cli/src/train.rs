@@ -276,6 +276,9 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         for (k, e) in &report.metrics {
             println!("{k:<8}{:.4} ± {:.4}", e.mean, e.ci95);
         }
+        for (k, v) in &report.pooled {
+            println!("{k:<8}{v:.4} over all parcels (pooled)");
+        }
     }
     Ok(())
 }

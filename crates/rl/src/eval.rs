@@ -80,6 +80,12 @@ pub struct EvalReport {
     pub mean_return: Estimate,
     /// Task metrics over episodes.
     pub metrics: BTreeMap<String, Estimate>,
+    /// Conveyor tasks: the rate over all parcels of all episodes (passed summed over parcels
+    /// out summed; `pass_rate` for singulation, `accuracy` for sorting), what `actuate
+    /// rollout` reports. The mean in `metrics` weights every episode alike; this weights
+    /// every parcel alike. Empty for the other tasks.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub pooled: BTreeMap<String, f64>,
     /// Every episode.
     pub per_episode: Vec<EpisodeResult>,
 }
@@ -165,8 +171,24 @@ pub fn evaluate(
         seed,
         mean_return: Estimate::of(&returns),
         metrics,
+        pooled: pooled(task, &per_episode),
         per_episode,
     })
+}
+
+/// [`EvalReport::pooled`] of `episodes` of `task`.
+fn pooled(task: &str, episodes: &[EpisodeResult]) -> BTreeMap<String, f64> {
+    let key = match task {
+        "singulation" => "pass_rate",
+        "sorting" => "accuracy",
+        _ => return BTreeMap::new(),
+    };
+    let sum = |k: &str| episodes.iter().map(|e| e.metrics[k]).sum::<f64>();
+    let out = sum("parcels_out");
+    if out == 0.0 {
+        return BTreeMap::new();
+    }
+    BTreeMap::from([(key.to_string(), sum("passed") / out)])
 }
 
 #[cfg(test)]
@@ -180,5 +202,26 @@ mod tests {
         assert!((e.mean - 2.0).abs() < 1e-12);
         assert!((e.ci95 - 2.4843).abs() < 1e-3, "{}", e.ci95);
         assert_eq!(Estimate::of(&[5.0]).ci95, 0.0);
+    }
+
+    #[test]
+    fn the_pooled_rate_weights_parcels_not_episodes() {
+        let episode = |passed: f64, out: f64| EpisodeResult {
+            seed: 0,
+            return_: 0.0,
+            steps: 1,
+            metrics: BTreeMap::from([
+                ("accuracy".to_string(), passed / out),
+                ("passed".to_string(), passed),
+                ("parcels_out".to_string(), out),
+            ]),
+            start: None,
+        };
+        // 9 of 10 and 1 of 2: the episodes' mean is 0.7, the parcels' rate 10/12.
+        let eps = [episode(9.0, 10.0), episode(1.0, 2.0)];
+        let p = pooled("sorting", &eps);
+        assert!((p["accuracy"] - 10.0 / 12.0).abs() < 1e-12, "{p:?}");
+        assert!(pooled("insertion", &[]).is_empty());
+        assert!(pooled("sorting", &[episode(0.0, 0.0)]).is_empty());
     }
 }
