@@ -19,6 +19,9 @@ what=${1:-all}
 # below start from the shared setting of the mlp and msvf configs, so they restore it first.
 SHARED='s/^learning_rate = .*/learning_rate = 3e-4/;/^policy_head_gain/d;/^# ours, per action/,/^log_std_init/c\
 log_std_init = -2.3'
+# Likewise the mlp configs (state-dependent σ, lr 1e-4, evaluations every 50k since
+# 2026-12-18): the mlp variants start from the setting they were run from.
+MLP_SHARED='s/^learning_rate = .*/learning_rate = 3e-4/;/^state_dependent_std/d;s/^every_steps = .*/every_steps = 10_000/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 50_000/'
 TUNED='s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]\npolicy_head_gain = 0.0/'
 SD='state_dependent_std = true'
 
@@ -63,7 +66,11 @@ if [[ $what == all || $what == ppo ]]; then
     env=${env:-box2d}
     cfg=$OUT/$name.toml
     base=configs/insertion-$env-$structure-ppo.toml
-    shared=$([[ $structure == residual ]] && echo "$SHARED" || echo "")
+    case $structure in
+      residual) shared=$SHARED ;;
+      mlp) shared=$MLP_SHARED ;;
+      *) shared= ;;
+    esac
     sed -e "$shared" "$base" | sed -e "$edit" \
       -e "s|^scenario = \"insertion-$env.toml\"|scenario = \"$PWD/configs/insertion-$env.toml\"|" > "$cfg"
     rm -rf "$OUT/$name"
