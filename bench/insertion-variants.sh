@@ -56,6 +56,7 @@ variants=(
   "box3d-residual-tuned-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-8.0, -8.0, -2.3, -5.0, -5.0, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|box3d|150000"
   "lshape2d-residual-tuned-lr3e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
   "lshape2d-residual-x4.6-statestd-lr1e-4|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0\n$SD/;s/^learning_rate = .*/learning_rate = 1e-4/|lshape2d|150000"
+  "lshape2d-residual-statestd-lr1e-4-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
   "lshape2d-residual-x4.6-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
 )
 
