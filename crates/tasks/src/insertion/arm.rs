@@ -20,9 +20,9 @@ use nalgebra::{Isometry3, Point3, SMatrix, Translation3, UnitQuaternion, Vector3
 use rapier3d::prelude::*;
 
 use super::config::{ArmConfig, InsertionConfig};
-use super::env::{Physics, Stepping};
 use super::geometry::{Block, Depenetration, Geometry};
 use super::panda::{self, DOF, Inertial};
+use super::physics::{Physics, Stepping};
 use super::pose::{Pose, log_so3};
 use super::spatial::{hole_collider, to_quat, v3};
 
@@ -243,7 +243,6 @@ pub struct PandaWorld {
     arm_cfg: ArmConfig,
     stepping: Stepping,
     fix: Option<Depenetration>,
-    corrections: u64,
 }
 
 impl PandaWorld {
@@ -283,7 +282,6 @@ impl PandaWorld {
             arm_cfg: cfg.arm.clone(),
             stepping: Stepping::new(geometry, cfg),
             fix: Depenetration::configured(geometry, &cfg.physics),
-            corrections: 0,
         }
     }
 
@@ -291,11 +289,13 @@ impl PandaWorld {
     /// Δq = J⁺·(Δp, 0) with J⁺ = Jᵀ·(J·Jᵀ + εI)⁻¹ (orientation kept to first order; two
     /// passes for the linearisation), clamped to the joint limits; velocities are kept.
     fn depenetrate(&mut self) {
-        let Some(fix) = &self.fix else { return };
+        if self.fix.is_none() {
+            return;
+        }
         let mut moved = false;
         for _ in 0..2 {
             let pose = Physics::pose(self);
-            let Some(push) = fix.push(&pose.p, &pose.r) else {
+            let Some(push) = self.fix.as_ref().and_then(|f| f.push(&pose.p, &pose.r)) else {
                 break;
             };
             let (q, _) = self.joints();
@@ -310,7 +310,9 @@ impl PandaWorld {
             self.arm.move_joints(&mut self.world, &to, false);
             moved = true;
         }
-        self.corrections += moved as u64;
+        if let (true, Some(fix)) = (moved, &mut self.fix) {
+            fix.count();
+        }
     }
 
     /// Joint angles and velocities.
@@ -456,7 +458,7 @@ impl Physics for PandaWorld {
     }
 
     fn depenetrations(&self) -> u64 {
-        self.corrections
+        self.fix.as_ref().map_or(0, Depenetration::acted)
     }
 
     fn joint_speed_sq(&self) -> f64 {

@@ -293,6 +293,8 @@ pub struct Depenetration {
     planar: bool,
     /// A lift that takes the peg's lowest point above the hole from anywhere inside it.
     lift_bound: f64,
+    /// Physics steps after which it moved the peg.
+    acted: u64,
 }
 
 /// Passes of [`Depenetration::push`] over the deepest overlap.
@@ -323,7 +325,31 @@ impl Depenetration {
             slop: slop_m,
             planar: geometry.planar,
             lift_bound: (geometry.top - bottom).abs() + 2.0 * geometry.peg_radius(),
+            acted: 0,
         }
+    }
+
+    /// Physics steps after which the peg was moved ([`moved_to`](Self::moved_to) or
+    /// [`count`](Self::count)).
+    pub fn acted(&self) -> u64 {
+        self.acted
+    }
+
+    /// Counts one physics step after which the peg was moved.
+    pub fn count(&mut self) {
+        self.acted += 1;
+    }
+
+    /// Where a free peg at (`p`, `r`) goes after the correction, counted; `None` when it is
+    /// within the slop.
+    pub fn moved_to(
+        &mut self,
+        p: &Vector3<f64>,
+        r: &nalgebra::Rotation3<f64>,
+    ) -> Option<Vector3<f64>> {
+        let push = self.push(p, r)?;
+        self.count();
+        Some(p + push)
     }
 
     /// The deepest overlap of the peg at (`p`, `r`) with the hole: depth and the direction

@@ -42,6 +42,7 @@ pub mod config;
 pub mod env;
 pub mod geometry;
 pub mod panda;
+pub mod physics;
 pub mod planar;
 pub mod pose;
 pub mod reference;
@@ -51,8 +52,9 @@ pub use config::{
     ArmConfig, ControlConfig, HoleCollision, InsertionConfig, InsertionKind, PhysicsConfig, Region,
     RewardConfig, StartConfig,
 };
-pub use env::{InsertionEnv, Outcome, Physics};
+pub use env::{InsertionEnv, Outcome};
 pub use geometry::{Block, Geometry};
+pub use physics::Physics;
 pub use pose::Pose;
 
 use crate::env::Step;

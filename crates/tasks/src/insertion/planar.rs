@@ -15,8 +15,8 @@ use rapier2d::parry::shape::Cuboid;
 use rapier2d::prelude::*;
 
 use super::config::InsertionConfig;
-use super::env::{Physics, Stepping};
 use super::geometry::{Block, Depenetration, Geometry};
+use super::physics::{Physics, Stepping};
 use super::pose::Pose;
 
 /// The peg and hole in rapier2d.
@@ -27,7 +27,6 @@ pub struct PlanarWorld {
     inertia: f64,
     stepping: Stepping,
     fix: Option<Depenetration>,
-    corrections: u64,
 }
 
 fn cuboid(b: &Block) -> Cuboid {
@@ -93,19 +92,18 @@ impl PlanarWorld {
             inertia,
             stepping: Stepping::new(geometry, cfg),
             fix: Depenetration::configured(geometry, &cfg.physics),
-            corrections: 0,
         }
     }
 
     /// `physics.depenetration` after a physics step.
     fn depenetrate(&mut self) {
-        let Some(fix) = &self.fix else { return };
+        if self.fix.is_none() {
+            return;
+        }
         let pose = self.pose();
-        if let Some(push) = fix.push(&pose.p, &pose.r) {
-            let at = pose.p + push;
+        if let Some(at) = self.fix.as_mut().and_then(|f| f.moved_to(&pose.p, &pose.r)) {
             self.world.bodies[self.peg]
                 .set_translation(Vector::new(at.x as f32, at.y as f32), true);
-            self.corrections += 1;
         }
     }
 }
@@ -158,7 +156,7 @@ impl Physics for PlanarWorld {
     }
 
     fn depenetrations(&self) -> u64 {
-        self.corrections
+        self.fix.as_ref().map_or(0, Depenetration::acted)
     }
 }
 

@@ -10,8 +10,8 @@ use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
 use super::config::{HoleCollision, InsertionConfig, PhysicsConfig};
-use super::env::{Physics, Stepping};
 use super::geometry::{Block, Depenetration, Geometry};
+use super::physics::{Physics, Stepping};
 use super::pose::{Pose, log_so3};
 
 /// The peg and hole in rapier3d.
@@ -21,7 +21,6 @@ pub struct SpatialWorld {
     mass: f64,
     stepping: Stepping,
     fix: Option<Depenetration>,
-    corrections: u64,
 }
 
 pub(crate) fn v3(v: &Vector3<f64>) -> Vector {
@@ -111,17 +110,17 @@ impl SpatialWorld {
             mass,
             stepping: Stepping::new(geometry, cfg),
             fix: Depenetration::configured(geometry, &cfg.physics),
-            corrections: 0,
         }
     }
 
     /// `physics.depenetration` after a physics step.
     fn depenetrate(&mut self) {
-        let Some(fix) = &self.fix else { return };
+        if self.fix.is_none() {
+            return;
+        }
         let pose = self.pose();
-        if let Some(push) = fix.push(&pose.p, &pose.r) {
-            self.world.bodies[self.peg].set_translation(v3(&(pose.p + push)), true);
-            self.corrections += 1;
+        if let Some(at) = self.fix.as_mut().and_then(|f| f.moved_to(&pose.p, &pose.r)) {
+            self.world.bodies[self.peg].set_translation(v3(&at), true);
         }
     }
 }
@@ -176,6 +175,6 @@ impl Physics for SpatialWorld {
     }
 
     fn depenetrations(&self) -> u64 {
-        self.corrections
+        self.fix.as_ref().map_or(0, Depenetration::acted)
     }
 }
