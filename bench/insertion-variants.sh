@@ -53,10 +53,16 @@ variants=(
   "msvf-scale10-perdim-lr6e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 6e-5/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "msvf-scale10-perdim-mirror-lr1e-4|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\nmirror_augment = true/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "msvf-scale10-perdim-mirror-lr3e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5\nmirror_augment = true/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
+  "msvf-scale10-perdim-statestd-lr1e-4|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\n$SD/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
+  "msvf-scale10-perdim-statestd-mirror-lr1e-4|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nmirror_augment = true/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "box3d-residual-tuned-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-8.0, -8.0, -2.3, -5.0, -5.0, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|box3d|150000"
   "lshape2d-residual-tuned-lr3e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
   "lshape2d-residual-x4.6-statestd-lr1e-4|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0\n$SD/;s/^learning_rate = .*/learning_rate = 1e-4/|lshape2d|150000"
   "lshape2d-residual-statestd-lr1e-4-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
+  "lshape2d-residual-statestd-lr1e-4-ent5e-3-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nent_coef = 0.005/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
+  "lshape2d-residual-statestd-lr1e-4-rho0.9-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
+  "lshape2d-residual-statestd-lr1e-4-rho0.97-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.97/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
+  "lshape2d-msvf-scale10-statestd-lr1e-4-long|msvf|s/^learning_rate = .*/learning_rate = 1e-4\n$SD/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^every_steps = .*/every_steps = 50_000/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 100_000/|lshape2d|1000000"
   "lshape2d-residual-x4.6-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
 )
 

@@ -3,7 +3,8 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use actuate_tasks::Scenario;
+use actuate_tasks::render::Renderer;
+use actuate_tasks::{Env, Scenario};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -76,4 +77,35 @@ pub fn machine() -> String {
         .map(|n| n.get())
         .unwrap_or(1);
     format!("{model}, {cores} cores")
+}
+
+/// `--frame-size`: WIDTHxHEIGHT, each side in 16..=4096.
+pub fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once('x')
+        .context("--frame-size: expected WIDTHxHEIGHT, e.g. 640x240")?;
+    let (w, h): (u32, u32) = (
+        w.parse().context("--frame-size: width")?,
+        h.parse().context("--frame-size: height")?,
+    );
+    anyhow::ensure!(
+        (16..=4096).contains(&w) && (16..=4096).contains(&h),
+        "--frame-size: each side must be in 16..=4096"
+    );
+    Ok((w, h))
+}
+
+/// Renders `env`'s scene into `dir` as `ep<episode>_step<step>.png`.
+pub fn save_frame(
+    env: &mut dyn Env,
+    renderer: &Renderer,
+    dir: &std::path::Path,
+    episode: u64,
+    step: u32,
+) -> anyhow::Result<()> {
+    let img = renderer.render(&env.scene());
+    let path = dir.join(format!("ep{episode:04}_step{step:05}.png"));
+    img.save(&path)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
 }

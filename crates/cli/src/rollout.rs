@@ -15,7 +15,7 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use crate::common::{ScenarioArgs, progress};
+use crate::common::{ScenarioArgs, parse_size, progress, save_frame};
 
 /// Flags of `actuate rollout`.
 #[derive(Args)]
@@ -47,21 +47,6 @@ pub struct RolloutArgs {
     /// Randomise the frames' appearance per episode.
     #[arg(long)]
     random_appearance: bool,
-}
-
-fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once('x')
-        .context("--frame-size: expected WIDTHxHEIGHT, e.g. 640x240")?;
-    let (w, h): (u32, u32) = (
-        w.parse().context("--frame-size: width")?,
-        h.parse().context("--frame-size: height")?,
-    );
-    anyhow::ensure!(
-        (16..=4096).contains(&w) && (16..=4096).contains(&h),
-        "--frame-size: each side must be in 16..=4096"
-    );
-    Ok((w, h))
 }
 
 pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
@@ -230,19 +215,5 @@ fn write_trace(
         .collect();
     let line = json!({"episode": episode, "step": step, "parcels": parcels, "actions": action, "reward": reward});
     writeln!(out, "{line}")?;
-    Ok(())
-}
-
-fn save_frame(
-    env: &mut dyn Env,
-    renderer: &Renderer,
-    dir: &std::path::Path,
-    episode: u64,
-    step: u32,
-) -> anyhow::Result<()> {
-    let img = renderer.render(&env.scene());
-    let path = dir.join(format!("ep{episode:04}_step{step:05}.png"));
-    img.save(&path)
-        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }

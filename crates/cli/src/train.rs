@@ -4,13 +4,14 @@
 use std::path::{Path, PathBuf};
 
 use actuate_rl::train::load_scenario as scenario_of_config;
-use actuate_rl::{Policy, Progress, TrainConfig, Trainer};
+use actuate_rl::{Policy, Progress, RlError, TrainConfig, Trainer};
 use actuate_tasks::Scenario;
+use actuate_tasks::render::Renderer;
 use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use crate::common::{load_scenario, machine, progress};
+use crate::common::{load_scenario, machine, parse_size, progress, save_frame};
 
 /// Flags of `actuate train`.
 #[derive(Args)]
@@ -182,6 +183,13 @@ pub struct EvalArgs {
     /// episodes' starts; fails when a claim does not hold.
     #[arg(long)]
     stability: bool,
+    /// Write a PNG frame of every step of every episode into this directory
+    /// (`ep<episode>_step<step>.png`, as `actuate rollout --frames`).
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// Frame size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x240")]
+    frame_size: String,
 }
 
 /// `v` (a JSON object) with the checkpoint it is about: its directory, algorithm and step.
@@ -250,9 +258,23 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     };
     scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
     if args.stability {
+        anyhow::ensure!(args.frames.is_none(), "--frames: not with --stability");
         return stability(&args, &mut policy, &scenario);
     }
-    let mut report = policy.evaluate(&scenario, args.episodes, args.seed)?;
+    let mut report = match &args.frames {
+        None => policy.evaluate(&scenario, args.episodes, args.seed)?,
+        Some(dir) => {
+            let (w, h) = parse_size(&args.frame_size)?;
+            let renderer = Renderer::new(w, h);
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            policy.evaluate_watched(&scenario, args.episodes, args.seed, |env, e, t| {
+                save_frame(env, &renderer, dir, e, t).map_err(|err| RlError::Io {
+                    path: dir.display().to_string(),
+                    cause: std::io::Error::other(format!("{err:#}")),
+                })
+            })?
+        }
+    };
     if !args.per_episode {
         report.per_episode.clear();
     }

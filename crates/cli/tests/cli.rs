@@ -447,6 +447,36 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
             assert_eq!(e["start"].as_array().map(Vec::len), Some(12), "{e}");
         }
     }
+    // `--frames` draws what the policy does: a frame after the reset and one per step.
+    let frames = dir.join("frames");
+    let (code, stdout, stderr) = actuate(&[
+        "eval",
+        "--checkpoint",
+        &ckpt,
+        "--episodes",
+        "1",
+        "--frames",
+        frames.to_str().unwrap(),
+        "--frame-size",
+        "64x32",
+        "--json",
+        "--per-episode",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let steps = json(&stdout)["per_episode"][0]["steps"].as_u64().unwrap();
+    let drawn = std::fs::read_dir(&frames).unwrap().count() as u64;
+    assert_eq!(drawn, steps + 1, "{stdout}");
+    assert!(frames.join(format!("ep0000_step{steps:05}.png")).exists());
+    let (code, _, stderr) = actuate(&[
+        "eval",
+        "--checkpoint",
+        &ckpt,
+        "--stability",
+        "--frames",
+        frames.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("--frames"), "{stderr}");
     // Seed 002's stability claims hold on the trained field, PPO's and SAC's (loaded from
     // their checkpoints); a policy without the MSVF is refused by name.
     let stability = |ckpt: &str| {

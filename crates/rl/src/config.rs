@@ -209,6 +209,10 @@ mod tests {
         };
         assert_eq!(key("[ppo]\nlearning_rate = -1.0\n"), "ppo.learning_rate");
         assert_eq!(key("[ppo]\nbatch_size = 4096\n"), "ppo.batch_size");
+        assert_eq!(
+            key("[ppo]\nnoise_correlation = 1.0\n"),
+            "ppo.noise_correlation"
+        );
         assert_eq!(key("[ppo]\nlearnin_rate = 0.1\n"), "ppo.learnin_rate");
         assert_eq!(key("[ppo]\nn_steps = \"many\"\n"), "ppo.n_steps");
         assert_eq!(key("[sac]\ntau = 2.0\n"), "sac.tau");

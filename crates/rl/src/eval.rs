@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use actuate_tasks::conveyor::EpisodeMetrics;
 use actuate_tasks::vec_env::episode_seed;
-use actuate_tasks::{Scenario, Step};
+use actuate_tasks::{Env, Scenario, Step};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -98,6 +98,19 @@ pub fn evaluate(
     episodes: u64,
     seed: u64,
 ) -> Result<EvalReport> {
+    evaluate_watched(learner, scenario, episodes, seed, |_, _, _| Ok(()))
+}
+
+/// [`evaluate`], calling `watch(env, episode, t)` after every reset (t = 0) and every step
+/// (t = 1, 2, …), for frames or traces of what the policy does; an error from it ends the
+/// evaluation.
+pub fn evaluate_watched(
+    learner: &mut dyn Learner,
+    scenario: &Scenario,
+    episodes: u64,
+    seed: u64,
+    mut watch: impl FnMut(&mut dyn Env, u64, u32) -> Result<()>,
+) -> Result<EvalReport> {
     let mut env = scenario.build(seed)?;
     let spec = env.spec().clone();
     let task = scenario.task();
@@ -109,12 +122,16 @@ pub fn evaluate(
         let mut obs = env.reset(ep_seed);
         let start = (task == "insertion").then(|| obs.values().to_vec());
         let mut m = EpisodeMetrics::new(spec.dt_s);
+        let mut t = 0;
+        watch(env.as_mut(), e, t)?;
         loop {
             let row = learner
                 .observer()
                 .observe_one(&obs, env.as_ref(), &mut rng)?;
             let action = learner.act_observed(std::slice::from_ref(&obs), &row, true)?;
             env.step_into(&action, &mut step)?;
+            t += 1;
+            watch(env.as_mut(), e, t)?;
             m.record(step.reward, step.done(), &step.info);
             if step.done() {
                 break;

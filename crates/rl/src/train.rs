@@ -6,13 +6,13 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use actuate_tasks::{EnvSpec, Scenario, VecEnv};
+use actuate_tasks::{Env, EnvSpec, Scenario, VecEnv};
 use serde::Serialize;
 
 use crate::checkpoint::{self, Manifest};
 use crate::config::{Algorithm, TrainConfig};
 use crate::error::{Result, RlError};
-use crate::eval::{EvalReport, evaluate};
+use crate::eval::{EvalReport, evaluate, evaluate_watched};
 use crate::learner::Learner;
 use crate::ppo::Ppo;
 use crate::rollout::EpisodeTracker;
@@ -412,8 +412,19 @@ impl Policy {
         episodes: u64,
         seed: u64,
     ) -> Result<EvalReport> {
+        self.evaluate_watched(scenario, episodes, seed, |_, _, _| Ok(()))
+    }
+
+    /// [`Self::evaluate`] with a hook after every reset and step ([`evaluate_watched`]).
+    pub fn evaluate_watched(
+        &mut self,
+        scenario: &Scenario,
+        episodes: u64,
+        seed: u64,
+        watch: impl FnMut(&mut dyn Env, u64, u32) -> Result<()>,
+    ) -> Result<EvalReport> {
         let spec = scenario.build(seed)?.spec().clone();
         checkpoint::check_contract(Path::new("(policy)"), &self.manifest, &spec)?;
-        evaluate(self.learner.as_mut(), scenario, episodes, seed)
+        evaluate_watched(self.learner.as_mut(), scenario, episodes, seed, watch)
     }
 }

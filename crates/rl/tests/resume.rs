@@ -121,6 +121,14 @@ fn ppo_with_a_state_dependent_std_resumes_the_same_run() {
 }
 
 #[test]
+fn ppo_with_correlated_noise_resumes_the_same_run() {
+    // The noise state ε is part of the run: without it in the checkpoint the resumed half
+    // draws different actions.
+    let text = PPO.replace("[ppo]", "[ppo]\nnoise_correlation = 0.9");
+    check_resume_equals_straight(&text, "ppo-correlated");
+}
+
+#[test]
 fn sac_resume_continues_the_same_run() {
     check_resume_equals_straight(SAC, "sac");
 }

@@ -97,6 +97,15 @@ pub struct PpoConfig {
     /// the initial mean 0 sits on the lower bound (cells stopped), this starts the policy
     /// mid-box instead (seed 001 is silent; our choice, used by configs/sorting-ppo.toml).
     pub normalize_actions: bool,
+    /// Correlation ρ ∈ [0, 1) of the exploration noise from one rollout step to the next, per
+    /// env and action dimension: ε_t = ρ·ε_{t−1} + √(1 − ρ²)·ξ_t, ξ_t ~ N(0, I), restarted
+    /// from ξ at each episode's start (0, SB3's i.i.d. noise). Each ε_t is still N(0, I), so
+    /// every sample is still drawn from the policy N(μ, σ²) the update's ratios assume; what
+    /// changes is that a perturbation persists for ~1/(1 − ρ) steps, long enough for the
+    /// controller to carry it out (ours: temporally correlated exploration as in DDPG's
+    /// Ornstein–Uhlenbeck noise, Lillicrap et al. 2016, and the coloured noise of Eberhard
+    /// et al. 2023, "Pink noise is all you need"; seed 002 is silent).
+    pub noise_correlation: f32,
     /// The policy mean's structure (seed 002 §3.2–3.3): `mlp` (the default), `residual`
     /// (π_BASE + λ·π_θ) or `msvf` ([`crate::structure`]).
     pub structure: StructureConfig,
@@ -138,6 +147,7 @@ impl Default for PpoConfig {
             clip_reward: 10.0,
             adam_eps: 1e-5,
             normalize_actions: false,
+            noise_correlation: 0.0,
             structure: StructureConfig::Mlp,
             mirror_augment: false,
         }
@@ -192,6 +202,12 @@ impl PpoConfig {
         }
         if !self.log_std_init.values(None).iter().all(|v| v.is_finite()) {
             return Err(RlError::config(k("log_std_init"), "must be finite"));
+        }
+        if !(0.0..1.0).contains(&self.noise_correlation) {
+            return Err(RlError::config(
+                k("noise_correlation"),
+                format!("must be in [0, 1), got {}", self.noise_correlation),
+            ));
         }
         if !(self.policy_head_gain.is_finite() && self.policy_head_gain >= 0.0) {
             return Err(RlError::config(k("policy_head_gain"), "must be ≥ 0"));

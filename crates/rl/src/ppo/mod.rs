@@ -4,7 +4,8 @@
 //! one):
 //!
 //! - policy π(a|s) = N(μ_θ(s), diag σ²) with a state-independent log σ; the env gets the
-//!   sample clipped to the action box, the buffer keeps the unclipped sample;
+//!   sample clipped to the action box, the buffer keeps the unclipped sample; the rollout's
+//!   noise is i.i.d. unless `noise_correlation` makes it persist over steps (ours);
 //! - advantages by GAE ([`compute_gae`]), bootstrapping from V(s_final) on truncation, not on
 //!   termination; normalised per minibatch;
 //! - loss L = −E[min(ρ·Â, clip(ρ, 1 − ε, 1 + ε)·Â)] + c_v·E[(R − V)²] − c_e·H[π],
@@ -87,6 +88,9 @@ pub struct Ppo {
     obs: Vec<f32>,
     /// The task's mirror with `mirror_augment` on.
     mirror: Option<Mirror>,
+    /// The rollout's exploration noise ε of the last step, per env and action dimension
+    /// (`noise_correlation` > 0; empty before the first rollout and at ρ = 0).
+    noise: Vec<f32>,
 }
 
 impl Ppo {
@@ -171,6 +175,7 @@ impl Ppo {
             act_dim,
             rng,
             obs: Vec::new(),
+            noise: Vec::new(),
         })
     }
 
@@ -208,6 +213,40 @@ impl Ppo {
             *v += std[i % std.len()] * e;
         }
         Ok(())
+    }
+
+    /// The rollout's μ → μ + σ·ε with ε correlated over time (`noise_correlation` ρ):
+    /// ε_t = ρ·ε_{t−1} + √(1 − ρ²)·ξ_t, so each ε_t is N(0, I) as ξ is. At ρ = 0 this is
+    /// [`Self::add_noise`].
+    fn add_rollout_noise(&mut self, a: &mut [f32], log_std: &Tensor) -> Result<()> {
+        let rho = self.cfg.noise_correlation;
+        if rho == 0.0 {
+            return self.add_noise(a, log_std);
+        }
+        if self.noise.len() != a.len() {
+            self.noise = (0..a.len())
+                .map(|_| StandardNormal.sample(&mut self.rng))
+                .collect();
+        }
+        let std: Vec<f32> = log_std.exp()?.flatten_all()?.to_vec1()?;
+        let keep = (1.0 - rho * rho).sqrt();
+        for (i, (v, e)) in a.iter_mut().zip(&mut self.noise).enumerate() {
+            let xi: f32 = StandardNormal.sample(&mut self.rng);
+            *e = rho * *e + keep * xi;
+            *v += std[i % std.len()] * *e;
+        }
+        Ok(())
+    }
+
+    /// Env `i`'s episode ended: its next ε starts independent of this episode's, ε_{t−1}
+    /// drawn afresh from N(0, I) (so ε_t is N(0, I) again).
+    fn restart_noise(&mut self, i: usize) {
+        let d = self.act_dim;
+        if let Some(e) = self.noise.get_mut(i * d..(i + 1) * d) {
+            for v in e {
+                *v = StandardNormal.sample(&mut self.rng);
+            }
+        }
     }
 
     /// Policy samples → env actions: clipped to the box, or mapped from [−1, 1] onto it.
@@ -259,7 +298,7 @@ impl Ppo {
                 value,
             } = self.model.forward(&x)?;
             let mut act = mean.flatten_all()?.to_vec1::<f32>()?;
-            self.add_noise(&mut act, &log_std)?;
+            self.add_rollout_noise(&mut act, &log_std)?;
             let act_t = Tensor::from_slice(&act, (n, a_dim), &dev)?;
             let logp = gaussian_log_prob(&act_t, &mean, &log_std)?.to_vec1::<f32>()?;
             env_actions.copy_from_slice(&act);
@@ -294,6 +333,7 @@ impl Ppo {
                 };
                 if step.done() {
                     self.ret_acc[i] = 0.0;
+                    self.restart_noise(i);
                 }
                 b_rew.push(r);
                 b_term.push(step.terminated);
@@ -538,6 +578,13 @@ impl Learner for Ppo {
                 Tensor::from_slice(&self.obs, (n, self.observer.dim()), &Device::Cpu)?,
             ));
         }
+        if !self.noise.is_empty() {
+            let n = self.noise.len() / self.act_dim;
+            train.push((
+                "rollout.noise".into(),
+                Tensor::from_slice(&self.noise, (n, self.act_dim), &Device::Cpu)?,
+            ));
+        }
         let json = serde_json::json!({
             "rng": RngState::of(&self.rng),
             "ret_rms": self.ret_rms,
@@ -559,18 +606,23 @@ impl Learner for Ppo {
         self.opt
             .load_state("opt", &|k| tensors.get(k).cloned())
             .map_err(bad)?;
-        self.obs = match tensors.get("rollout.obs") {
-            Some(t) => t.flatten_all()?.to_vec1()?,
-            None => Vec::new(),
+        // The rollout's per-env state: absent before the first rollout, else one row per env.
+        let envs = self.ret_acc.len();
+        let per_env = |key: &str, width: usize| -> Result<Vec<f32>> {
+            let v: Vec<f32> = match tensors.get(key) {
+                Some(t) => t.flatten_all()?.to_vec1()?,
+                None => Vec::new(),
+            };
+            if !v.is_empty() && v.len() != envs * width {
+                return Err(bad(format!(
+                    "{key} has {} values, expected {envs} envs × {width}",
+                    v.len()
+                )));
+            }
+            Ok(v)
         };
-        if !self.obs.is_empty() && self.obs.len() != self.ret_acc.len() * self.observer.dim() {
-            return Err(bad(format!(
-                "rollout.obs has {} values, expected {} envs × {}",
-                self.obs.len(),
-                self.ret_acc.len(),
-                self.observer.dim()
-            )));
-        }
+        self.obs = per_env("rollout.obs", self.observer.dim())?;
+        self.noise = per_env("rollout.noise", self.act_dim)?;
         self.rng = rng_from(json).map_err(bad)?;
         self.ret_rms = serde_json::from_value(json["ret_rms"].clone())
             .map_err(|e| bad(format!("ret_rms: {e}")))?;
@@ -612,6 +664,68 @@ mod tests {
             ..PpoConfig::default()
         };
         pendulum_ppo(cfg, 1).0
+    }
+
+    /// ε of `steps` rollout steps of one env (σ = 1, μ = 0), restarting at `restart_every`.
+    fn rollout_noise(rho: f32, steps: usize, restart_every: Option<usize>) -> Vec<f32> {
+        let cfg = PpoConfig {
+            noise_correlation: rho,
+            n_steps: 64,
+            ..Default::default()
+        };
+        let (mut ppo, _) = pendulum_ppo(cfg, 1);
+        let log_std = Tensor::zeros(1, DType::F32, &Device::Cpu).unwrap();
+        (0..steps)
+            .map(|t| {
+                if restart_every.is_some_and(|k| t % k == 0) {
+                    ppo.restart_noise(0);
+                }
+                let mut a = [0.0f32];
+                ppo.add_rollout_noise(&mut a, &log_std).unwrap();
+                a[0]
+            })
+            .collect()
+    }
+
+    /// Mean of x_t·x_{t+lag} over pairs (t, t + lag) with `t % period == period − 1` when
+    /// `period` is given (the pairs across a restart), over all pairs otherwise.
+    fn lagged_product(x: &[f32], lag: usize, period: Option<usize>) -> f64 {
+        let pairs: Vec<f64> = (0..x.len() - lag)
+            .filter(|t| period.is_none_or(|p| t % p == p - 1))
+            .map(|t| x[t] as f64 * x[t + lag] as f64)
+            .collect();
+        pairs.iter().sum::<f64>() / pairs.len() as f64
+    }
+
+    #[test]
+    fn correlated_noise_keeps_unit_variance_and_persists_over_steps() {
+        let n = 40_000;
+        for rho in [0.0f32, 0.5, 0.9] {
+            let e = rollout_noise(rho, n, None);
+            let var = lagged_product(&e, 0, None);
+            let lag1 = lagged_product(&e, 1, None);
+            let lag5 = lagged_product(&e, 5, None);
+            // Stationary AR(1): Var 1, autocorrelation ρ^k (tolerances ≈ 5 standard errors).
+            assert!((var - 1.0).abs() < 0.06, "ρ {rho}: variance {var}");
+            assert!((lag1 - rho as f64).abs() < 0.06, "ρ {rho}: lag 1 {lag1}");
+            assert!(
+                (lag5 - (rho as f64).powi(5)).abs() < 0.08,
+                "ρ {rho}: lag 5 {lag5}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_new_episode_starts_its_noise_afresh() {
+        // Restarting every 4 steps: the pairs across a restart are uncorrelated, those
+        // within an episode still ρ, and the variance stays 1.
+        let e = rollout_noise(0.9, 80_000, Some(4));
+        let across = lagged_product(&e, 1, Some(4));
+        let within = lagged_product(&e, 1, None);
+        assert!(across.abs() < 0.05, "across a restart {across}");
+        // Three of every four pairs are within an episode (0.9), one across (0).
+        assert!((within - 0.675).abs() < 0.05, "{within}");
+        assert!((lagged_product(&e, 0, None) - 1.0).abs() < 0.05);
     }
 
     fn log_std_rows(ppo: &Ppo, rows: &[[f32; 3]]) -> Vec<f32> {
