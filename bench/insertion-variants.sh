@@ -8,6 +8,9 @@
 # Usage: bench/insertion-variants.sh [ppo|gains|pibase] (default: all three). pibase: π_BASE on
 # Box2D with one value changed at a time (friction, the start region, the rotational gain).
 set -euo pipefail
+# The whole script is one block, read before any of it runs: editing the file during a long
+# run (adding a variant row) cannot change what the run does.
+{
 cd "$(dirname "$0")/.."
 cargo build --release -q -p actuate-cli
 A=target/release/actuate
@@ -22,6 +25,10 @@ log_std_init = -2.3'
 # Likewise the mlp configs (state-dependent σ, lr 1e-4, evaluations every 50k since
 # 2026-12-18): the mlp variants start from the setting they were run from.
 MLP_SHARED='s/^learning_rate = .*/learning_rate = 3e-4/;/^state_dependent_std/d;s/^every_steps = .*/every_steps = 10_000/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 50_000/'
+# And the Box2D msvf config (lr 1e-4, state-dependent σ, correlated noise, initial_scale 10
+# since 2026-12-18): its variants start from the shared setting too.
+MSVF_SHARED='s/^total_steps = .*/total_steps = 100_000/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 50_000/;s/^learning_rate = .*/learning_rate = 3e-4/;/^state_dependent_std/d;/^noise_correlation/d;/^initial_scale/d;/^# ours, per action/,/^log_std_init/c\
+log_std_init = -2.3'
 TUNED='s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]\npolicy_head_gain = 0.0/'
 SD='state_dependent_std = true'
 
@@ -55,6 +62,7 @@ variants=(
   "msvf-scale10-perdim-mirror-lr3e-5|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 3e-5\nmirror_augment = true/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "msvf-scale10-perdim-statestd-lr1e-4|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\n$SD/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "msvf-scale10-perdim-statestd-mirror-lr1e-4|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nmirror_augment = true/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
+  "msvf-scale10-perdim-statestd-rho0.9-lr1e-4|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/||60000"
   "box3d-residual-tuned-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-8.0, -8.0, -2.3, -5.0, -5.0, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|box3d|150000"
   "lshape2d-residual-tuned-lr3e-5|residual|$TUNED;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
   "lshape2d-residual-x4.6-statestd-lr1e-4|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0\n$SD/;s/^learning_rate = .*/learning_rate = 1e-4/|lshape2d|150000"
@@ -62,7 +70,11 @@ variants=(
   "lshape2d-residual-statestd-lr1e-4-ent5e-3-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nent_coef = 0.005/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
   "lshape2d-residual-statestd-lr1e-4-rho0.9-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
   "lshape2d-residual-statestd-lr1e-4-rho0.97-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.97/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
+  "lshape2d-residual-statestd-lr1e-4-rho0.9-kl0.02-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9\ntarget_kl = 0.02/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1500000"
+  "lshape2d-residual-statestd-lr1e-4-rho0.9-decay-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9\nlinear_lr_decay = true/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1500000"
   "lshape2d-msvf-scale10-statestd-lr1e-4-long|msvf|s/^learning_rate = .*/learning_rate = 1e-4\n$SD/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^every_steps = .*/every_steps = 50_000/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 100_000/|lshape2d|1000000"
+  "box3d-msvf-box2d-recipe|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -8.0, -2.3, -5.0, -5.0, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 10_000/|box3d|60000"
+  "lshape2d-msvf-box2d-recipe|msvf|s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]/;s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^every_steps = .*/every_steps = 25_000/|lshape2d|300000"
   "lshape2d-residual-x4.6-lr3e-5|residual|s/^log_std_init = .*/log_std_init = [-4.6, -2.3, -5.0]\npolicy_head_gain = 0.0/;s/^learning_rate = .*/learning_rate = 3e-5/|lshape2d|150000"
 )
 
@@ -76,6 +88,7 @@ if [[ $what == all || $what == ppo ]]; then
     case $structure in
       residual) shared=$SHARED ;;
       mlp) shared=$MLP_SHARED ;;
+      msvf) [[ $env == box2d ]] && shared=$MSVF_SHARED || shared= ;;
       *) shared= ;;
     esac
     sed -e "$shared" "$base" | sed -e "$edit" \
@@ -138,3 +151,5 @@ if [[ $what == all || $what == pibase ]]; then
     echo "{\"control.kp_rotation\": $kpr, \"linear_attractor\": $(rate linear_attractor "$gains"), \"scripted\": $(rate scripted "$gains")}"
   done
 fi
+exit
+}
