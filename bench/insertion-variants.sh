@@ -29,6 +29,9 @@ MLP_SHARED='s/^learning_rate = .*/learning_rate = 3e-4/;/^state_dependent_std/d;
 # since 2026-12-18): its variants start from the shared setting too.
 MSVF_SHARED='s/^total_steps = .*/total_steps = 100_000/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 50_000/;s/^learning_rate = .*/learning_rate = 3e-4/;/^state_dependent_std/d;/^noise_correlation/d;/^initial_scale/d;/^# ours, per action/,/^log_std_init/c\
 log_std_init = -2.3'
+# And the LShape2D residual config (state-dependent σ, correlated noise, 5 epochs, 1 M steps,
+# evaluations every 50k since 2026-12-18).
+LSHAPE_RESIDUAL_SHARED='s/^total_steps = .*/total_steps = 100_000/;s/^learning_rate = .*/learning_rate = 3e-4/;/^state_dependent_std/d;/^noise_correlation/d;s/^n_epochs = .*/n_epochs = 10/;s/^every_steps = .*/every_steps = 10_000/'
 TUNED='s/^log_std_init = .*/log_std_init = [-8.0, -2.3, -5.0]\npolicy_head_gain = 0.0/'
 SD='state_dependent_std = true'
 
@@ -70,6 +73,8 @@ variants=(
   "lshape2d-residual-statestd-lr1e-4-ent5e-3-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nent_coef = 0.005/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
   "lshape2d-residual-statestd-lr1e-4-rho0.9-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
   "lshape2d-residual-statestd-lr1e-4-rho0.97-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.97/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
+  "lshape2d-residual-statestd-lr1e-4-rho0.9-epochs5-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^n_epochs = .*/n_epochs = 5/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
+  "lshape2d-residual-statestd-lr1e-4-rho0.9-clip0.1-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9/;s/^clip_range = .*/clip_range = 0.1/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1000000"
   "lshape2d-residual-statestd-lr1e-4-rho0.9-kl0.02-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9\ntarget_kl = 0.02/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1500000"
   "lshape2d-residual-statestd-lr1e-4-rho0.9-decay-long|residual|s/^learning_rate = .*/learning_rate = 1e-4\n$SD\nnoise_correlation = 0.9\nlinear_lr_decay = true/;s/^every_steps = .*/every_steps = 50_000/|lshape2d|1500000"
   "lshape2d-msvf-scale10-statestd-lr1e-4-long|msvf|s/^learning_rate = .*/learning_rate = 1e-4\n$SD/;s/^kind = \"msvf\".*/kind = \"msvf\"\ninitial_scale = 10.0/;s/^every_steps = .*/every_steps = 50_000/;s/^checkpoint_every_steps = .*/checkpoint_every_steps = 100_000/|lshape2d|1000000"
@@ -86,7 +91,7 @@ if [[ $what == all || $what == ppo ]]; then
     cfg=$OUT/$name.toml
     base=configs/insertion-$env-$structure-ppo.toml
     case $structure in
-      residual) shared=$SHARED ;;
+      residual) [[ $env == lshape2d ]] && shared=$LSHAPE_RESIDUAL_SHARED || shared=$SHARED ;;
       mlp) shared=$MLP_SHARED ;;
       msvf) [[ $env == box2d ]] && shared=$MSVF_SHARED || shared= ;;
       *) shared= ;;
