@@ -26,7 +26,6 @@ use candle_nn::{VarBuilder, VarMap};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 
 pub use crate::actor_critic::{ActorCritic, PolicyOutput};
@@ -42,7 +41,9 @@ use crate::rollout::{EpisodeTracker, Observer};
 use crate::state::StateEncoder;
 
 mod config;
+mod noise;
 pub use config::{LogStdInit, PpoConfig};
+use noise::Exploration;
 
 /// Statistics of one update, SB3's names.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -88,9 +89,8 @@ pub struct Ppo {
     obs: Vec<f32>,
     /// The task's mirror with `mirror_augment` on.
     mirror: Option<Mirror>,
-    /// The rollout's exploration noise ε of the last step, per env and action dimension
-    /// (`noise_correlation` > 0; empty before the first rollout and at ρ = 0).
-    noise: Vec<f32>,
+    /// The rollout's exploration noise (its ε persists over steps with `noise_correlation`).
+    noise: Exploration,
 }
 
 impl Ppo {
@@ -163,6 +163,7 @@ impl Ppo {
         let mirror = cfg.mirror(spec, observer.dim())?;
         Ok(Self {
             mirror,
+            noise: Exploration::new(cfg.noise_correlation),
             ret_rms: cfg.normalize_reward.then(|| RunningMeanStd::new(1)),
             ret_acc: vec![0.0; num_envs],
             cfg,
@@ -175,7 +176,6 @@ impl Ppo {
             act_dim,
             rng,
             obs: Vec::new(),
-            noise: Vec::new(),
         })
     }
 
@@ -198,55 +198,22 @@ impl Ppo {
         let out = self.model.forward(&x)?;
         let mut a = out.mean.flatten_all()?.to_vec1::<f32>()?;
         if !deterministic {
-            self.add_noise(&mut a, &out.log_std)?;
+            self.add_noise(&mut a, &out.log_std, false)?;
         }
         self.to_env(&mut a);
         Ok(a)
     }
 
     /// μ → μ + σ·ε, ε ~ N(0, I) from the learner's RNG; `log_std` `[act_dim]` or one row
-    /// per row of `a`.
-    fn add_noise(&mut self, a: &mut [f32], log_std: &Tensor) -> Result<()> {
+    /// per row of `a`. The rollout's noise may persist over steps instead (`noise`).
+    fn add_noise(&mut self, a: &mut [f32], log_std: &Tensor, rollout: bool) -> Result<()> {
         let std: Vec<f32> = log_std.exp()?.flatten_all()?.to_vec1()?;
-        for (i, v) in a.iter_mut().enumerate() {
-            let e: f32 = StandardNormal.sample(&mut self.rng);
-            *v += std[i % std.len()] * e;
+        if rollout {
+            self.noise.add(a, &std, &mut self.rng);
+        } else {
+            Exploration::add_iid(a, &std, &mut self.rng);
         }
         Ok(())
-    }
-
-    /// The rollout's μ → μ + σ·ε with ε correlated over time (`noise_correlation` ρ):
-    /// ε_t = ρ·ε_{t−1} + √(1 − ρ²)·ξ_t, so each ε_t is N(0, I) as ξ is. At ρ = 0 this is
-    /// [`Self::add_noise`].
-    fn add_rollout_noise(&mut self, a: &mut [f32], log_std: &Tensor) -> Result<()> {
-        let rho = self.cfg.noise_correlation;
-        if rho == 0.0 {
-            return self.add_noise(a, log_std);
-        }
-        if self.noise.len() != a.len() {
-            self.noise = (0..a.len())
-                .map(|_| StandardNormal.sample(&mut self.rng))
-                .collect();
-        }
-        let std: Vec<f32> = log_std.exp()?.flatten_all()?.to_vec1()?;
-        let keep = (1.0 - rho * rho).sqrt();
-        for (i, (v, e)) in a.iter_mut().zip(&mut self.noise).enumerate() {
-            let xi: f32 = StandardNormal.sample(&mut self.rng);
-            *e = rho * *e + keep * xi;
-            *v += std[i % std.len()] * *e;
-        }
-        Ok(())
-    }
-
-    /// Env `i`'s episode ended: its next ε starts independent of this episode's, ε_{t−1}
-    /// drawn afresh from N(0, I) (so ε_t is N(0, I) again).
-    fn restart_noise(&mut self, i: usize) {
-        let d = self.act_dim;
-        if let Some(e) = self.noise.get_mut(i * d..(i + 1) * d) {
-            for v in e {
-                *v = StandardNormal.sample(&mut self.rng);
-            }
-        }
     }
 
     /// Policy samples → env actions: clipped to the box, or mapped from [−1, 1] onto it.
@@ -298,7 +265,7 @@ impl Ppo {
                 value,
             } = self.model.forward(&x)?;
             let mut act = mean.flatten_all()?.to_vec1::<f32>()?;
-            self.add_rollout_noise(&mut act, &log_std)?;
+            self.add_noise(&mut act, &log_std, true)?;
             let act_t = Tensor::from_slice(&act, (n, a_dim), &dev)?;
             let logp = gaussian_log_prob(&act_t, &mean, &log_std)?.to_vec1::<f32>()?;
             env_actions.copy_from_slice(&act);
@@ -333,7 +300,7 @@ impl Ppo {
                 };
                 if step.done() {
                     self.ret_acc[i] = 0.0;
-                    self.restart_noise(i);
+                    self.noise.restart(i, a_dim, &mut self.rng);
                 }
                 b_rew.push(r);
                 b_term.push(step.terminated);
@@ -578,11 +545,12 @@ impl Learner for Ppo {
                 Tensor::from_slice(&self.obs, (n, self.observer.dim()), &Device::Cpu)?,
             ));
         }
-        if !self.noise.is_empty() {
-            let n = self.noise.len() / self.act_dim;
+        let eps = self.noise.state();
+        if !eps.is_empty() {
+            let n = eps.len() / self.act_dim;
             train.push((
                 "rollout.noise".into(),
-                Tensor::from_slice(&self.noise, (n, self.act_dim), &Device::Cpu)?,
+                Tensor::from_slice(eps, (n, self.act_dim), &Device::Cpu)?,
             ));
         }
         let json = serde_json::json!({
@@ -622,7 +590,8 @@ impl Learner for Ppo {
             Ok(v)
         };
         self.obs = per_env("rollout.obs", self.observer.dim())?;
-        self.noise = per_env("rollout.noise", self.act_dim)?;
+        self.noise
+            .set_state(per_env("rollout.noise", self.act_dim)?);
         self.rng = rng_from(json).map_err(bad)?;
         self.ret_rms = serde_json::from_value(json["ret_rms"].clone())
             .map_err(|e| bad(format!("ret_rms: {e}")))?;
@@ -664,68 +633,6 @@ mod tests {
             ..PpoConfig::default()
         };
         pendulum_ppo(cfg, 1).0
-    }
-
-    /// ε of `steps` rollout steps of one env (σ = 1, μ = 0), restarting at `restart_every`.
-    fn rollout_noise(rho: f32, steps: usize, restart_every: Option<usize>) -> Vec<f32> {
-        let cfg = PpoConfig {
-            noise_correlation: rho,
-            n_steps: 64,
-            ..Default::default()
-        };
-        let (mut ppo, _) = pendulum_ppo(cfg, 1);
-        let log_std = Tensor::zeros(1, DType::F32, &Device::Cpu).unwrap();
-        (0..steps)
-            .map(|t| {
-                if restart_every.is_some_and(|k| t % k == 0) {
-                    ppo.restart_noise(0);
-                }
-                let mut a = [0.0f32];
-                ppo.add_rollout_noise(&mut a, &log_std).unwrap();
-                a[0]
-            })
-            .collect()
-    }
-
-    /// Mean of x_t·x_{t+lag} over pairs (t, t + lag) with `t % period == period − 1` when
-    /// `period` is given (the pairs across a restart), over all pairs otherwise.
-    fn lagged_product(x: &[f32], lag: usize, period: Option<usize>) -> f64 {
-        let pairs: Vec<f64> = (0..x.len() - lag)
-            .filter(|t| period.is_none_or(|p| t % p == p - 1))
-            .map(|t| x[t] as f64 * x[t + lag] as f64)
-            .collect();
-        pairs.iter().sum::<f64>() / pairs.len() as f64
-    }
-
-    #[test]
-    fn correlated_noise_keeps_unit_variance_and_persists_over_steps() {
-        let n = 40_000;
-        for rho in [0.0f32, 0.5, 0.9] {
-            let e = rollout_noise(rho, n, None);
-            let var = lagged_product(&e, 0, None);
-            let lag1 = lagged_product(&e, 1, None);
-            let lag5 = lagged_product(&e, 5, None);
-            // Stationary AR(1): Var 1, autocorrelation ρ^k (tolerances ≈ 5 standard errors).
-            assert!((var - 1.0).abs() < 0.06, "ρ {rho}: variance {var}");
-            assert!((lag1 - rho as f64).abs() < 0.06, "ρ {rho}: lag 1 {lag1}");
-            assert!(
-                (lag5 - (rho as f64).powi(5)).abs() < 0.08,
-                "ρ {rho}: lag 5 {lag5}"
-            );
-        }
-    }
-
-    #[test]
-    fn a_new_episode_starts_its_noise_afresh() {
-        // Restarting every 4 steps: the pairs across a restart are uncorrelated, those
-        // within an episode still ρ, and the variance stays 1.
-        let e = rollout_noise(0.9, 80_000, Some(4));
-        let across = lagged_product(&e, 1, Some(4));
-        let within = lagged_product(&e, 1, None);
-        assert!(across.abs() < 0.05, "across a restart {across}");
-        // Three of every four pairs are within an episode (0.9), one across (0).
-        assert!((within - 0.675).abs() < 0.05, "{within}");
-        assert!((lagged_product(&e, 0, None) - 1.0).abs() < 0.05);
     }
 
     fn log_std_rows(ppo: &Ppo, rows: &[[f32; 3]]) -> Vec<f32> {
