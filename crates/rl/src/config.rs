@@ -213,6 +213,15 @@ mod tests {
             key("[ppo]\nnoise_correlation = 1.0\n"),
             "ppo.noise_correlation"
         );
+        assert_eq!(
+            key("[ppo]\nadaptive_lr_kl = 0.01\nadaptive_lr_max = 1e-4\n"),
+            "ppo.adaptive_lr_max"
+        );
+        assert_eq!(
+            key("[ppo]\nadaptive_lr_kl = 0.01\nlinear_lr_decay = true\n"),
+            "ppo.adaptive_lr_kl"
+        );
+        assert_eq!(key("[ppo]\nadaptive_lr_kl = -0.01\n"), "ppo.adaptive_lr_kl");
         assert_eq!(key("[ppo]\nlearnin_rate = 0.1\n"), "ppo.learnin_rate");
         assert_eq!(key("[ppo]\nn_steps = \"many\"\n"), "ppo.n_steps");
         assert_eq!(key("[sac]\ntau = 2.0\n"), "sac.tau");

@@ -129,6 +129,17 @@ fn ppo_with_correlated_noise_resumes_the_same_run() {
 }
 
 #[test]
+fn ppo_with_an_adaptive_learning_rate_resumes_the_same_run() {
+    // α is part of the run: a resumed half that restarted from learning_rate would step
+    // differently. κ is tiny, so α falls at every minibatch and differs at the split.
+    let text = PPO.replace(
+        "[ppo]",
+        "[ppo]\nadaptive_lr_kl = 1e-7\nadaptive_lr_min = 1e-9",
+    );
+    check_resume_equals_straight(&text, "ppo-adaptive-lr");
+}
+
+#[test]
 fn sac_resume_continues_the_same_run() {
     check_resume_equals_straight(SAC, "sac");
 }

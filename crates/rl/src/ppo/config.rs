@@ -60,6 +60,20 @@ pub struct PpoConfig {
     pub max_grad_norm: f64,
     /// Stop an update's epochs early when the approximate KL exceeds 1.5× this (none).
     pub target_kl: Option<f32>,
+    /// Adapt α to how far each step moves the policy (none: α stays `learning_rate`, SB3's
+    /// constant schedule). After every minibatch, with κ this value and KL the approximate KL
+    /// of the current policy from the rollout's on that minibatch: α ← max(α/1.5,
+    /// `adaptive_lr_min`) when KL > 2κ, α ← min(1.5·α, `adaptive_lr_max`) when KL < κ/2
+    /// (the "adaptive" schedule of rl_games, Makoviichuk & Makoviychuk 2021, whose κ is
+    /// 0.008). `learning_rate` is where α starts; α carries over from update to update and
+    /// is saved in the checkpoint. Ours, for insertion: Adam's steps are of a fixed size, so
+    /// a policy whose σ has shrunk to millimetres moves by a KL of 0.1–0.5 per update at a
+    /// constant α (BENCHMARKS.md); seed 002 is silent.
+    pub adaptive_lr_kl: Option<f32>,
+    /// Smallest α of the adaptive schedule (rl_games: 1e-6).
+    pub adaptive_lr_min: f64,
+    /// Largest α of the adaptive schedule (rl_games: 1e-2).
+    pub adaptive_lr_max: f64,
     /// Initial log σ (0): one value for every action dimension, or one per dimension (ours:
     /// a precise dimension can start with less exploration noise than a coarse one).
     pub log_std_init: LogStdInit,
@@ -134,6 +148,9 @@ impl Default for PpoConfig {
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             target_kl: None,
+            adaptive_lr_kl: None,
+            adaptive_lr_min: 1e-6,
+            adaptive_lr_max: 1e-2,
             log_std_init: LogStdInit::All(0.0),
             state_dependent_std: false,
             policy_head_gain: 0.01,
@@ -199,6 +216,30 @@ impl PpoConfig {
         positive("max_grad_norm", self.max_grad_norm)?;
         if let Some(t) = self.target_kl {
             positive("target_kl", t as f64)?;
+        }
+        if let Some(kl) = self.adaptive_lr_kl {
+            positive("adaptive_lr_kl", kl as f64)?;
+            positive("adaptive_lr_min", self.adaptive_lr_min)?;
+            let (lo, hi, lr) = (
+                self.adaptive_lr_min,
+                self.adaptive_lr_max,
+                self.learning_rate,
+            );
+            if !(hi.is_finite() && lo <= lr && lr <= hi) {
+                return Err(RlError::config(
+                    k("adaptive_lr_max"),
+                    format!(
+                        "needs adaptive_lr_min ≤ learning_rate ≤ adaptive_lr_max, got {lo} ≤ \
+                         {lr} ≤ {hi}"
+                    ),
+                ));
+            }
+            if self.linear_lr_decay {
+                return Err(RlError::config(
+                    k("adaptive_lr_kl"),
+                    "cannot be combined with ppo.linear_lr_decay (both set the learning rate)",
+                ));
+            }
         }
         if !self.log_std_init.values(None).iter().all(|v| v.is_finite()) {
             return Err(RlError::config(k("log_std_init"), "must be finite"));

@@ -449,6 +449,10 @@ impl Ppo {
                     )));
                 }
                 self.opt.step(&grads)?;
+                if let Some(kappa) = self.cfg.adaptive_lr_kl {
+                    // The next minibatch steps at the adapted α.
+                    self.opt.lr = adapt_lr(self.opt.lr, approx_kl, kappa, &self.cfg);
+                }
                 pg_sum += pg_loss.to_scalar::<f32>()? as f64;
                 v_sum += v_loss.to_scalar::<f32>()? as f64;
                 e_sum += ent_loss.to_scalar::<f32>()? as f64;
@@ -500,6 +504,18 @@ impl Ppo {
 }
 
 /// 1 − Var(R − V)/Var(R) (NaN-free: 0 when Var(R) = 0).
+/// The adaptive schedule's next α ([`PpoConfig::adaptive_lr_kl`]): ÷1.5 above 2κ, ×1.5
+/// below κ/2, within the bounds.
+fn adapt_lr(lr: f64, kl: f32, kappa: f32, cfg: &PpoConfig) -> f64 {
+    if kl > 2.0 * kappa {
+        (lr / 1.5).max(cfg.adaptive_lr_min)
+    } else if kl < 0.5 * kappa {
+        (lr * 1.5).min(cfg.adaptive_lr_max)
+    } else {
+        lr
+    }
+}
+
 fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
     let var = |x: &mut dyn Iterator<Item = f64>| {
         let v: Vec<f64> = x.collect();
@@ -557,6 +573,7 @@ impl Learner for Ppo {
             "rng": RngState::of(&self.rng),
             "ret_rms": self.ret_rms,
             "ret_acc": self.ret_acc,
+            "lr": self.opt.lr,
         });
         Ok(Parts { model, train, json })
     }
@@ -608,6 +625,10 @@ impl Learner for Ppo {
             )));
         }
         self.ret_acc = ret_acc;
+        // α as the run left it (the adaptive schedule's; checkpoints before it have none).
+        if let Some(lr) = json.get("lr").and_then(|v| v.as_f64()) {
+            self.opt.lr = lr;
+        }
         Ok(())
     }
 }
@@ -625,6 +646,14 @@ mod tests {
             Ppo::new(cfg, (&scenario, &spec), enc, num_envs, 0).unwrap(),
             scenario,
         )
+    }
+
+    /// Two reset copies of `scenario` in one thread, and their episode tracker.
+    fn two_envs(scenario: &Scenario) -> (actuate_tasks::VecEnv, EpisodeTracker) {
+        let built = (0..2).map(|_| scenario.build(0).unwrap()).collect();
+        let mut envs = actuate_tasks::VecEnv::new(built, 1).unwrap();
+        envs.reset(0);
+        (envs, EpisodeTracker::new(2))
     }
 
     fn ppo(normalize_actions: bool) -> Ppo {
@@ -669,10 +698,7 @@ mod tests {
                 "log σ starts at log_std_init, got {v}"
             );
         }
-        let built = (0..2).map(|_| scenario.build(0).unwrap()).collect();
-        let mut envs = actuate_tasks::VecEnv::new(built, 1).unwrap();
-        envs.reset(0);
-        let mut episodes = EpisodeTracker::new(2);
+        let (mut envs, mut episodes) = two_envs(&scenario);
         let before = log_std_rows(&ppo, &states);
         for i in 0..3 {
             let stats = ppo
@@ -698,6 +724,65 @@ mod tests {
             (sample - mean).abs() < 10.0 * after[0].exp(),
             "{sample} vs {mean}"
         );
+    }
+
+    #[test]
+    fn the_adaptive_learning_rate_follows_the_kl_within_its_bounds() {
+        let cfg = PpoConfig {
+            adaptive_lr_kl: Some(0.01),
+            adaptive_lr_min: 1e-5,
+            adaptive_lr_max: 1e-3,
+            ..PpoConfig::default()
+        };
+        let lr = 3e-4;
+        assert!((adapt_lr(lr, 0.05, 0.01, &cfg) - lr / 1.5).abs() < 1e-15);
+        assert!((adapt_lr(lr, 0.001, 0.01, &cfg) - lr * 1.5).abs() < 1e-15);
+        assert_eq!(
+            adapt_lr(lr, 0.01, 0.01, &cfg),
+            lr,
+            "inside [κ/2, 2κ] α stays"
+        );
+        assert_eq!(adapt_lr(lr, 0.0199, 0.01, &cfg), lr);
+        assert_eq!(
+            adapt_lr(1.1e-5, 1.0, 0.01, &cfg),
+            1e-5,
+            "not below the minimum"
+        );
+        assert_eq!(
+            adapt_lr(9e-4, 0.0, 0.01, &cfg),
+            1e-3,
+            "not above the maximum"
+        );
+
+        // In a run: a κ no update can meet drives α to its floor, one every update is far
+        // below drives it to its ceiling; off, α stays.
+        let run = |kappa: Option<f32>| {
+            let cfg = PpoConfig {
+                adaptive_lr_kl: kappa,
+                adaptive_lr_min: 1e-5,
+                adaptive_lr_max: 1e-3,
+                n_steps: 64,
+                batch_size: 32,
+                n_epochs: 4,
+                ..PpoConfig::default()
+            };
+            let (mut ppo, scenario) = pendulum_ppo(cfg, 2);
+            let (mut envs, mut episodes) = two_envs(&scenario);
+            (0..2)
+                .map(|i| {
+                    ppo.update(&mut envs, &mut episodes, i as f64 / 2.0)
+                        .unwrap()
+                        .learning_rate
+                })
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(None), [3e-4, 3e-4]);
+        assert_eq!(
+            run(Some(1e-9)),
+            [1e-5, 1e-5],
+            "16 minibatches of ÷1.5 reach the floor"
+        );
+        assert_eq!(run(Some(10.0)), [1e-3, 1e-3]);
     }
 
     /// |μ(M_s·s) − M_a·μ(s)| averaged over a grid of Pendulum states.
@@ -763,10 +848,7 @@ mod tests {
                 ..PpoConfig::default()
             };
             let (mut ppo, scenario) = pendulum_ppo(cfg, 2);
-            let built = (0..2).map(|_| scenario.build(0).unwrap()).collect();
-            let mut envs = actuate_tasks::VecEnv::new(built, 1).unwrap();
-            envs.reset(0);
-            let mut episodes = EpisodeTracker::new(2);
+            let (mut envs, mut episodes) = two_envs(&scenario);
             let before = asymmetry(&ppo);
             for i in 0..4 {
                 ppo.update(&mut envs, &mut episodes, i as f64 / 4.0)
