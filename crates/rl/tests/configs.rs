@@ -1,12 +1,15 @@
-//! Every training config in configs/ parses, validates, finds its scenario and builds its
-//! learner.
+//! Every training config in configs/ and every frozen benchmark variant in
+//! bench/insertion-variants/ parses, validates, finds its scenario and builds its learner.
 
 use actuate_rl::TrainConfig;
 use actuate_rl::train::{load_scenario, new_learner};
 
-#[test]
-fn every_training_config_builds() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+/// Builds every training config (a TOML file with an `algorithm`) in `dir`, relative to the
+/// workspace root; their names.
+fn build_every_config_in(dir: &str) -> Vec<String> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(dir);
     let mut seen = Vec::new();
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -24,6 +27,12 @@ fn every_training_config_builds() {
         new_learner(&cfg, &scenario, &spec).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         seen.push(path.file_stem().unwrap().to_string_lossy().into_owned());
     }
+    seen
+}
+
+#[test]
+fn every_training_config_builds() {
+    let seen = build_every_config_in("configs");
     // Seed 002's issue: one PPO config per (insertion env × policy structure).
     let mut wanted: Vec<String> = vec!["pendulum-ppo".into(), "pendulum-sac".into()];
     for env in ["box2d", "lshape2d", "box3d", "panda_stick", "panda_lshape"] {
@@ -36,6 +45,21 @@ fn every_training_config_builds() {
             seen.iter().any(|s| s == name),
             "configs/{name}.toml missing; found {seen:?}"
         );
+    }
+}
+
+#[test]
+fn every_frozen_insertion_variant_builds() {
+    let seen = build_every_config_in("bench/insertion-variants");
+    assert!(seen.len() >= 40, "{seen:?}");
+    // Each row's file carries its own name, the key BENCHMARKS.md and ONLY= use.
+    for name in &seen {
+        let path = format!(
+            "{}/../../bench/insertion-variants/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let cfg = TrainConfig::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap();
+        assert_eq!(cfg.name.as_deref(), Some(name.as_str()));
     }
 }
 
