@@ -23,6 +23,14 @@
 //!   action (Δp, Δr) is expressed in; a Δx̂ becomes the env's world-frame rotation vector
 //!   through the left Jacobian of SO(3), Δr = J_l(ω)·Δω (exact to first order; in the plane
 //!   Δθ itself);
+//! - the networks read the chart in their own units, u = D⁻¹·x̂ with D = diag(ℓ_p, …, ℓ_r, …)
+//!   (`position_scale_m`, `rotation_scale_rad`; ours, default 1: metres and radians as they
+//!   are), so F = F_u(D⁻¹·x̂) with J_F = J_{F_u}·D⁻¹ and Δx̂ = D·J_{F_u}⁻¹·Δz. With ℓ_p of a
+//!   few centimetres the field can bend at the scale of the hole: at candle's initialisation
+//!   the LeakyReLU kinks of H_θ lie ~1 input unit apart, which in metres is the whole
+//!   workspace, so an F_θ that reads metres starts out close to linear over it. A linear
+//!   change of coordinates, it keeps every property above (the goal at u = 0, eq. 4's field
+//!   in z) and is carried through the Jacobian exactly (J_0 = D⁻¹);
 //! - the normalised field cannot step past the goal: in discrete time Δz = −z·min(1,
 //!   s·Δt/‖z‖) (for ‖z‖ ≥ s·Δt exactly eq. 4's step, −s·Δt·z/‖z‖; inside that ball straight
 //!   to z = 0), so the goal is a fixed point and ‖z‖ never grows by the policy's own step.
@@ -64,6 +72,12 @@ pub struct MsvfConfig {
     pub fcl_alpha: f64,
     /// Weight of L_FCL in the learner's loss (ours: 1).
     pub fcl_coef: f64,
+    /// ℓ_p: the networks read positions in units of this many metres, u = x̂/ℓ_p (ours: 1;
+    /// module docs). The latent z and the step s·Δt are then in these units too.
+    pub position_scale_m: f64,
+    /// ℓ_r: the networks read rotation (vector) components in units of this many radians
+    /// (ours: 1).
+    pub rotation_scale_rad: f64,
     /// Adam steps of fix-center pre-training before learning (ours: 200).
     pub pretrain_steps: usize,
     /// Learning rate of the pre-training (ours: 1e-3).
@@ -83,6 +97,8 @@ impl Default for MsvfConfig {
             fcl_v: 1.0,
             fcl_alpha: 1e-6,
             fcl_coef: 1.0,
+            position_scale_m: 1.0,
+            rotation_scale_rad: 1.0,
             pretrain_steps: 200,
             pretrain_lr: 1e-3,
         }
@@ -116,6 +132,8 @@ impl MsvfConfig {
             ("fcl_v", self.fcl_v, 0.0, 1e6),
             ("fcl_alpha", self.fcl_alpha, 1e-12, 1e3),
             ("fcl_coef", self.fcl_coef, 0.0, 1e6),
+            ("position_scale_m", self.position_scale_m, 1e-6, 1e3),
+            ("rotation_scale_rad", self.rotation_scale_rad, 1e-6, 1e3),
             ("pretrain_lr", self.pretrain_lr, 0.0, 1.0),
         ] {
             if !v.is_finite() || v < lo || v > hi {
@@ -273,6 +291,8 @@ pub fn batched_solve(a: &Tensor, b: &Tensor) -> Result<Tensor> {
 pub struct Msvf {
     cfg: MsvfConfig,
     dim: usize,
+    /// D⁻¹ of the chart scale (module docs), `[d]`.
+    inv_scale: Tensor,
     ode: LeakyMlp,
     scale: LeakyMlp,
 }
@@ -307,9 +327,22 @@ impl Msvf {
             cfg.negative_slope,
             vb.pp("scale"),
         )?;
+        // Positions first, then the rotation's components: (x, y, θ) or (p, ω).
+        let positions = if dim == 3 { 2 } else { 3 };
+        let inv: Vec<f64> = (0..dim)
+            .map(|i| {
+                if i < positions {
+                    1.0 / cfg.position_scale_m
+                } else {
+                    1.0 / cfg.rotation_scale_rad
+                }
+            })
+            .collect();
+        let inv_scale = Tensor::from_vec(inv, dim, vb.device())?.to_dtype(vb.dtype())?;
         Ok(Self {
             cfg: cfg.clone(),
             dim,
+            inv_scale,
             ode,
             scale,
         })
@@ -346,7 +379,7 @@ impl Msvf {
     pub fn flow(&self, x: &Tensor) -> Result<Tensor> {
         let k = self.cfg.euler_steps;
         let h = 1.0 / k as f64;
-        let mut s = x.clone();
+        let mut s = x.broadcast_mul(&self.inv_scale)?;
         for step in 0..k {
             let ds = self.ode.forward(&Self::ode_input(&s, step as f64 * h)?)?;
             s = (s + (ds * h)?)?;
@@ -359,8 +392,10 @@ impl Msvf {
         let (b, d) = x.dims2()?;
         let k = self.cfg.euler_steps;
         let h = 1.0 / k as f64;
-        let mut s = x.clone();
+        // s₀ = D⁻¹·x̂, so J₀ = D⁻¹.
+        let mut s = x.broadcast_mul(&self.inv_scale)?;
         let mut jac = Tensor::eye(d, x.dtype(), x.device())?
+            .broadcast_mul(&self.inv_scale.unsqueeze(0)?)?
             .unsqueeze(0)?
             .broadcast_as((b, d, d))?
             .contiguous()?;
@@ -483,17 +518,35 @@ mod tests {
     use super::*;
     use candle_nn::VarMap;
 
-    /// A small MSVF in f64 with non-trivial weights (finite differences need f64).
-    fn msvf(dim: usize, seed: u64) -> (VarMap, Msvf) {
-        let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F64, &Device::Cpu);
-        let cfg = MsvfConfig {
+    /// The small networks of the tests.
+    fn small() -> MsvfConfig {
+        MsvfConfig {
             ode_hidden: vec![16, 16],
             scale_hidden: vec![8],
             euler_steps: 6,
             ..MsvfConfig::default()
-        };
-        let m = Msvf::new(&cfg, dim, vb).unwrap();
+        }
+    }
+
+    /// The same, reading positions in 2 cm and rotations in 0.1 rad.
+    fn small_scaled() -> MsvfConfig {
+        MsvfConfig {
+            position_scale_m: 0.02,
+            rotation_scale_rad: 0.1,
+            ..small()
+        }
+    }
+
+    /// A small MSVF in f64 with non-trivial weights (finite differences need f64).
+    fn msvf(dim: usize, seed: u64) -> (VarMap, Msvf) {
+        msvf_with(&small(), dim, seed)
+    }
+
+    /// As [`msvf`] with `cfg`; the same seed gives the same weights whatever the scales.
+    fn msvf_with(cfg: &MsvfConfig, dim: usize, seed: u64) -> (VarMap, Msvf) {
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F64, &Device::Cpu);
+        let m = Msvf::new(cfg, dim, vb).unwrap();
         // Overwrite candle's thread-RNG init with seeded values of a useful size.
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
         let data = varmap.data().lock().unwrap();
@@ -519,8 +572,13 @@ mod tests {
 
     #[test]
     fn the_jacobian_matches_finite_differences_of_the_flow() {
-        for dim in [3, 6] {
-            let (_vm, m) = msvf(dim, 1);
+        for (dim, cfg) in [
+            (3, small()),
+            (6, small()),
+            (3, small_scaled()),
+            (6, small_scaled()),
+        ] {
+            let (_vm, m) = msvf_with(&cfg, dim, 1);
             let x = point(dim);
             let (_, jac) = m.flow_with_jacobian(&x).unwrap();
             let jac: Vec<Vec<f64>> = jac.squeeze(0).unwrap().to_vec2().unwrap();
@@ -546,12 +604,44 @@ mod tests {
                 for i in 0..dim {
                     let fd = (plus[i] - minus[i]) / (2.0 * eps);
                     assert!(
-                        (fd - jac[i][j]).abs() < 1e-6,
+                        (fd - jac[i][j]).abs() < 1e-6 * jac[i][j].abs().max(1.0),
                         "d={dim} J[{i}][{j}] {} vs fd {fd}",
                         jac[i][j]
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_chart_scale_is_a_change_of_coordinates() {
+        // Same weights: F with scales D at x̂ is F with scales 1 at D⁻¹·x̂, and its step Δx̂
+        // is D times the unscaled one's there.
+        for dim in [3, 6] {
+            let (_a, plain) = msvf(dim, 3);
+            let (_b, scaled) = msvf_with(&small_scaled(), dim, 3);
+            let positions = if dim == 3 { 2 } else { 3 };
+            let scale: Vec<f64> = (0..dim)
+                .map(|i| if i < positions { 0.02 } else { 0.1 })
+                .collect();
+            let scale = Tensor::from_vec(scale, dim, &Device::Cpu).unwrap();
+            let x = Tensor::cat(&[point(dim), (point(dim) * -0.3).unwrap()], 0).unwrap();
+            let u = x.broadcast_div(&scale).unwrap();
+            let (s, p) = (scaled.forward(&x).unwrap(), plain.forward(&u).unwrap());
+            let close = |a: &Tensor, b: &Tensor, what: &str| {
+                let a: Vec<f64> = a.flatten_all().unwrap().to_vec1().unwrap();
+                let b: Vec<f64> = b.flatten_all().unwrap().to_vec1().unwrap();
+                for (a, b) in a.iter().zip(&b) {
+                    assert!(
+                        (a - b).abs() < 1e-12 * b.abs().max(1.0),
+                        "d={dim} {what}: {a} vs {b}"
+                    );
+                }
+            };
+            close(&s.z, &p.z, "z");
+            close(&s.scale, &p.scale, "s");
+            close(&s.delta, &p.delta.broadcast_mul(&scale).unwrap(), "Δx̂");
+            close(&scaled.flow(&x).unwrap(), &p.z, "flow");
         }
     }
 
