@@ -25,10 +25,10 @@
 //!   Δθ itself);
 //! - the networks read the chart in their own units, u = D⁻¹·x̂ with D = diag(ℓ_p, …, ℓ_r, …)
 //!   (`position_scale_m`, `rotation_scale_rad`; ours, default 1: metres and radians as they
-//!   are), so F = F_u(D⁻¹·x̂) with J_F = J_{F_u}·D⁻¹ and Δx̂ = D·J_{F_u}⁻¹·Δz. With ℓ_p of a
-//!   few centimetres the field can bend at the scale of the hole: at candle's initialisation
-//!   the LeakyReLU kinks of H_θ lie ~1 input unit apart, which in metres is the whole
-//!   workspace, so an F_θ that reads metres starts out close to linear over it. A linear
+//!   are), so F = F_u(D⁻¹·x̂) with J_F = J_{F_u}·D⁻¹ and Δx̂ = D·J_{F_u}⁻¹·Δz. The reason to
+//!   scale: at initialisation most LeakyReLU kinks of H_θ lie an input unit or so from the
+//!   origin, which in metres is beyond the workspace, so an F_θ that reads metres starts out
+//!   nearly linear over it; read in centimetres it can bend at the scale of the hole. A linear
 //!   change of coordinates, it keeps every property above (the goal at u = 0, eq. 4's field
 //!   in z) and is carried through the Jacobian exactly (J_0 = D⁻¹);
 //! - the normalised field cannot step past the goal: in discrete time Δz = −z·min(1,

@@ -503,7 +503,6 @@ impl Ppo {
     }
 }
 
-/// 1 − Var(R − V)/Var(R) (NaN-free: 0 when Var(R) = 0).
 /// The adaptive schedule's next α ([`PpoConfig::adaptive_lr_kl`]): ÷1.5 above 2κ, ×1.5
 /// below κ/2, within the bounds.
 fn adapt_lr(lr: f64, kl: f32, kappa: f32, cfg: &PpoConfig) -> f64 {
@@ -516,6 +515,7 @@ fn adapt_lr(lr: f64, kl: f32, kappa: f32, cfg: &PpoConfig) -> f64 {
     }
 }
 
+/// 1 − Var(R − V)/Var(R) (NaN-free: 0 when Var(R) = 0).
 fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
     let var = |x: &mut dyn Iterator<Item = f64>| {
         let v: Vec<f64> = x.collect();
