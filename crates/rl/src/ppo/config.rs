@@ -48,6 +48,13 @@ pub struct PpoConfig {
     pub gae_lambda: f32,
     /// Surrogate clipping ε (0.2).
     pub clip_range: f32,
+    /// Dual clip c > 1 (none, SB3's plain clipped surrogate): for a negative advantage the
+    /// surrogate min(r·A, clip(r, 1 ± ε)·A) is bounded below by c·A, so a sample whose ratio
+    /// r has run far past 1 + ε no longer drives the update by r·A (dual-clip PPO, Ye et al.
+    /// 2020, "Mastering Complex Control in MOBA Games with Deep Reinforcement Learning",
+    /// eq. 5, c = 3). Ours for insertion, where single updates reached approximate KLs of
+    /// 10²–10⁵ (BENCHMARKS.md).
+    pub dual_clip: Option<f32>,
     /// Value clipping ε_v; none by default (SB3: `clip_range_vf=None`).
     pub clip_range_vf: Option<f32>,
     /// Normalise advantages per minibatch (true).
@@ -142,6 +149,7 @@ impl Default for PpoConfig {
             gamma: 0.99,
             gae_lambda: 0.95,
             clip_range: 0.2,
+            dual_clip: None,
             clip_range_vf: None,
             normalize_advantage: true,
             ent_coef: 0.0,
@@ -206,6 +214,14 @@ impl PpoConfig {
         unit("gamma", self.gamma)?;
         unit("gae_lambda", self.gae_lambda)?;
         positive("clip_range", self.clip_range as f64)?;
+        if let Some(c) = self.dual_clip
+            && !(c.is_finite() && c > 1.0)
+        {
+            return Err(RlError::config(
+                k("dual_clip"),
+                format!("must be greater than 1, got {c}"),
+            ));
+        }
         if let Some(c) = self.clip_range_vf {
             positive("clip_range_vf", c as f64)?;
         }

@@ -402,9 +402,9 @@ impl Ppo {
                 let logp = gaussian_log_prob(&act, &mean, &log_std)?;
                 let log_ratio = (&logp - &old_logp)?;
                 let ratio = log_ratio.exp()?;
-                let surr1 = (&ratio * &a)?;
-                let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * &a)?;
-                let pg_loss = surr1.minimum(&surr2)?.mean_all()?.neg()?;
+                let pg_loss = clipped_surrogate(&ratio, &a, clip, self.cfg.dual_clip)?
+                    .mean_all()?
+                    .neg()?;
                 let v_pred = match self.cfg.clip_range_vf {
                     Some(c) => (&old_v + (&v - &old_v)?.clamp(-c as f64, c as f64)?)?,
                     None => v,
@@ -500,6 +500,26 @@ impl Ppo {
         obs.extend(m_obs);
         act.extend(m_act);
         Ok(())
+    }
+}
+
+/// PPO's per-sample surrogate min(r·A, clip(r, 1 − ε, 1 + ε)·A), with the dual clip c
+/// ([`PpoConfig::dual_clip`]) max(that, c·A) where A < 0.
+fn clipped_surrogate(
+    ratio: &Tensor,
+    adv: &Tensor,
+    clip: f64,
+    dual_clip: Option<f32>,
+) -> candle_core::Result<Tensor> {
+    let surr1 = (ratio * adv)?;
+    let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * adv)?;
+    let surr = surr1.minimum(&surr2)?;
+    match dual_clip {
+        None => Ok(surr),
+        Some(c) => {
+            let bounded = surr.maximum(&(adv * c as f64)?)?;
+            adv.lt(0.0)?.where_cond(&bounded, &surr)
+        }
     }
 }
 
@@ -724,6 +744,23 @@ mod tests {
             (sample - mean).abs() < 10.0 * after[0].exp(),
             "{sample} vs {mean}"
         );
+    }
+
+    #[test]
+    fn the_dual_clip_bounds_the_surrogate_of_negative_advantages_only() {
+        let t = |v: &[f32]| Tensor::from_slice(v, v.len(), &Device::Cpu).unwrap();
+        let ratio = t(&[0.5, 1.0, 1.5, 10.0, 0.5, 1.5, 10.0]);
+        let adv = t(&[-1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0]);
+        let get = |d: Option<f32>| -> Vec<f32> {
+            clipped_surrogate(&ratio, &adv, 0.2, d)
+                .unwrap()
+                .to_vec1()
+                .unwrap()
+        };
+        // min(r·A, clip(r)·A) by hand: A = −1 → −max(r, clip(r)); A = 1 → min(r, 1.2).
+        assert_eq!(get(None), [-0.8, -1.0, -1.5, -10.0, 0.5, 1.2, 1.2]);
+        // c = 3 lifts only the A < 0 sample below −3.
+        assert_eq!(get(Some(3.0)), [-0.8, -1.0, -1.5, -3.0, 0.5, 1.2, 1.2]);
     }
 
     #[test]
