@@ -53,7 +53,7 @@ pub struct PpoConfig {
     /// r has run far past 1 + ε no longer drives the update by r·A (dual-clip PPO, Ye et al.
     /// 2020, "Mastering Complex Control in MOBA Games with Deep Reinforcement Learning",
     /// eq. 5, c = 3). Ours for insertion, where single updates reached approximate KLs of
-    /// 10²–10⁵ (BENCHMARKS.md).
+    /// 10³ and more (BENCHMARKS.md; it did not stop them there).
     pub dual_clip: Option<f32>,
     /// Value clipping ε_v; none by default (SB3: `clip_range_vf=None`).
     pub clip_range_vf: Option<f32>,
