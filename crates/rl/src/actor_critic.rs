@@ -28,6 +28,8 @@ pub struct ActorCritic {
     pi: Actor,
     vf: Mlp,
     log_std: LogStd,
+    /// `ppo.log_std_min`, `[act_dim]`.
+    log_std_min: Option<Tensor>,
 }
 
 /// One evaluation of the networks on a batch.
@@ -73,11 +75,28 @@ impl ActorCritic {
         } else {
             LogStd::Vector(vb.get_with_hints(act_dim, "log_std", candle_nn::Init::Const(0.0))?)
         };
+        let log_std_min = match &cfg.log_std_min {
+            None => None,
+            Some(m) => {
+                let v = m.values(Some(act_dim));
+                if v.len() != act_dim {
+                    return Err(crate::error::RlError::config(
+                        "ppo.log_std_min",
+                        format!(
+                            "has {} values, the action has {act_dim} dimensions",
+                            v.len()
+                        ),
+                    ));
+                }
+                Some(Tensor::from_vec(v, act_dim, vb.device())?)
+            }
+        };
         Ok(Self {
             features,
             pi,
             vf,
             log_std,
+            log_std_min,
         })
     }
 
@@ -87,6 +106,10 @@ impl ActorCritic {
         let log_std = match &self.log_std {
             LogStd::Vector(v) => v.clone(),
             LogStd::Net(net) => net.forward(&f)?.clamp(LOG_STD_BOUNDS.0, LOG_STD_BOUNDS.1)?,
+        };
+        let log_std = match &self.log_std_min {
+            Some(floor) => log_std.broadcast_maximum(floor)?,
+            None => log_std,
         };
         Ok(PolicyOutput {
             mean: self.pi.mean(&f, obs)?,

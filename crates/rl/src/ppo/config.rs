@@ -8,7 +8,8 @@ use crate::error::{Result, RlError};
 use crate::nets::Activation;
 use crate::structure::StructureConfig;
 
-/// The initial log σ of the Gaussian policy: one value for all dimensions or one each.
+/// A log σ of the Gaussian policy (`log_std_init`, `log_std_min`): one value for all
+/// dimensions or one each.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum LogStdInit {
@@ -84,6 +85,12 @@ pub struct PpoConfig {
     /// Initial log σ (0): one value for every action dimension, or one per dimension (ours:
     /// a precise dimension can start with less exploration noise than a coarse one).
     pub log_std_init: LogStdInit,
+    /// A floor under log σ, one value for every action dimension or one per dimension (none:
+    /// SAC's −20 for log σ_φ(s), no floor for the vector). The policy never explores less
+    /// than this; where its own log σ is lower it is clamped, with no gradient. Ours: on LShape2D a state-dependent σ fell to
+    /// 0.004 on average and PPO's single updates reached approximate KLs of 10³–10¹¹
+    /// (BENCHMARKS.md).
+    pub log_std_min: Option<LogStdInit>,
     /// log σ as a function of the state, log σ_φ(s) from its own MLP (`pi_hidden` widths,
     /// output weights near 0, output bias `log_std_init`, clamped to [−20, 2] as SAC's),
     /// instead of one learned vector (false, SB3's default). Ours, for tasks where the
@@ -160,6 +167,7 @@ impl Default for PpoConfig {
             adaptive_lr_min: 1e-6,
             adaptive_lr_max: 1e-2,
             log_std_init: LogStdInit::All(0.0),
+            log_std_min: None,
             state_dependent_std: false,
             policy_head_gain: 0.01,
             ortho_init: true,
@@ -259,6 +267,14 @@ impl PpoConfig {
         }
         if !self.log_std_init.values(None).iter().all(|v| v.is_finite()) {
             return Err(RlError::config(k("log_std_init"), "must be finite"));
+        }
+        if let Some(m) = &self.log_std_min
+            && !m.values(None).iter().all(|v| v.is_finite() && *v <= 2.0)
+        {
+            return Err(RlError::config(
+                k("log_std_min"),
+                "must be finite and at most 2 (log σ's upper bound)",
+            ));
         }
         if !(0.0..1.0).contains(&self.noise_correlation) {
             return Err(RlError::config(

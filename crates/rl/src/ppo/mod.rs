@@ -747,6 +747,36 @@ mod tests {
     }
 
     #[test]
+    fn log_std_min_is_a_floor_under_sigma() {
+        let states = [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 8.0]];
+        let with = |init: f32, floor: LogStdInit| PpoConfig {
+            state_dependent_std: true,
+            log_std_init: LogStdInit::All(init),
+            log_std_min: Some(floor),
+            ..PpoConfig::default()
+        };
+        let (below, _) = pendulum_ppo(with(-5.0, LogStdInit::All(-3.0)), 2);
+        assert_eq!(log_std_rows(&below, &states), [-3.0; 3]);
+        let (above, _) = pendulum_ppo(with(-1.0, LogStdInit::All(-3.0)), 2);
+        for v in log_std_rows(&above, &states) {
+            assert!(
+                (v + 1.0).abs() < 0.05,
+                "above the floor log σ is its own: {v}"
+            );
+        }
+        let scenario = Scenario::default_for("pendulum").unwrap();
+        let spec = scenario.build(0).unwrap().spec().clone();
+        let enc = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+        let cfg = with(-1.0, LogStdInit::PerDimension(vec![-3.0, -3.0]));
+        let err = Ppo::new(cfg, (&scenario, &spec), enc, 2, 0).err().unwrap();
+        assert_eq!(
+            err.field(),
+            "ppo.log_std_min",
+            "Pendulum has one action dimension"
+        );
+    }
+
+    #[test]
     fn the_dual_clip_bounds_the_surrogate_of_negative_advantages_only() {
         let t = |v: &[f32]| Tensor::from_slice(v, v.len(), &Device::Cpu).unwrap();
         let ratio = t(&[0.5, 1.0, 1.5, 10.0, 0.5, 1.5, 10.0]);
