@@ -103,6 +103,23 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
             Trainer::new(cfg, scenario, text, out)?
         }
     };
+    if let Some(d) = trainer.demonstrations() {
+        if args.json {
+            emit(&json!({ "demonstrations": d }).to_string());
+        } else {
+            println!(
+                "demonstrations: {} × {} episodes ({} reached the goal, return {:.1}), {} samples, \
+                 L_BC {:.3e} → {:.3e}",
+                d.controller,
+                d.episodes,
+                d.reached_goal,
+                d.mean_return,
+                d.samples,
+                d.loss_before,
+                d.loss_after
+            );
+        }
+    }
     let total = trainer.config().total_steps;
     let bar = progress(total, "train");
     bar.set_position(trainer.step());

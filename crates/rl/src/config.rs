@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::demonstrations::DemoConfig;
 use crate::error::{Result, RlError};
 use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
@@ -106,6 +107,9 @@ pub struct TrainConfig {
     /// Evaluation.
     #[serde(default)]
     pub eval: EvalConfig,
+    /// Behaviour cloning from a controller before learning (PPO only; none by default).
+    #[serde(default)]
+    pub demonstrations: Option<DemoConfig>,
 }
 
 fn flat() -> StateConfig {
@@ -158,6 +162,15 @@ impl TrainConfig {
         }
         if self.eval.episodes == 0 {
             return Err(RlError::config("eval.episodes", "need at least 1"));
+        }
+        if let Some(d) = &self.demonstrations {
+            if self.algorithm != Algorithm::Ppo {
+                return Err(RlError::config(
+                    "demonstrations",
+                    "behaviour cloning is implemented for PPO only",
+                ));
+            }
+            d.validate()?;
         }
         // Both sections, whichever runs: a bad value is bad wherever it is.
         self.ppo.validate(self.env.num_envs)?;
@@ -227,6 +240,19 @@ mod tests {
         assert_eq!(key("[ppo]\nlearnin_rate = 0.1\n"), "ppo.learnin_rate");
         assert_eq!(key("[ppo]\nn_steps = \"many\"\n"), "ppo.n_steps");
         assert_eq!(key("[sac]\ntau = 2.0\n"), "sac.tau");
+        let demo = |extra: &str| key(&format!("[demonstrations]\ncontroller = \"zero\"\n{extra}"));
+        assert_eq!(demo("epochs = 0\n"), "demonstrations.epochs");
+        assert_eq!(
+            demo("learning_rate = -1e-3\n"),
+            "demonstrations.learning_rate"
+        );
+        assert_eq!(demo("episodez = 3\n"), "demonstrations.episodez");
+        let e = TrainConfig::from_toml(&format!(
+            "{}[demonstrations]\ncontroller = \"zero\"\n",
+            OK.replace("ppo", "sac")
+        ))
+        .unwrap_err();
+        assert_eq!(e.field(), "demonstrations");
         assert_eq!(key("[env]\ntask = \"juggling\"\n"), "(syntax)");
         let e = TrainConfig::from_toml(&OK.replace("pendulum", "juggling")).unwrap_err();
         assert_eq!(e.field(), "env.task");

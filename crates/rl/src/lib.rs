@@ -21,6 +21,7 @@
 pub mod actor_critic;
 pub mod checkpoint;
 pub mod config;
+pub mod demonstrations;
 pub mod distributions;
 pub mod error;
 pub mod eval;

@@ -37,7 +37,13 @@
 //!
 //! The fix-center loss of §4.4.1 keeps the goal the field's centre: L_FCL = w·‖F_θ(0)‖² +
 //! v·log(‖F_θ(0)‖² + α) ([`Msvf::fix_center_loss`]); it pre-trains F_θ and is added to the
-//! learner's objective.
+//! learner's objective. Its gradient, 2F_θ(0)·(w + v/(‖F_θ(0)‖² + α)), peaks at 1/√α where
+//! ‖F_θ(0)‖ = √α: with the default α = 1e-6 an F_θ(0) a millimetre off gives a gradient norm
+//! near 1,000, which the global gradient-norm clip then divides out of the policy's gradient
+//! too, and Adam's ε swallows what is left. `fix_center = "exact"` (ours, not the paper's)
+//! removes the loss instead: the latent point is z = F_θ(x̂) − F_θ(0), the same
+//! diffeomorphism moved so that the goal maps to z = 0 exactly, with the same Jacobian; no
+//! pre-training and no L_FCL are needed.
 
 use candle_core::{D, DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
@@ -78,10 +84,23 @@ pub struct MsvfConfig {
     /// ℓ_r: the networks read rotation (vector) components in units of this many radians
     /// (ours: 1).
     pub rotation_scale_rad: f64,
+    /// How the goal is kept at z = 0: `loss` (§4.4.1: L_FCL, pre-training and in the
+    /// objective) or `exact` (ours: z = F_θ(x̂) − F_θ(0); module docs).
+    pub fix_center: FixCenter,
     /// Adam steps of fix-center pre-training before learning (ours: 200).
     pub pretrain_steps: usize,
     /// Learning rate of the pre-training (ours: 1e-3).
     pub pretrain_lr: f64,
+}
+
+/// How the MSVF keeps the goal at the latent origin ([`MsvfConfig::fix_center`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FixCenter {
+    /// Seed 002 §4.4.1: the fix-center loss, in pre-training and in the objective.
+    Loss,
+    /// Ours: z = F_θ(x̂) − F_θ(0), exact by construction.
+    Exact,
 }
 
 impl Default for MsvfConfig {
@@ -99,6 +118,7 @@ impl Default for MsvfConfig {
             fcl_coef: 1.0,
             position_scale_m: 1.0,
             rotation_scale_rad: 1.0,
+            fix_center: FixCenter::Loss,
             pretrain_steps: 200,
             pretrain_lr: 1e-3,
         }
@@ -375,8 +395,27 @@ impl Msvf {
         Tensor::cat(&[s, &tcol], 1)
     }
 
-    /// z = F_θ(x̂) by Euler, without the Jacobian.
+    /// z = F_θ(x̂) by Euler, without the Jacobian (with `fix_center = "exact"`,
+    /// F_θ(x̂) − F_θ(0)).
     pub fn flow(&self, x: &Tensor) -> Result<Tensor> {
+        self.centred(self.raw_flow(x)?)
+    }
+
+    /// With `fix_center = "exact"`, z − F_θ(0); otherwise z itself.
+    fn centred(&self, z: Tensor) -> Result<Tensor> {
+        match self.cfg.fix_center {
+            FixCenter::Loss => Ok(z),
+            FixCenter::Exact => z.broadcast_sub(&self.raw_flow(&self.zero()?)?),
+        }
+    }
+
+    /// The tangent origin (the goal), one row.
+    fn zero(&self) -> Result<Tensor> {
+        Tensor::zeros((1, self.dim), self.dtype(), self.ode.out.b.device())
+    }
+
+    /// F_θ(x̂) by Euler.
+    fn raw_flow(&self, x: &Tensor) -> Result<Tensor> {
         let k = self.cfg.euler_steps;
         let h = 1.0 / k as f64;
         let mut s = x.broadcast_mul(&self.inv_scale)?;
@@ -406,7 +445,7 @@ impl Msvf {
             jac = (&jac + (jh.matmul(&jac)? * h)?)?;
             s = (s + (ds * h)?)?;
         }
-        Ok((s, jac))
+        Ok((self.centred(s)?, jac))
     }
 
     /// The full pass of §3.3.3 for tangent vectors `x` `[B, d]`.
@@ -430,10 +469,7 @@ impl Msvf {
 
     /// L_FCL = w·‖F_θ(0)‖² + v·log(‖F_θ(0)‖² + α) (§4.4.1), a scalar.
     pub fn fix_center_loss(&self) -> Result<Tensor> {
-        let dev = self.ode.out.b.device();
-        let dtype = self.dtype();
-        let zero = Tensor::zeros((1, self.dim), dtype, dev)?;
-        let zh = self.flow(&zero)?;
+        let zh = self.flow(&self.zero()?)?;
         let sq = zh.sqr()?.sum_all()?;
         let c = &self.cfg;
         (&sq * c.fcl_w)? + ((&sq + c.fcl_alpha)?.log()? * c.fcl_v)?
@@ -442,14 +478,15 @@ impl Msvf {
 
 /// Seed 002 §4.4.1: "this loss is used to pre-train the diffeomorphism before starting to
 /// learn in the environment": Adam on H_θ (the variables of `varmap` under `ode_prefix`,
-/// PPO's `pi.msvf.ode.`, SAC's `actor.msvf.ode.`) alone, minimising L_FCL.
+/// PPO's `pi.msvf.ode.`, SAC's `actor.msvf.ode.`) alone, minimising L_FCL. Nothing to do with
+/// `fix_center = "exact"`.
 pub fn pretrain_fix_center(
     msvf: &Msvf,
     varmap: &candle_nn::VarMap,
     ode_prefix: &str,
 ) -> crate::error::Result<()> {
     let c = msvf.config();
-    if c.pretrain_steps == 0 {
+    if c.pretrain_steps == 0 || c.fix_center == FixCenter::Exact {
         return Ok(());
     }
     let vars: Vec<_> = crate::init::named_vars(varmap)
@@ -565,6 +602,18 @@ mod tests {
         (varmap, m)
     }
 
+    /// max |a − b| over all elements (f64).
+    fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f64>()
+            .unwrap()
+    }
+
     fn point(dim: usize) -> Tensor {
         let v: Vec<f64> = (0..dim).map(|i| 0.1 * (i as f64 + 1.0) - 0.25).collect();
         Tensor::from_vec(v, (1, dim), &Device::Cpu).unwrap()
@@ -646,6 +695,56 @@ mod tests {
     }
 
     #[test]
+    fn the_exact_center_maps_the_goal_to_zero_and_keeps_the_jacobian() {
+        // Same weights: "exact" is "loss" shifted by F(0), with the same Jacobian, and its
+        // goal is a fixed point with no loss at all; its gradients still match finite
+        // differences (the shift is differentiated too).
+        let exact = MsvfConfig {
+            fix_center: FixCenter::Exact,
+            ..small_scaled()
+        };
+        for dim in [3, 6] {
+            let (_a, loss) = msvf_with(&small_scaled(), dim, 5);
+            let (_b, shifted) = msvf_with(&exact, dim, 5);
+            let zero = Tensor::zeros((1, dim), DType::F64, &Device::Cpu).unwrap();
+            let f0: Vec<f64> = loss
+                .flow(&zero)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap();
+            assert!(
+                f0.iter().any(|v| v.abs() > 1e-3),
+                "F(0) is already 0: {f0:?}"
+            );
+            let at_goal = shifted.forward(&zero).unwrap();
+            let z0: Vec<f64> = at_goal.z.flatten_all().unwrap().to_vec1().unwrap();
+            let d0: Vec<f64> = at_goal.delta.flatten_all().unwrap().to_vec1().unwrap();
+            assert!(
+                z0.iter().chain(&d0).all(|v| *v == 0.0),
+                "z(0) {z0:?}, Δx̂(0) {d0:?}"
+            );
+            let x = Tensor::cat(&[point(dim), (point(dim) * -0.3).unwrap()], 0).unwrap();
+            let (zl, jl) = loss.flow_with_jacobian(&x).unwrap();
+            let (ze, je) = shifted.flow_with_jacobian(&x).unwrap();
+            let f0 = Tensor::from_vec(f0, (1, dim), &Device::Cpu).unwrap();
+            assert!(max_abs_diff(&ze, &zl.broadcast_sub(&f0).unwrap()) < 1e-12);
+            assert!(max_abs_diff(&je, &jl) == 0.0);
+            let tiny = shifted
+                .fix_center_loss()
+                .unwrap()
+                .to_scalar::<f64>()
+                .unwrap();
+            assert_eq!(
+                tiny,
+                exact.fcl_alpha.ln(),
+                "L_FCL of an exact centre is log α"
+            );
+        }
+    }
+
+    #[test]
     fn the_solve_inverts_the_jacobian() {
         let (_vm, m) = msvf(6, 2);
         let x = Tensor::cat(&[point(6), (point(6) * -0.5).unwrap()], 0).unwrap();
@@ -662,79 +761,79 @@ mod tests {
             .unwrap()
             .squeeze(2)
             .unwrap();
-        let err = (back - &b)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f64>()
-            .unwrap();
+        let err = max_abs_diff(&back, &b);
         assert!(err < 1e-10, "J·J⁻¹b − b = {err}");
     }
 
     /// ∂L/∂θ by autodiff through the Euler solve, the Jacobian and its inverse agrees with
-    /// central differences, for a loss on the policy output Δx̂ and on L_FCL.
+    /// central differences, for a loss on the policy output Δx̂ and on L_FCL, with either way of
+    /// fixing the centre.
     #[test]
     fn gradients_flow_through_the_ode_the_jacobian_and_its_inverse() {
-        let (vm, m) = msvf(3, 3);
-        let x = Tensor::cat(&[point(3), (point(3) * 0.3).unwrap()], 0).unwrap();
-        let target = Tensor::from_vec(
-            vec![0.01, -0.02, 0.03, 0.0, 0.01, -0.01],
-            (2, 3),
-            &Device::Cpu,
-        )
-        .unwrap();
-        let loss = |m: &Msvf| -> Tensor {
-            let out = m.forward(&x).unwrap();
-            let l = (out.delta - &target)
-                .unwrap()
-                .sqr()
-                .unwrap()
-                .sum_all()
-                .unwrap();
-            (l + (m.fix_center_loss().unwrap() * 0.1).unwrap()).unwrap()
-        };
-        let grads = loss(&m).backward().unwrap();
-        let data = vm.data().lock().unwrap();
         let mut checked = 0;
-        for name in [
-            "ode.l0.weight",
-            "ode.l1.bias",
-            "ode.out.weight",
-            "scale.l0.weight",
-            "scale.out.bias",
-        ] {
-            let var = &data[name];
-            let g: Vec<f64> = grads
-                .get(var)
-                .unwrap_or_else(|| panic!("no gradient for {name}"))
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap();
-            let orig: Vec<f64> = var.flatten_all().unwrap().to_vec1().unwrap();
-            for idx in [0, orig.len() / 2, orig.len() - 1] {
-                let eps = 1e-6;
-                let at = |delta: f64| {
-                    let mut v = orig.clone();
-                    v[idx] += delta;
-                    var.set(&Tensor::from_vec(v, var.dims(), &Device::Cpu).unwrap())
-                        .unwrap();
-                    loss(&m).to_scalar::<f64>().unwrap()
-                };
-                let fd = (at(eps) - at(-eps)) / (2.0 * eps);
-                at(0.0);
-                let tol = 1e-5 * (1.0 + fd.abs());
-                assert!(
-                    (fd - g[idx]).abs() < tol,
-                    "{name}[{idx}]: autodiff {} vs fd {fd}",
-                    g[idx]
-                );
-                checked += 1;
+        let exact = MsvfConfig {
+            fix_center: FixCenter::Exact,
+            ..small()
+        };
+        for cfg in [small(), exact] {
+            let (vm, m) = msvf_with(&cfg, 3, 3);
+            let x = Tensor::cat(&[point(3), (point(3) * 0.3).unwrap()], 0).unwrap();
+            let target = Tensor::from_vec(
+                vec![0.01, -0.02, 0.03, 0.0, 0.01, -0.01],
+                (2, 3),
+                &Device::Cpu,
+            )
+            .unwrap();
+            let loss = |m: &Msvf| -> Tensor {
+                let out = m.forward(&x).unwrap();
+                let l = (out.delta - &target)
+                    .unwrap()
+                    .sqr()
+                    .unwrap()
+                    .sum_all()
+                    .unwrap();
+                (l + (m.fix_center_loss().unwrap() * 0.1).unwrap()).unwrap()
+            };
+            let grads = loss(&m).backward().unwrap();
+            let data = vm.data().lock().unwrap();
+            for name in [
+                "ode.l0.weight",
+                "ode.l1.bias",
+                "ode.out.weight",
+                "scale.l0.weight",
+                "scale.out.bias",
+            ] {
+                let var = &data[name];
+                let g: Vec<f64> = grads
+                    .get(var)
+                    .unwrap_or_else(|| panic!("no gradient for {name}"))
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1()
+                    .unwrap();
+                let orig: Vec<f64> = var.flatten_all().unwrap().to_vec1().unwrap();
+                for idx in [0, orig.len() / 2, orig.len() - 1] {
+                    let eps = 1e-6;
+                    let at = |delta: f64| {
+                        let mut v = orig.clone();
+                        v[idx] += delta;
+                        var.set(&Tensor::from_vec(v, var.dims(), &Device::Cpu).unwrap())
+                            .unwrap();
+                        loss(&m).to_scalar::<f64>().unwrap()
+                    };
+                    let fd = (at(eps) - at(-eps)) / (2.0 * eps);
+                    at(0.0);
+                    let tol = 1e-5 * (1.0 + fd.abs());
+                    assert!(
+                        (fd - g[idx]).abs() < tol,
+                        "{name}[{idx}]: autodiff {} vs fd {fd}",
+                        g[idx]
+                    );
+                    checked += 1;
+                }
             }
         }
-        assert_eq!(checked, 15);
+        assert_eq!(checked, 30);
     }
 
     #[test]

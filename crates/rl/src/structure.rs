@@ -23,7 +23,7 @@ use candle_nn::VarBuilder;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, RlError};
-use crate::msvf::{Msvf, MsvfConfig, chart_to_action, tangent_of_observation};
+use crate::msvf::{FixCenter, Msvf, MsvfConfig, chart_to_action, tangent_of_observation};
 use crate::nets::{Mlp, MlpConfig};
 
 /// Which structure the policy mean has.
@@ -346,7 +346,7 @@ impl Actor {
     /// The structure's own loss term (MSVF: c·L_FCL), if any.
     pub fn aux_loss(&self) -> candle_core::Result<Option<Tensor>> {
         match self {
-            Self::Msvf { msvf, .. } => {
+            Self::Msvf { msvf, .. } if msvf.config().fix_center == FixCenter::Loss => {
                 Ok(Some((msvf.fix_center_loss()? * msvf.config().fcl_coef)?))
             }
             _ => Ok(None),

@@ -7,10 +7,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use actuate_tasks::{Env, EnvSpec, Scenario, VecEnv};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::checkpoint::{self, Manifest};
 use crate::config::{Algorithm, TrainConfig};
+use crate::demonstrations::collect;
 use crate::error::{Result, RlError};
 use crate::eval::{EvalReport, evaluate, evaluate_watched};
 use crate::learner::Learner;
@@ -75,6 +78,26 @@ pub struct Trainer {
     updates: u64,
     wall_before_s: f64,
     out: PathBuf,
+    demonstrations: Option<DemoReport>,
+}
+
+/// What behaviour cloning did before the run (`[demonstrations]`).
+#[derive(Debug, Clone, Serialize)]
+pub struct DemoReport {
+    /// The controller.
+    pub controller: String,
+    /// Its episodes and, of them, those that reached the goal.
+    pub episodes: u32,
+    /// Of them, those that reached the goal.
+    pub reached_goal: u32,
+    /// Its mean return.
+    pub mean_return: f64,
+    /// Samples (steps) fitted.
+    pub samples: usize,
+    /// L_BC over all samples before and after fitting.
+    pub loss_before: f64,
+    /// The same, after.
+    pub loss_after: f64,
 }
 
 /// The scenario of a config: its file (relative to the config's directory) or the default.
@@ -154,8 +177,26 @@ impl Trainer {
         cfg.validate()?;
         let envs = build_envs(&cfg, &scenario)?;
         let spec = envs.spec().clone();
-        let algo = new_algo(&cfg, &scenario, &spec)?;
+        let mut algo = new_algo(&cfg, &scenario, &spec)?;
+        let demonstrations = match (&cfg.demonstrations, &mut algo) {
+            (Some(d), Algo::Ppo(ppo)) => {
+                let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xDE30);
+                let demos = collect(d, &scenario, ppo.observer(), cfg.seed, &mut rng)?;
+                let (loss_before, loss_after) = ppo.clone_behaviour(&demos, d)?;
+                Some(DemoReport {
+                    controller: d.controller.clone(),
+                    episodes: demos.episodes,
+                    reached_goal: demos.reached_goal,
+                    mean_return: demos.mean_return,
+                    samples: demos.len(),
+                    loss_before,
+                    loss_after,
+                })
+            }
+            _ => None,
+        };
         Ok(Self {
+            demonstrations,
             episodes: EpisodeTracker::new(cfg.env.num_envs),
             cfg,
             scenario,
@@ -205,6 +246,7 @@ impl Trainer {
             updates: m.updates,
             wall_before_s: m.wall_s,
             out,
+            demonstrations: None,
         })
     }
 
@@ -216,6 +258,11 @@ impl Trainer {
     /// Env steps trained.
     pub fn step(&self) -> u64 {
         self.step
+    }
+
+    /// What behaviour cloning did before this run started (none when resumed).
+    pub fn demonstrations(&self) -> Option<&DemoReport> {
+        self.demonstrations.as_ref()
     }
 
     /// The learner.
