@@ -102,7 +102,7 @@ impl Demonstrations {
 
     /// Whether there are no samples.
     pub fn is_empty(&self) -> bool {
-        self.rows.is_empty()
+        self.len() == 0
     }
 }
 

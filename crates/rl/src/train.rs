@@ -86,7 +86,7 @@ pub struct Trainer {
 pub struct DemoReport {
     /// The controller.
     pub controller: String,
-    /// Its episodes and, of them, those that reached the goal.
+    /// Its episodes.
     pub episodes: u32,
     /// Of them, those that reached the goal.
     pub reached_goal: u32,
