@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use actuate_tasks::starts::ControllerStartsConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::demonstrations::DemoConfig;
@@ -37,6 +38,11 @@ pub struct EnvConfig {
     /// Threads stepping them (1).
     #[serde(default = "one")]
     pub threads: usize,
+    /// `[env.controller_starts]`: start part of the training episodes along a baseline
+    /// controller's rollout ([`actuate_tasks::starts`]; ours, off when absent). Evaluation
+    /// keeps the scenario's own starts.
+    #[serde(default)]
+    pub controller_starts: Option<ControllerStartsConfig>,
 }
 
 fn one() -> usize {

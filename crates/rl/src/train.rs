@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use actuate_tasks::starts::ControllerStarts;
 use actuate_tasks::{Env, EnvSpec, Scenario, VecEnv};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -157,9 +158,18 @@ fn new_algo(cfg: &TrainConfig, scenario: &Scenario, spec: &EnvSpec) -> Result<Al
 }
 
 fn build_envs(cfg: &TrainConfig, scenario: &Scenario) -> Result<VecEnv> {
+    if let Some(starts) = &cfg.env.controller_starts {
+        starts.validate(scenario, "env.controller_starts")?;
+    }
     let envs = (0..cfg.env.num_envs)
-        .map(|_| scenario.build(cfg.seed))
-        .collect::<std::result::Result<Vec<_>, _>>()?;
+        .map(|_| -> Result<Box<dyn Env>> {
+            let env = scenario.build(cfg.seed)?;
+            Ok(match &cfg.env.controller_starts {
+                Some(starts) => Box::new(ControllerStarts::new(env, scenario, starts.clone())?),
+                None => env,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
     let mut v = VecEnv::new(envs, cfg.env.threads)?;
     v.record_episodes(true);
     v.reset(cfg.seed);

@@ -140,6 +140,16 @@ fn ppo_with_an_adaptive_learning_rate_resumes_the_same_run() {
 }
 
 #[test]
+fn ppo_with_controller_starts_resumes_the_same_run() {
+    // A wrapped env's start depends on its episode seed alone, so the snapshot's replay
+    // rebuilds it; a resume that lost the wrapper would start its episodes elsewhere.
+    let text = format!(
+        "{PPO}\n[env.controller_starts]\ncontroller = \"random\"\nfraction = 0.5\nmax_steps = 50\n"
+    );
+    check_resume_equals_straight(&text, "ppo-controller-starts");
+}
+
+#[test]
 fn sac_resume_continues_the_same_run() {
     check_resume_equals_straight(SAC, "sac");
 }

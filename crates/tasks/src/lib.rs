@@ -33,6 +33,7 @@ pub mod render;
 pub mod scenario;
 pub mod singulation;
 pub mod sorting;
+pub mod starts;
 pub mod task;
 pub mod vec_env;
 

@@ -109,6 +109,59 @@ fn a_linear_policy_that_descends_slowly_solves_box2d_but_not_lshape2d() {
     assert_eq!(slow_descent(InsertionKind::Lshape2d, 0.3, 50), 0.0);
 }
 
+/// Where a field that points at the goal stalls in LShape2D's shaft: the peg placed upright
+/// in the shaft's column (2 cm left of the goal, `height` above it) and pushed by `gain` of
+/// π_BASE's step for 100 steps; its final height above the goal, metres, or `None` if it got in.
+fn straight_push_from_the_shaft(friction: f64, height: f64, gain: f32) -> Option<f64> {
+    use actuate_tasks::insertion::pose::toward;
+    use actuate_tasks::insertion::{Geometry, Pose};
+    let mut cfg = InsertionConfig::new(InsertionKind::Lshape2d, Region::T);
+    cfg.physics.friction = friction;
+    let g = Geometry::new(InsertionKind::Lshape2d, cfg.clearance());
+    let mut env = InsertionEnv::new(cfg.clone(), 0).unwrap();
+    let mut p = g.entry;
+    p.y = height;
+    env.place(&Pose {
+        p,
+        r: nalgebra::Rotation3::identity(),
+    })
+    .unwrap();
+    let mut a = [0f32; 3];
+    for _ in 0..100 {
+        toward(&env.pose(), &Pose::goal(), true, &cfg.control, &mut a);
+        a.iter_mut().for_each(|v| *v *= gain);
+        if env.step(&a).unwrap().terminated {
+            return None;
+        }
+    }
+    Some(env.pose().p.y)
+}
+
+/// Why a stable field needs a strongly bent diffeomorphism on LShape2D: from inside the
+/// shaft, a push straight at the goal (2 cm to the right, h below) presses the foot on the
+/// shaft's right wall, and Coulomb friction holds the peg once h < μ·2 cm = 8 mm, before the
+/// foot is low enough to slide under the overhang (1 mm). Any MSVF is such a field near the
+/// goal (ẋ̂ = −s·x̂/‖J·x̂‖ where F is linear), so it must bend at the millimetre scale.
+#[test]
+fn a_push_straight_at_the_goal_locks_on_friction_in_the_lshape_shaft() {
+    for height in [0.02, 0.05] {
+        // Nearly quasi-static (a tenth of π_BASE's step): the stall is the friction cone's.
+        let stall = straight_push_from_the_shaft(0.4, height, 0.1).expect("got in with μ = 0.4");
+        assert!(
+            (0.006..0.010).contains(&stall),
+            "from {height}: stalls at {stall}"
+        );
+        // π_BASE's full step stalls too, a little lower (the impact carries it).
+        let stall = straight_push_from_the_shaft(0.4, height, 1.0).expect("got in at gain 1");
+        assert!(
+            (0.002..0.010).contains(&stall),
+            "from {height}: stalls at {stall}"
+        );
+    }
+    // Without friction the same slow push from 2 cm above the goal gets in.
+    assert_eq!(straight_push_from_the_shaft(0.0, 0.02, 0.1), None);
+}
+
 /// Random actions for `episodes` episodes (pushed downward when `down`); the deepest
 /// peg–hole penetration seen, metres.
 fn deepest_penetration(kind: InsertionKind, episodes: u64, down: bool) -> f64 {
