@@ -248,8 +248,10 @@ impl Msvf {
 
     /// softplus⁻¹ of the initial scale: the bias `scale.out.bias` starts at.
     pub fn initial_scale_bias(&self) -> f64 {
-        // softplus⁻¹(y) = log(eʸ − 1)
-        self.cfg.initial_scale.exp_m1().ln()
+        // softplus⁻¹(y) = log(eʸ − 1) = y + log(1 − e⁻ʸ): the second form does not overflow
+        // for y above ~709, where eʸ is infinite in f64.
+        let y = self.cfg.initial_scale;
+        y + (-(-y).exp_m1()).ln()
     }
 
     /// H_θ(s, t) input: [s, t].
@@ -603,6 +605,25 @@ mod tests {
                 tiny,
                 exact.fcl_alpha.ln(),
                 "L_FCL of an exact centre is log α"
+            );
+        }
+    }
+
+    /// S_ψ starts at the configured scale over the whole allowed range: softplus of the
+    /// initial bias gives it back (once overflowed to ∞ above ~709, so s was NaN).
+    #[test]
+    fn the_initial_scale_bias_inverts_softplus_over_the_allowed_range() {
+        for y in [1e-6, 0.4, 1.0, 10.0, 40.0, 1000.0] {
+            let cfg = MsvfConfig {
+                initial_scale: y,
+                ..small()
+            };
+            let (_, m) = msvf_with(&cfg, 3, 0);
+            let b = m.initial_scale_bias();
+            let back = b.max(0.0) + (-b.abs()).exp().ln_1p();
+            assert!(
+                b.is_finite() && (back - y).abs() <= 1e-9 * y.max(1.0),
+                "{y}: {b} → {back}"
             );
         }
     }
