@@ -22,8 +22,8 @@ use crate::common::{ScenarioArgs, parse_size, progress, save_frame};
 pub struct RolloutArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Controller: greedy (singulation), heuristic (sorting), linear_attractor or scripted
-    /// (insertion), random, zero.
+    /// Controller: greedy (singulation), heuristic (sorting), linear_attractor, scripted,
+    /// scripted_slide or scripted_funnel (insertion), random, zero.
     #[arg(long)]
     controller: String,
     /// Episodes to run.

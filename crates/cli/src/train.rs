@@ -104,20 +104,35 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         }
     };
     if let Some(d) = trainer.demonstrations() {
+        // The cloned policy before any learning, as `step-0000000000`: it can be evaluated
+        // on its own, and the run resumed from it.
+        let saved = trainer.save(0.0)?;
         if args.json {
-            emit(&json!({ "demonstrations": d }).to_string());
+            emit(&json!({ "demonstrations": d, "checkpoint_saved": saved }).to_string());
         } else {
             println!(
                 "demonstrations: {} × {} episodes ({} reached the goal, return {:.1}), {} samples, \
-                 L_BC {:.3e} → {:.3e}",
+                 L_BC {:.3e} → {:.3e}; the cloned policy: {}",
                 d.controller,
                 d.episodes,
                 d.reached_goal,
                 d.mean_return,
                 d.samples,
                 d.loss_before,
-                d.loss_after
+                d.loss_after,
+                saved.display()
             );
+            for (r, round) in d.dagger.iter().enumerate() {
+                println!(
+                    "DAgger round {}: the policy reached the goal in {} episodes (return {:.1}); \
+                     {} samples, L_BC {:.3e}",
+                    r + 1,
+                    round.reached_goal,
+                    round.mean_return,
+                    round.samples,
+                    round.loss_after
+                );
+            }
         }
     }
     let total = trainer.config().total_steps;

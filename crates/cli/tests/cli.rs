@@ -548,3 +548,66 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
     assert!(stderr.contains("ppo.structure"), "{stderr}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn train_with_demonstrations_reports_the_cloning_and_saves_the_clone_at_step_zero() {
+    let dir = std::env::temp_dir().join(format!("actuate-cli-demos-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("cloned.toml");
+    std::fs::write(
+        &cfg,
+        "algorithm = \"ppo\"\ntotal_steps = 64\n[env]\ntask = \"insertion\"\nnum_envs = 1\n\
+         [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\npi_hidden = [16]\nvf_hidden = [8]\n\
+         [eval]\nepisodes = 1\n\
+         [demonstrations]\ncontroller = \"scripted\"\nepisodes = 2\nepochs = 3\nbatch_size = 32\n",
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let (code, train_out, stderr) = actuate(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let first = json(train_out.lines().next().unwrap());
+    let d = &first["demonstrations"];
+    assert_eq!(d["controller"], "scripted", "{first}");
+    assert_eq!(d["episodes"], 2, "{first}");
+    assert_eq!(
+        d["reached_goal"], 2,
+        "the scripted insertion succeeds from 𝒯: {first}"
+    );
+    assert!(d["samples"].as_u64().unwrap() >= 2, "{first}");
+    for k in ["mean_return", "loss_before", "loss_after"] {
+        assert!(d[k].as_f64().is_some_and(f64::is_finite), "{k}: {first}");
+    }
+    let zero = first["checkpoint_saved"].as_str().unwrap();
+    assert_eq!(
+        std::path::Path::new(zero),
+        out.join("step-0000000000"),
+        "{first}"
+    );
+    // The clone is a policy of its own: it evaluates.
+    let (code, stdout, stderr) =
+        actuate(&["eval", "--checkpoint", zero, "--episodes", "1", "--json"]);
+    assert_eq!(code, 0, "{stderr}");
+    let v = json(&stdout);
+    assert!(
+        v["metrics"]["success_rate"]["mean"].as_f64().is_some(),
+        "{v}"
+    );
+    // The lines after it are the run's own, ending with its checkpoint.
+    let last = json(train_out.lines().last().unwrap());
+    assert!(
+        last["checkpoint"]
+            .as_str()
+            .unwrap()
+            .ends_with("step-0000000064"),
+        "{last}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -13,6 +13,12 @@
 //! were learnt from demonstrations in the first place (Urain et al. 2020, ImitationFlow;
 //! Rana et al. 2020, Euclideanizing Flows), so the MSVF can start from a field that already
 //! knows the way in. A run with it is a run *from demonstrations*; report it as one.
+//!
+//! A clone drifts off the states it was shown and its errors compound there. `dagger_rounds`
+//! adds DAgger (Ross, Gordon & Bagnell 2011, with β = 0 after the first round): the fitted
+//! policy's deterministic mean drives `dagger_episodes` new episodes, the controller labels
+//! every state they visit, the samples join the set, and the fit goes on over all of it for
+//! `dagger_epochs`.
 
 use actuate_tasks::Scenario;
 use actuate_tasks::controllers::make_controller;
@@ -41,6 +47,16 @@ pub struct DemoConfig {
     /// Adam's step size (ours: 1e-3).
     #[serde(default = "milli")]
     pub learning_rate: f64,
+    /// Rounds of DAgger after the first fit (ours: 0, plain cloning).
+    #[serde(default)]
+    pub dagger_rounds: u32,
+    /// Episodes the policy drives per round, from env seeds `seed + 2_000_000 + r·n + k`
+    /// (default: `episodes`).
+    #[serde(default)]
+    pub dagger_episodes: Option<u32>,
+    /// Passes over the whole set after each round (default: `epochs`).
+    #[serde(default)]
+    pub dagger_epochs: Option<u32>,
 }
 
 fn twenty() -> u32 {
@@ -72,7 +88,23 @@ impl DemoConfig {
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
             return bad("learning_rate", "must be a finite number above 0");
         }
+        if self.dagger_episodes == Some(0) {
+            return bad("dagger_episodes", "need at least 1");
+        }
+        if self.dagger_epochs == Some(0) {
+            return bad("dagger_epochs", "need at least 1");
+        }
         Ok(())
+    }
+
+    /// Episodes per DAgger round.
+    pub fn dagger_episodes(&self) -> u32 {
+        self.dagger_episodes.unwrap_or(self.episodes)
+    }
+
+    /// Passes over the set after each DAgger round.
+    pub fn dagger_epochs(&self) -> u32 {
+        self.dagger_epochs.unwrap_or(self.epochs)
     }
 }
 
@@ -104,6 +136,22 @@ impl Demonstrations {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+
+    /// Adds `other`'s samples (a DAgger round's) to these; the episode counts stay this
+    /// set's.
+    pub fn extend(&mut self, other: &Demonstrations) {
+        self.rows.extend_from_slice(&other.rows);
+        self.actions.extend_from_slice(&other.actions);
+    }
+}
+
+/// Who moves the env while the controller labels the states: the controller itself, or a
+/// policy mapping an encoded row to an env action (DAgger).
+pub enum Driver<'a> {
+    /// The controller's own actions.
+    Controller,
+    /// The policy's.
+    Policy(&'a mut dyn FnMut(&[f32]) -> Result<Vec<f32>>),
 }
 
 /// Rolls `cfg.controller` out on envs of `scenario` for `cfg.episodes` episodes.
@@ -112,6 +160,57 @@ pub fn collect(
     scenario: &Scenario,
     observer: &Observer,
     seed: u64,
+    rng: &mut dyn RngCore,
+) -> Result<Demonstrations> {
+    let seeds: Vec<u64> = (0..cfg.episodes as u64)
+        .map(|k| seed + 1_000_000 + k)
+        .collect();
+    label(
+        cfg,
+        scenario,
+        observer,
+        seed,
+        &seeds,
+        Driver::Controller,
+        rng,
+    )
+}
+
+/// DAgger round `round` (from 0): `policy` drives [`DemoConfig::dagger_episodes`] episodes,
+/// `cfg.controller` labels their states; `reached_goal` and `mean_return` are the policy's.
+pub fn collect_dagger(
+    cfg: &DemoConfig,
+    scenario: &Scenario,
+    observer: &Observer,
+    seed: u64,
+    round: u32,
+    policy: &mut dyn FnMut(&[f32]) -> Result<Vec<f32>>,
+    rng: &mut dyn RngCore,
+) -> Result<Demonstrations> {
+    let n = cfg.dagger_episodes() as u64;
+    let seeds: Vec<u64> = (0..n)
+        .map(|k| seed + 2_000_000 + round as u64 * n + k)
+        .collect();
+    label(
+        cfg,
+        scenario,
+        observer,
+        seed,
+        &seeds,
+        Driver::Policy(policy),
+        rng,
+    )
+}
+
+/// Episodes from `seeds`, moved by `driver`, every state labelled with `cfg.controller`'s
+/// action.
+fn label(
+    cfg: &DemoConfig,
+    scenario: &Scenario,
+    observer: &Observer,
+    seed: u64,
+    seeds: &[u64],
+    mut driver: Driver<'_>,
     rng: &mut dyn RngCore,
 ) -> Result<Demonstrations> {
     let mut env = scenario.build(seed)?;
@@ -125,14 +224,18 @@ pub fn collect(
     };
     let mut action = vec![0.0f32; act_dim];
     let mut total = 0.0;
-    for k in 0..cfg.episodes {
-        let mut obs = env.reset(seed + 1_000_000 + k as u64);
+    let episodes = seeds.len() as u32;
+    for &episode_seed in seeds {
+        let mut obs = env.reset(episode_seed);
         loop {
             let row = observer.observe_one(&obs, env.as_ref(), rng)?;
             controller.act(&obs, &mut action);
             d.rows.extend_from_slice(&row);
             d.actions.extend_from_slice(&action);
-            let step = env.step(&action)?;
+            let step = match &mut driver {
+                Driver::Controller => env.step(&action)?,
+                Driver::Policy(policy) => env.step(&policy(&row)?)?,
+            };
             total += step.reward as f64;
             if step.terminated || step.truncated {
                 d.reached_goal += step.info.goal_reached as u32;
@@ -141,7 +244,52 @@ pub fn collect(
             obs = step.obs;
         }
     }
-    d.episodes = cfg.episodes;
-    d.mean_return = total / cfg.episodes as f64;
+    d.episodes = episodes;
+    d.mean_return = total / episodes as f64;
     Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::{StateConfig, StateEncoder};
+    use actuate_tasks::Observation;
+    use actuate_tasks::insertion::{InsertionConfig, InsertionKind, Region};
+    use rand::SeedableRng;
+
+    #[test]
+    fn a_dagger_round_labels_the_states_the_policy_visits_with_the_controllers_actions() {
+        let env = InsertionConfig::new(InsertionKind::Box2d, Region::T);
+        let max_steps = env.max_episode_steps as usize;
+        let scenario = Scenario::Insertion(env);
+        let spec = scenario.build(0).unwrap().spec().clone();
+        let encoder = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
+        let observer = Observer::new(encoder, None);
+        let cfg: DemoConfig =
+            toml::from_str("controller = \"scripted\"\nepisodes = 1\ndagger_episodes = 2").unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        // A policy that never moves: its episodes run to the step limit, and what the
+        // controller would do there is recorded, not done.
+        let mut still = |_: &[f32]| Ok(vec![0.0f32; 3]);
+        let d = collect_dagger(&cfg, &scenario, &observer, 0, 0, &mut still, &mut rng).unwrap();
+        assert_eq!((d.episodes, d.reached_goal, d.len()), (2, 0, 2 * max_steps));
+        let mut scripted = make_controller("scripted", &scenario, &spec, 0).unwrap();
+        let mut label = [0f32; 3];
+        for (row, action) in d.rows.chunks(12).zip(d.actions.chunks(3)) {
+            scripted.act(&Observation::Vector(row.to_vec()), &mut label);
+            assert_eq!(action, label);
+        }
+        assert!(
+            d.actions.iter().any(|&a| a != 0.0),
+            "the labels are not the policy's"
+        );
+        // The controller itself in the same episodes gets in, in fewer steps.
+        let own = collect(&cfg, &scenario, &observer, 0, &mut rng).unwrap();
+        assert_eq!(own.reached_goal, 1);
+        assert!(own.len() < max_steps);
+        // Each round has seeds of its own.
+        let next = collect_dagger(&cfg, &scenario, &observer, 0, 1, &mut still, &mut rng).unwrap();
+        assert_ne!(next.rows[..12], d.rows[..12]);
+        assert_ne!(next.rows[..12], d.rows[max_steps * 12..max_steps * 12 + 12]);
+    }
 }

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::checkpoint::{self, Manifest};
 use crate::config::{Algorithm, TrainConfig};
-use crate::demonstrations::collect;
+use crate::demonstrations::{collect, collect_dagger};
 use crate::error::{Result, RlError};
 use crate::eval::{EvalReport, evaluate, evaluate_watched};
 use crate::learner::Learner;
@@ -93,11 +93,27 @@ pub struct DemoReport {
     pub reached_goal: u32,
     /// Its mean return.
     pub mean_return: f64,
-    /// Samples (steps) fitted.
+    /// Samples (steps) fitted, the DAgger rounds' included.
     pub samples: usize,
-    /// L_BC over all samples before and after fitting.
+    /// L_BC over the controller's own samples before fitting.
     pub loss_before: f64,
-    /// The same, after.
+    /// L_BC over all samples after the last fit.
+    pub loss_after: f64,
+    /// The DAgger rounds (`demonstrations.dagger_rounds`), in order.
+    pub dagger: Vec<DaggerRound>,
+}
+
+/// One DAgger round: how the policy fitted so far did in the episodes it drove, and the fit
+/// after their states joined the set.
+#[derive(Debug, Clone, Serialize)]
+pub struct DaggerRound {
+    /// Of the policy's episodes, those that reached the goal.
+    pub reached_goal: u32,
+    /// The policy's mean return in them.
+    pub mean_return: f64,
+    /// Samples in the set after the round.
+    pub samples: usize,
+    /// L_BC over the set after the round's fit.
     pub loss_after: f64,
 }
 
@@ -191,8 +207,24 @@ impl Trainer {
         let demonstrations = match (&cfg.demonstrations, &mut algo) {
             (Some(d), Algo::Ppo(ppo)) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xDE30);
-                let demos = collect(d, &scenario, ppo.observer(), cfg.seed, &mut rng)?;
-                let (loss_before, loss_after) = ppo.clone_behaviour(&demos, d)?;
+                let observer = ppo.observer().clone();
+                let mut demos = collect(d, &scenario, &observer, cfg.seed, &mut rng)?;
+                let (loss_before, mut loss_after) = ppo.clone_behaviour(&demos, d, d.epochs)?;
+                let mut dagger = Vec::with_capacity(d.dagger_rounds as usize);
+                for round in 0..d.dagger_rounds {
+                    let mut policy = |row: &[f32]| ppo.act(row, true);
+                    let (seed, rng) = (cfg.seed, &mut rng);
+                    let visited =
+                        collect_dagger(d, &scenario, &observer, seed, round, &mut policy, rng)?;
+                    demos.extend(&visited);
+                    loss_after = ppo.clone_behaviour(&demos, d, d.dagger_epochs())?.1;
+                    dagger.push(DaggerRound {
+                        reached_goal: visited.reached_goal,
+                        mean_return: visited.mean_return,
+                        samples: demos.len(),
+                        loss_after,
+                    });
+                }
                 Some(DemoReport {
                     controller: d.controller.clone(),
                     episodes: demos.episodes,
@@ -201,6 +233,7 @@ impl Trainer {
                     samples: demos.len(),
                     loss_before,
                     loss_after,
+                    dagger,
                 })
             }
             _ => None,

@@ -1,11 +1,12 @@
 //! Behaviour cloning from a controller (`[demonstrations]`): the scripted insertion's
 //! rollouts are collected as the policy would see them, fitting brings the policy's mean to
-//! the controller's actions, and bad settings are refused by key.
+//! the controller's actions, the cloned policy saved before learning resumes the same run,
+//! and bad settings are refused by key.
 
 use std::path::Path;
 
 use actuate_rl::train::load_scenario;
-use actuate_rl::{TrainConfig, Trainer};
+use actuate_rl::{TrainConfig, Trainer, checkpoint};
 
 const RUN: &str = r#"
 algorithm = "ppo"
@@ -65,6 +66,83 @@ fn cloning_the_scripted_insertion_brings_the_mean_to_its_actions() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+fn tensors(dir: &Path) -> Vec<(String, Vec<f32>)> {
+    let mut v: Vec<_> = checkpoint::load(dir)
+        .unwrap()
+        .model
+        .iter()
+        .map(|(k, t)| (k.clone(), t.flatten_all().unwrap().to_vec1().unwrap()))
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+#[test]
+fn the_cloned_policy_saved_at_step_zero_resumes_the_same_run() {
+    // `actuate train` saves the cloned policy as step 0 before learning; a run resumed from
+    // it (no second cloning) ends where the straight run ends.
+    let root = std::env::temp_dir().join(format!("actuate-demos-zero-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let text = config(
+        "mlp",
+        "controller = \"scripted\"\nepisodes = 2\nepochs = 5\nbatch_size = 64",
+    );
+    let mut straight = trainer(&text, &root.join("straight")).unwrap();
+    let zero = straight.save(0.0).unwrap();
+    assert!(zero.ends_with("step-0000000000"), "{}", zero.display());
+    let end = straight.run(None, |_| {}).unwrap();
+    let zero = trainer(&text, &root.join("split"))
+        .unwrap()
+        .save(0.0)
+        .unwrap();
+    // What was saved is the clone, not a fresh network.
+    let fresh = TrainConfig::from_toml(&RUN.replace("STRUCTURE", "mlp")).unwrap();
+    let (scenario, toml) = load_scenario(&fresh, Path::new(".")).unwrap();
+    let unfit = Trainer::new(fresh, scenario, toml, root.join("fresh"))
+        .unwrap()
+        .save(0.0)
+        .unwrap();
+    assert_ne!(tensors(&zero), tensors(&unfit));
+    let mut resumed = Trainer::resume(&zero).unwrap();
+    assert!(
+        resumed.demonstrations().is_none(),
+        "resuming does not clone again"
+    );
+    let split = resumed.run(None, |_| {}).unwrap();
+    assert_eq!(end.file_name(), split.file_name());
+    assert!(tensors(&end) == tensors(&split), "the resumed run differs");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn dagger_rounds_grow_the_set_and_repeat_bit_for_bit() {
+    let root = std::env::temp_dir().join(format!("actuate-demos-dagger-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let demos = "controller = \"scripted\"\nepisodes = 2\nepochs = 3\nbatch_size = 64\n\
+                 dagger_rounds = 2\ndagger_episodes = 2\ndagger_epochs = 2";
+    let text = config("mlp", demos);
+    let a = trainer(&text, &root.join("a")).unwrap();
+    let d = a.demonstrations().unwrap().clone();
+    assert_eq!(d.dagger.len(), 2);
+    // The controller's own samples, as a run without DAgger fits them; each round adds
+    // the policy's two episodes, at least a step each.
+    let plain = config("mlp", &demos[..demos.find("dagger").unwrap()]);
+    let p = trainer(&plain, &root.join("plain")).unwrap();
+    let p = p.demonstrations().unwrap();
+    assert!(p.dagger.is_empty());
+    assert_eq!(p.loss_before, d.loss_before);
+    assert!(d.dagger[0].samples >= p.samples + 2, "{d:?}");
+    assert!(d.dagger[1].samples >= d.dagger[0].samples + 2, "{d:?}");
+    assert_eq!(d.samples, d.dagger[1].samples);
+    assert_eq!(d.loss_after, d.dagger[1].loss_after);
+    let b = trainer(&text, &root.join("b")).unwrap();
+    assert_eq!(
+        tensors(&a.save(0.0).unwrap()),
+        tensors(&b.save(0.0).unwrap())
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 #[test]
 fn without_the_section_nothing_is_cloned() {
     let out = std::env::temp_dir().join(format!("actuate-demos-none-{}", std::process::id()));
@@ -91,6 +169,14 @@ fn bad_demonstration_settings_are_refused_by_key() {
     assert_eq!(
         field("controller = \"scripted\"\nbatch_size = 0"),
         "demonstrations.batch_size"
+    );
+    assert_eq!(
+        field("controller = \"scripted\"\ndagger_episodes = 0"),
+        "demonstrations.dagger_episodes"
+    );
+    assert_eq!(
+        field("controller = \"scripted\"\ndagger_epochs = 0"),
+        "demonstrations.dagger_epochs"
     );
     assert_eq!(field("episodes = 3"), "demonstrations.controller");
     let _ = std::fs::remove_dir_all(&out);

@@ -55,6 +55,25 @@ fn the_scripted_controller_solves_every_simulated_task_from_t() {
 }
 
 #[test]
+fn the_sliding_scripted_controllers_solve_every_simulated_task_from_t_but_panda_lshape() {
+    // The ways in a smooth field can take (`scripted_slide`, `scripted_funnel`): down the
+    // wall of an L's shaft and along its floor, no sharp turn at the bottom.
+    for controller in ["scripted_slide", "scripted_funnel"] {
+        for kind in SIMULATED {
+            let s = rollout(kind, Region::T, controller, 20);
+            assert_eq!(s.out_of_bounds, 0, "{controller} {kind:?}: {s:?}");
+            if kind == InsertionKind::PandaLshape {
+                // Its 5 mm clearance lets the peg tilt ~6° as it slides, and it wedges 3–5 mm
+                // above the floor in a tenth to a fifth of the episodes (the controllers' docs).
+                assert!(s.success_rate >= 0.75, "{controller} {kind:?}: {s:?}");
+            } else {
+                assert_eq!(s.success_rate, 1.0, "{controller} {kind:?}: {s:?}");
+            }
+        }
+    }
+}
+
+#[test]
 fn the_linear_attractor_fails_lshape2d_as_in_the_paper() {
     let s = rollout(InsertionKind::Lshape2d, Region::T, "linear_attractor", 20);
     assert_eq!(s.success_rate, 0.0, "{s:?}");
@@ -109,10 +128,11 @@ fn a_linear_policy_that_descends_slowly_solves_box2d_but_not_lshape2d() {
     assert_eq!(slow_descent(InsertionKind::Lshape2d, 0.3, 50), 0.0);
 }
 
-/// Where a field that points at the goal stalls in LShape2D's shaft: the peg placed upright
-/// in the shaft's column (2 cm left of the goal, `height` above it) and pushed by `gain` of
-/// π_BASE's step for 100 steps; its final height above the goal, metres, or `None` if it got in.
-fn straight_push_from_the_shaft(friction: f64, height: f64, gain: f32) -> Option<f64> {
+/// Where a push from LShape2D's shaft ends: the peg placed upright in the shaft's column
+/// (2 cm left of the goal, `height` above it) and pushed by `gain` of π_BASE's step for 100
+/// steps toward the point `aim_below` × the lateral distance left below the goal (0: at the
+/// goal itself); its final height above the goal, metres, or `None` if it reached the goal.
+fn push_from_the_shaft(friction: f64, height: f64, gain: f32, aim_below: f64) -> Option<f64> {
     use actuate_tasks::insertion::pose::toward;
     use actuate_tasks::insertion::{Geometry, Pose};
     let mut cfg = InsertionConfig::new(InsertionKind::Lshape2d, Region::T);
@@ -128,38 +148,67 @@ fn straight_push_from_the_shaft(friction: f64, height: f64, gain: f32) -> Option
     .unwrap();
     let mut a = [0f32; 3];
     for _ in 0..100 {
-        toward(&env.pose(), &Pose::goal(), true, &cfg.control, &mut a);
+        let pose = env.pose();
+        let mut aim = Pose::goal();
+        aim.p.y -= aim_below * pose.p.x.abs();
+        toward(&pose, &aim, true, &cfg.control, &mut a);
         a.iter_mut().for_each(|v| *v *= gain);
-        if env.step(&a).unwrap().terminated {
+        let step = env.step(&a).unwrap();
+        if step.terminated {
+            assert!(step.info.goal_reached, "ended out of bounds");
             return None;
         }
     }
     Some(env.pose().p.y)
 }
 
-/// Why a stable field needs a strongly bent diffeomorphism on LShape2D: from inside the
-/// shaft, a push straight at the goal (2 cm to the right, h below) presses the foot on the
-/// shaft's right wall, and Coulomb friction holds the peg once h < μ·2 cm = 8 mm, before the
-/// foot is low enough to slide under the overhang (1 mm). Any MSVF is such a field near the
-/// goal (ẋ̂ = −s·x̂/‖J·x̂‖ where F is linear), so it must bend at the millimetre scale.
+/// Why a stable field must bend on LShape2D: from inside the shaft, a push straight at the
+/// goal (2 cm to the right, h below) presses the foot on the shaft's right wall, and Coulomb
+/// friction holds the peg once h < μ·2 cm = 8 mm, before the foot is low enough to slide
+/// under the overhang (1 mm). Any MSVF is such a field near the goal (ẋ̂ = −s·x̂/‖J·x̂‖ where F
+/// is linear), so its F must bend inside the last ~8 mm above the floor, 2 cm from the goal.
 #[test]
 fn a_push_straight_at_the_goal_locks_on_friction_in_the_lshape_shaft() {
     for height in [0.02, 0.05] {
         // Nearly quasi-static (a tenth of π_BASE's step): the stall is the friction cone's.
-        let stall = straight_push_from_the_shaft(0.4, height, 0.1).expect("got in with μ = 0.4");
+        let stall = push_from_the_shaft(0.4, height, 0.1, 0.0).expect("got in with μ = 0.4");
         assert!(
             (0.006..0.010).contains(&stall),
             "from {height}: stalls at {stall}"
         );
         // π_BASE's full step stalls too, a little lower (the impact carries it).
-        let stall = straight_push_from_the_shaft(0.4, height, 1.0).expect("got in at gain 1");
+        let stall = push_from_the_shaft(0.4, height, 1.0, 0.0).expect("got in at gain 1");
         assert!(
             (0.002..0.010).contains(&stall),
             "from {height}: stalls at {stall}"
         );
     }
     // Without friction the same slow push from 2 cm above the goal gets in.
-    assert_eq!(straight_push_from_the_shaft(0.0, 0.02, 0.1), None);
+    assert_eq!(push_from_the_shaft(0.0, 0.02, 0.1, 0.0), None);
+}
+
+/// What the bend can do instead: a push aimed below the goal by the lateral distance left
+/// (45° down toward the foot at the floor, steeper above it) stays inside the friction cone
+/// of the wall (less than atan(1/μ) ≈ 68° from the vertical) while it slides down, and
+/// outside that of the floor (more than atan(μ) ≈ 22°) once there; with π_BASE's step the
+/// peg slides down the wall and along the floor under the overhang, no sideways turn at the
+/// millimetre scale needed. Direction is not all: a tenth of that step lets the foot's
+/// friction on the wall tilt the peg across the 1 mm clearance, and it wedges on the floor
+/// with the foot's tip under the overhang's edge (`scripted_slide` pushes with 5 cm steps).
+#[test]
+fn a_firm_push_aimed_below_the_goal_slides_down_the_wall_and_into_the_foot() {
+    for height in [0.02, 0.05] {
+        assert_eq!(
+            push_from_the_shaft(0.4, height, 1.0, 1.0),
+            None,
+            "from {height}"
+        );
+        let wedged = push_from_the_shaft(0.4, height, 0.1, 1.0).expect("a gentle push wedges");
+        assert!(
+            wedged < 1e-3,
+            "from {height}: stalls at {wedged}, above the floor"
+        );
+    }
 }
 
 /// Random actions for `episodes` episodes (pushed downward when `down`); the deepest

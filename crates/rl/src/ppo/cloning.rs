@@ -11,13 +11,14 @@ use crate::optim::{Adam, grad_sq_norms, scale_to_norm};
 
 impl Ppo {
     /// Fits the policy's mean to a controller's actions (see [`crate::demonstrations`]):
-    /// `cfg.epochs` passes of Adam on L_BC (+ c·L_FCL for the MSVF) over the variables under
+    /// `epochs` passes of Adam (a fresh one) on L_BC (+ c·L_FCL for the MSVF) over the variables under
     /// `pi.`, minibatches shuffled with the learner's RNG, gradients clipped to
     /// `max_grad_norm`. Returns L_BC over all samples before and after.
     pub fn clone_behaviour(
         &mut self,
         demos: &Demonstrations,
         cfg: &DemoConfig,
+        epochs: u32,
     ) -> Result<(f64, f64)> {
         let (n, a_dim, o_dim) = (demos.len(), self.act_dim, self.observer.dim());
         if n == 0 || demos.act_dim != a_dim || demos.rows.len() != n * o_dim {
@@ -61,7 +62,7 @@ impl Ppo {
             .collect();
         let mut opt = Adam::new(vars, cfg.learning_rate, self.cfg.adam_eps)?;
         let mut idx: Vec<u32> = (0..n as u32).collect();
-        for _ in 0..cfg.epochs {
+        for _ in 0..epochs {
             idx.shuffle(&mut self.rng);
             for mb in idx.chunks(cfg.batch_size) {
                 let i = Tensor::from_slice(mb, mb.len(), &dev)?;
