@@ -106,13 +106,13 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     if let Some(d) = trainer.demonstrations() {
         // The cloned policy before any learning, as `step-0000000000`: it can be evaluated
         // on its own, and the run resumed from it.
-        let saved = trainer.save(0.0)?;
+        let saved = trainer.save(d.wall_s)?;
         if args.json {
             emit(&json!({ "demonstrations": d, "checkpoint_saved": saved }).to_string());
         } else {
             println!(
                 "demonstrations: {} × {} episodes ({} reached the goal, return {:.1}), {} samples, \
-                 L_BC {:.3e} → {:.3e}; the cloned policy: {}",
+                 L_BC {:.3e} → {:.3e} in {:.1} s; the cloned policy: {}",
                 d.controller,
                 d.episodes,
                 d.reached_goal,
@@ -120,6 +120,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                 d.samples,
                 d.loss_before,
                 d.loss_after,
+                d.wall_s,
                 saved.display()
             );
             for (r, round) in d.dagger.iter().enumerate() {

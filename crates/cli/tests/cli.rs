@@ -582,7 +582,7 @@ fn train_with_demonstrations_reports_the_cloning_and_saves_the_clone_at_step_zer
         "the scripted insertion succeeds from 𝒯: {first}"
     );
     assert!(d["samples"].as_u64().unwrap() >= 2, "{first}");
-    for k in ["mean_return", "loss_before", "loss_after"] {
+    for k in ["mean_return", "loss_before", "loss_after", "wall_s"] {
         assert!(d[k].as_f64().is_some_and(f64::is_finite), "{k}: {first}");
     }
     let zero = first["checkpoint_saved"].as_str().unwrap();

@@ -145,13 +145,29 @@ impl Demonstrations {
     }
 }
 
-/// Who moves the env while the controller labels the states: the controller itself, or a
-/// policy mapping an encoded row to an env action (DAgger).
-pub enum Driver<'a> {
-    /// The controller's own actions.
+/// Who moves the env while the controller labels the states: the controller itself, on
+/// env seeds `seed + 1_000_000 + k`, or a policy mapping an encoded row to an env action
+/// in DAgger round `round`, on seeds `seed + 2_000_000 + round·n + k`.
+enum Driver<'a> {
     Controller,
-    /// The policy's.
-    Policy(&'a mut dyn FnMut(&[f32]) -> Result<Vec<f32>>),
+    Policy {
+        round: u32,
+        policy: &'a mut dyn FnMut(&[f32]) -> Result<Vec<f32>>,
+    },
+}
+
+impl Driver<'_> {
+    /// The episodes' env seeds.
+    fn seeds(&self, cfg: &DemoConfig, seed: u64) -> Vec<u64> {
+        let (base, n) = match self {
+            Driver::Controller => (seed + 1_000_000, cfg.episodes as u64),
+            Driver::Policy { round, .. } => {
+                let n = cfg.dagger_episodes() as u64;
+                (seed + 2_000_000 + *round as u64 * n, n)
+            }
+        };
+        (base..base + n).collect()
+    }
 }
 
 /// Rolls `cfg.controller` out on envs of `scenario` for `cfg.episodes` episodes.
@@ -162,18 +178,7 @@ pub fn collect(
     seed: u64,
     rng: &mut dyn RngCore,
 ) -> Result<Demonstrations> {
-    let seeds: Vec<u64> = (0..cfg.episodes as u64)
-        .map(|k| seed + 1_000_000 + k)
-        .collect();
-    label(
-        cfg,
-        scenario,
-        observer,
-        seed,
-        &seeds,
-        Driver::Controller,
-        rng,
-    )
+    label(cfg, scenario, observer, seed, Driver::Controller, rng)
 }
 
 /// DAgger round `round` (from 0): `policy` drives [`DemoConfig::dagger_episodes`] episodes,
@@ -187,32 +192,20 @@ pub fn collect_dagger(
     policy: &mut dyn FnMut(&[f32]) -> Result<Vec<f32>>,
     rng: &mut dyn RngCore,
 ) -> Result<Demonstrations> {
-    let n = cfg.dagger_episodes() as u64;
-    let seeds: Vec<u64> = (0..n)
-        .map(|k| seed + 2_000_000 + round as u64 * n + k)
-        .collect();
-    label(
-        cfg,
-        scenario,
-        observer,
-        seed,
-        &seeds,
-        Driver::Policy(policy),
-        rng,
-    )
+    let driver = Driver::Policy { round, policy };
+    label(cfg, scenario, observer, seed, driver, rng)
 }
 
-/// Episodes from `seeds`, moved by `driver`, every state labelled with `cfg.controller`'s
-/// action.
+/// The episodes of `driver`, every state labelled with `cfg.controller`'s action.
 fn label(
     cfg: &DemoConfig,
     scenario: &Scenario,
     observer: &Observer,
     seed: u64,
-    seeds: &[u64],
     mut driver: Driver<'_>,
     rng: &mut dyn RngCore,
 ) -> Result<Demonstrations> {
+    let seeds = driver.seeds(cfg, seed);
     let mut env = scenario.build(seed)?;
     let spec = env.spec().clone();
     let mut controller = make_controller(&cfg.controller, scenario, &spec, seed)
@@ -225,7 +218,7 @@ fn label(
     let mut action = vec![0.0f32; act_dim];
     let mut total = 0.0;
     let episodes = seeds.len() as u32;
-    for &episode_seed in seeds {
+    for episode_seed in seeds {
         let mut obs = env.reset(episode_seed);
         loop {
             let row = observer.observe_one(&obs, env.as_ref(), rng)?;
@@ -234,7 +227,7 @@ fn label(
             d.actions.extend_from_slice(&action);
             let step = match &mut driver {
                 Driver::Controller => env.step(&action)?,
-                Driver::Policy(policy) => env.step(&policy(&row)?)?,
+                Driver::Policy { policy, .. } => env.step(&policy(&row)?)?,
             };
             total += step.reward as f64;
             if step.terminated || step.truncated {

@@ -101,6 +101,8 @@ pub struct DemoReport {
     pub loss_after: f64,
     /// The DAgger rounds (`demonstrations.dagger_rounds`), in order.
     pub dagger: Vec<DaggerRound>,
+    /// Seconds the rollouts and fits took (the run's wall clock starts with them).
+    pub wall_s: f64,
 }
 
 /// One DAgger round: how the policy fitted so far did in the episodes it drove, and the fit
@@ -207,6 +209,7 @@ impl Trainer {
         let demonstrations = match (&cfg.demonstrations, &mut algo) {
             (Some(d), Algo::Ppo(ppo)) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xDE30);
+                let started = Instant::now();
                 let observer = ppo.observer().clone();
                 let mut demos = collect(d, &scenario, &observer, cfg.seed, &mut rng)?;
                 let (loss_before, mut loss_after) = ppo.clone_behaviour(&demos, d, d.epochs)?;
@@ -234,11 +237,13 @@ impl Trainer {
                     loss_before,
                     loss_after,
                     dagger,
+                    wall_s: started.elapsed().as_secs_f64(),
                 })
             }
             _ => None,
         };
         Ok(Self {
+            wall_before_s: demonstrations.as_ref().map_or(0.0, |d| d.wall_s),
             demonstrations,
             episodes: EpisodeTracker::new(cfg.env.num_envs),
             cfg,
@@ -249,7 +254,6 @@ impl Trainer {
             algo,
             step: 0,
             updates: 0,
-            wall_before_s: 0.0,
             out,
         })
     }

@@ -291,8 +291,8 @@ impl ScriptedInsertion {
     pub const STEP_M: f64 = 0.02;
     /// Largest move per step while sliding, metres (ours: with 2 cm the foot's friction on the
     /// wall tilts the peg across the 1 mm clearance, c/h ≈ 0.025 rad, and the two-point
-    /// contact wedges it on the floor with the foot's tip under the overhang's edge in 60–80 %
-    /// of LShape2D's episodes; 5 cm pushes through in all of them).
+    /// contact wedges it on the floor with the foot's tip under the overhang's edge in 13 of
+    /// 20 LShape2D episodes from T; 5 cm pushes through in all of them).
     pub const SLIDE_STEP_M: f64 = 0.05;
     /// Depth below the opening at which the slide starts, metres (ours: a peg still tilted
     /// as it enters jams on the rim if pushed sideways there; by 1 cm it is aligned).
@@ -322,14 +322,14 @@ impl ScriptedInsertion {
 
     /// From [`Self::SLIDE_DEPTH_M`] inside the opening on, aims `c` × the lateral distance
     /// left below the goal, with steps up to [`Self::SLIDE_STEP_M`], instead of descending
-    /// to the bottom and turning there (`scripted_slide`: c = 1; c = 0.5 pushes at 63° to
-    /// the vertical and stalls on the wall in every LShape2D episode, c = 2 gets in, slower). From the shaft
-    /// of an L the push then stays within the wall's friction cone (less than atan(1/μ) from
-    /// the vertical, 68° at μ = 0.4) while the peg slides down the wall, and outside the
-    /// floor's (more than atan(μ), 22°) once it is down: atan(1/c) = 45° at c = 1. The
-    /// bottom-of-the-opening turn of `scripted` needs a field that turns by ~90° within
-    /// 2 mm; this one bends over centimetres. For straight holes the goal is below the
-    /// opening and nothing changes.
+    /// to the bottom and turning there (`scripted_slide`: c = 1; with 10 cm steps c = 0.5
+    /// pushes at 63° to the vertical and stalls in all of 40 LShape2D episodes, c = 2 gets
+    /// in, slower). From the shaft of an L the push then stays within the wall's friction
+    /// cone (less than atan(1/μ) from the vertical, 68° at μ = 0.4) while the peg slides
+    /// down the wall, and outside the floor's (more than atan(μ), 22°) once it is down:
+    /// atan(1/c) = 45° at c = 1. The bottom-of-the-opening turn of `scripted` needs a
+    /// field that turns by ~90° within 2 mm; this one bends over centimetres. For straight
+    /// holes the goal is below the opening and nothing changes.
     pub fn sliding(mut self, c: f64) -> Self {
         self.aim_below = c;
         self
