@@ -1,13 +1,15 @@
 //! Pieces the subcommands share: loading a scenario, progress bars, the machine's name.
 
-use std::io::IsTerminal;
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use actuate_tasks::render::Renderer;
-use actuate_tasks::{Env, Scenario};
+use actuate_tasks::{Env, Observation, Scenario};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
 
 /// The scenario for `task`: the file's, or the paper default.
 pub fn load_scenario(task: &str, file: Option<&Path>) -> anyhow::Result<Scenario> {
@@ -107,5 +109,40 @@ pub fn save_frame(
     let path = dir.join(format!("ep{episode:04}_step{step:05}.png"));
     img.save(&path)
         .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// A `--trace` file, created (truncated) for writing.
+pub fn create_trace(path: &Path) -> anyhow::Result<BufWriter<File>> {
+    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    Ok(BufWriter::new(file))
+}
+
+/// One `--trace` line: `{"episode", "step", "parcels": [{"id", "x", "y", "w", "l", "angle",
+/// "vx", "vy"}], "actions", "reward"}` in metres, radians and m/s; for insertion also `"obs"`,
+/// the peg's observation (position, then the rotation matrix row by row), its parcels empty.
+pub fn write_trace(
+    out: &mut impl Write,
+    env: &dyn Env,
+    episode: u64,
+    step: u32,
+    action: &[f32],
+    reward: f32,
+) -> anyhow::Result<()> {
+    let parcels: Vec<_> = env
+        .parcels()
+        .iter()
+        .map(|p| {
+            json!({"id": p.id, "x": p.x_m, "y": p.y_m, "w": p.size_x_m, "l": p.size_y_m,
+                   "angle": p.angle_rad, "vx": p.vx_mps, "vy": p.vy_mps})
+        })
+        .collect();
+    let mut line = json!({"episode": episode, "step": step, "parcels": parcels, "actions": action, "reward": reward});
+    if env.spec().task == "insertion" {
+        let mut obs = Observation::Vector(Vec::new());
+        env.observe_into(&mut obs);
+        line["obs"] = json!(obs.values());
+    }
+    writeln!(out, "{line}")?;
     Ok(())
 }

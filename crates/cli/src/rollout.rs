@@ -1,8 +1,7 @@
 //! `actuate rollout`: a baseline controller for N episodes, with task metrics, an optional
 //! per-step JSONL trace and PNG frames.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::PathBuf;
 
 use actuate_tasks::controllers::make_controller;
@@ -10,12 +9,12 @@ use actuate_tasks::conveyor::EpisodeMetrics;
 use actuate_tasks::insertion::{InsertionConfig, InsertionMetrics, InsertionSummary};
 use actuate_tasks::render::{Appearance, Renderer};
 use actuate_tasks::vec_env::episode_seed;
-use actuate_tasks::{Env, Scenario, Step};
+use actuate_tasks::{Scenario, Step};
 use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use crate::common::{ScenarioArgs, parse_size, progress, save_frame};
+use crate::common::{ScenarioArgs, create_trace, parse_size, progress, save_frame, write_trace};
 
 /// Flags of `actuate rollout`.
 #[derive(Args)]
@@ -60,12 +59,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.frames {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let mut trace = match &args.trace {
-        Some(p) => Some(BufWriter::new(
-            File::create(p).with_context(|| format!("creating {}", p.display()))?,
-        )),
-        None => None,
-    };
+    let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
 
     let mut metrics = EpisodeMetrics::new(spec.dt_s);
     let mut insertion = InsertionMetrics::new();
@@ -195,25 +189,4 @@ fn report_insertion(args: &RolloutArgs, cfg: &InsertionConfig, s: &InsertionSumm
         println!("out_of_bounds       {}", s.out_of_bounds);
         println!("mean return         {:.2}", s.mean_return);
     }
-}
-
-fn write_trace(
-    out: &mut impl Write,
-    env: &dyn Env,
-    episode: u64,
-    step: u32,
-    action: &[f32],
-    reward: f32,
-) -> anyhow::Result<()> {
-    let parcels: Vec<_> = env
-        .parcels()
-        .iter()
-        .map(|p| {
-            json!({"id": p.id, "x": p.x_m, "y": p.y_m, "w": p.size_x_m, "l": p.size_y_m,
-                   "angle": p.angle_rad, "vx": p.vx_mps, "vy": p.vy_mps})
-        })
-        .collect();
-    let line = json!({"episode": episode, "step": step, "parcels": parcels, "actions": action, "reward": reward});
-    writeln!(out, "{line}")?;
-    Ok(())
 }

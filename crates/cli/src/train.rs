@@ -1,6 +1,7 @@
 //! `actuate train` and `actuate eval`: learning from a config file, and evaluating a
 //! checkpoint.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use actuate_rl::train::load_scenario as scenario_of_config;
@@ -11,7 +12,9 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use crate::common::{load_scenario, machine, parse_size, progress, save_frame};
+use crate::common::{
+    create_trace, load_scenario, machine, parse_size, progress, save_frame, write_trace,
+};
 
 /// Flags of `actuate train`.
 #[derive(Args)]
@@ -62,7 +65,6 @@ pub fn set_candle_threads(n: usize) {
 /// Prints a progress line; a closed stdout (a reader that went away, `| head`) does not stop
 /// the training, the lines are dropped.
 fn emit(line: &str) {
-    use std::io::Write;
     let _ = writeln!(std::io::stdout().lock(), "{line}");
 }
 
@@ -223,6 +225,10 @@ pub struct EvalArgs {
     /// Frame size, WIDTHxHEIGHT.
     #[arg(long, default_value = "640x240")]
     frame_size: String,
+    /// Write one JSON line per reset and step of every episode to this file (as `actuate
+    /// rollout --trace`, step 0 after the reset; for insertion with the peg's observation).
+    #[arg(long)]
+    trace: Option<PathBuf>,
 }
 
 /// `v` (a JSON object) with the checkpoint it is about: its directory, algorithm and step.
@@ -292,22 +298,36 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
     if args.stability {
         anyhow::ensure!(args.frames.is_none(), "--frames: not with --stability");
+        anyhow::ensure!(args.trace.is_none(), "--trace: not with --stability");
         return stability(&args, &mut policy, &scenario);
     }
-    let mut report = match &args.frames {
-        None => policy.evaluate(&scenario, args.episodes, args.seed)?,
+    let renderer = match &args.frames {
         Some(dir) => {
             let (w, h) = parse_size(&args.frame_size)?;
-            let renderer = Renderer::new(w, h);
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-            policy.evaluate_watched(&scenario, args.episodes, args.seed, |env, e, t| {
-                save_frame(env, &renderer, dir, e, t).map_err(|err| RlError::Io {
-                    path: dir.display().to_string(),
-                    cause: std::io::Error::other(format!("{err:#}")),
-                })
-            })?
+            Some((Renderer::new(w, h), dir))
         }
+        None => None,
     };
+    let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
+    let mut report = policy.evaluate_watched(&scenario, args.episodes, args.seed, |m| {
+        let shown = |err: anyhow::Error, path: &Path| RlError::Io {
+            path: path.display().to_string(),
+            cause: std::io::Error::other(format!("{err:#}")),
+        };
+        if let Some((renderer, dir)) = &renderer {
+            save_frame(m.env, renderer, dir, m.episode, m.t).map_err(|e| shown(e, dir))?;
+        }
+        if let (Some(out), Some(path)) = (&mut trace, &args.trace) {
+            write_trace(out, m.env, m.episode, m.t, m.action, m.reward)
+                .map_err(|e| shown(e, path))?;
+        }
+        Ok(())
+    })?;
+    if let (Some(mut out), Some(path)) = (trace, &args.trace) {
+        out.flush()
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     if !args.per_episode {
         report.per_episode.clear();
     }

@@ -447,8 +447,10 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
             assert_eq!(e["start"].as_array().map(Vec::len), Some(12), "{e}");
         }
     }
-    // `--frames` draws what the policy does: a frame after the reset and one per step.
+    // `--frames` draws what the policy does: a frame after the reset and one per step;
+    // `--trace` writes a line for each, with the peg's observation, the action and reward.
     let frames = dir.join("frames");
+    let trace = dir.join("eval-trace.jsonl");
     let (code, stdout, stderr) = actuate(&[
         "eval",
         "--checkpoint",
@@ -459,14 +461,40 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
         frames.to_str().unwrap(),
         "--frame-size",
         "64x32",
+        "--trace",
+        trace.to_str().unwrap(),
         "--json",
         "--per-episode",
     ]);
     assert_eq!(code, 0, "{stderr}");
-    let steps = json(&stdout)["per_episode"][0]["steps"].as_u64().unwrap();
+    let report = json(&stdout);
+    let episode = &report["per_episode"][0];
+    let steps = episode["steps"].as_u64().unwrap();
     let drawn = std::fs::read_dir(&frames).unwrap().count() as u64;
     assert_eq!(drawn, steps + 1, "{stdout}");
     assert!(frames.join(format!("ep0000_step{steps:05}.png")).exists());
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&trace)
+        .unwrap()
+        .lines()
+        .map(json)
+        .collect();
+    assert_eq!(lines.len() as u64, steps + 1);
+    assert_eq!(lines[0]["obs"], episode["start"], "step 0 is the start");
+    assert_eq!(lines[0]["actions"].as_array().map(Vec::len), Some(0));
+    let mut total = 0.0;
+    for (t, line) in lines.iter().enumerate() {
+        assert_eq!(line["step"].as_u64(), Some(t as u64), "{line}");
+        assert_eq!(line["obs"].as_array().map(Vec::len), Some(12), "{line}");
+        if t > 0 {
+            assert_eq!(line["actions"].as_array().map(Vec::len), Some(3), "{line}");
+        }
+        total += line["reward"].as_f64().unwrap();
+    }
+    let ret = episode["return_"].as_f64().unwrap();
+    assert!(
+        (total - ret).abs() < 1e-3 * (1.0 + ret.abs()),
+        "{total} vs {ret}"
+    );
     let (code, _, stderr) = actuate(&[
         "eval",
         "--checkpoint",
@@ -477,6 +505,16 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
     ]);
     assert_ne!(code, 0);
     assert!(stderr.contains("--frames"), "{stderr}");
+    let (code, _, stderr) = actuate(&[
+        "eval",
+        "--checkpoint",
+        &ckpt,
+        "--stability",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("--trace"), "{stderr}");
     // Seed 002's stability claims hold on the trained field, PPO's and SAC's (loaded from
     // their checkpoints); a policy without the MSVF is refused by name.
     let stability = |ckpt: &str| {

@@ -98,18 +98,32 @@ pub fn evaluate(
     episodes: u64,
     seed: u64,
 ) -> Result<EvalReport> {
-    evaluate_watched(learner, scenario, episodes, seed, |_, _, _| Ok(()))
+    evaluate_watched(learner, scenario, episodes, seed, |_| Ok(()))
 }
 
-/// [`evaluate`], calling `watch(env, episode, t)` after every reset (t = 0) and every step
-/// (t = 1, 2, …), for frames or traces of what the policy does; an error from it ends the
-/// evaluation.
+/// What [`evaluate_watched`]'s hook sees: the env after a reset (`t` = 0, no action, reward
+/// 0) or after step `t` of `episode`, with the action taken and the reward it earned.
+pub struct Moment<'a> {
+    /// The env, as the step left it.
+    pub env: &'a mut dyn Env,
+    /// Episode index, from 0.
+    pub episode: u64,
+    /// Steps taken in the episode.
+    pub t: u32,
+    /// The action of step `t` in env units (empty after a reset).
+    pub action: &'a [f32],
+    /// The reward of step `t`.
+    pub reward: f32,
+}
+
+/// [`evaluate`], calling `watch` after every reset and every step ([`Moment`]), for frames or
+/// traces of what the policy does; an error from it ends the evaluation.
 pub fn evaluate_watched(
     learner: &mut dyn Learner,
     scenario: &Scenario,
     episodes: u64,
     seed: u64,
-    mut watch: impl FnMut(&mut dyn Env, u64, u32) -> Result<()>,
+    mut watch: impl FnMut(Moment<'_>) -> Result<()>,
 ) -> Result<EvalReport> {
     let mut env = scenario.build(seed)?;
     let spec = env.spec().clone();
@@ -123,7 +137,13 @@ pub fn evaluate_watched(
         let start = (task == "insertion").then(|| obs.values().to_vec());
         let mut m = EpisodeMetrics::new(spec.dt_s);
         let mut t = 0;
-        watch(env.as_mut(), e, t)?;
+        watch(Moment {
+            env: env.as_mut(),
+            episode: e,
+            t,
+            action: &[],
+            reward: 0.0,
+        })?;
         loop {
             let row = learner
                 .observer()
@@ -131,7 +151,13 @@ pub fn evaluate_watched(
             let action = learner.act_observed(std::slice::from_ref(&obs), &row, true)?;
             env.step_into(&action, &mut step)?;
             t += 1;
-            watch(env.as_mut(), e, t)?;
+            watch(Moment {
+                env: env.as_mut(),
+                episode: e,
+                t,
+                action: &action,
+                reward: step.reward,
+            })?;
             m.record(step.reward, step.done(), &step.info);
             if step.done() {
                 break;

@@ -202,9 +202,10 @@ impl Actor {
                 let centre: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| 0.5 * (l + h)).collect();
                 let inv_half: Vec<f32> = lo.iter().zip(hi).map(|(l, h)| 2.0 / (h - l)).collect();
                 let layout = InsertionLayout::of(spec, "sac.structure")?;
+                c.check_dim(layout.dim(), "sac.structure")?;
                 Some(FieldMean {
                     msvf: StructuredActor::Msvf {
-                        msvf: Msvf::new(c, layout.dim(), vb.pp("msvf"))?,
+                        msvf: Box::new(Msvf::new(c, layout.dim(), vb.pp("msvf"))?),
                         layout,
                     },
                     centre: Tensor::from_vec(centre, (1, act_dim), &Device::Cpu)?,
@@ -396,12 +397,15 @@ impl Sac {
         )?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let alpha0 = cfg.ent_coef_init.ln() as f32;
+        let rate_bias = actor.msvf().map_or(vec![], |m| m.initial_rate_bias());
         let scale_bias = actor.msvf().map_or(0.0, |m| m.initial_scale_bias() as f32);
         reinit(&varmap, "", &mut rng, |name| {
             Some(if name == "log_alpha" {
                 Init::Const(alpha0)
             } else if name == "actor.msvf.scale.out.bias" {
                 Init::Const(scale_bias)
+            } else if name == "actor.msvf.rate" {
+                Init::Values(rate_bias.clone())
             } else if name.starts_with("actor.msvf.ode.out")
                 || name.starts_with("actor.msvf.scale.out")
             {

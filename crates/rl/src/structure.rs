@@ -264,8 +264,8 @@ pub enum Actor {
     },
     /// μ = the MSVF's Δx, mapped from the chart to the action.
     Msvf {
-        /// H_θ and S_ψ.
-        msvf: Msvf,
+        /// H_θ and S_ψ (boxed: far larger than the other variants).
+        msvf: Box<Msvf>,
         /// Planar or spatial.
         layout: InsertionLayout,
     },
@@ -304,8 +304,9 @@ impl Actor {
             }
             StructureConfig::Msvf(c) => {
                 let layout = InsertionLayout::of(spec, key)?;
+                c.check_dim(layout.dim(), key)?;
                 Self::Msvf {
-                    msvf: Msvf::new(c, layout.dim(), vb.pp("msvf"))?,
+                    msvf: Box::new(Msvf::new(c, layout.dim(), vb.pp("msvf"))?),
                     layout,
                 }
             }

@@ -16,7 +16,7 @@ use crate::checkpoint::{self, Manifest};
 use crate::config::{Algorithm, TrainConfig};
 use crate::demonstrations::{collect, collect_dagger};
 use crate::error::{Result, RlError};
-use crate::eval::{EvalReport, evaluate, evaluate_watched};
+use crate::eval::{EvalReport, Moment, evaluate, evaluate_watched};
 use crate::learner::Learner;
 use crate::ppo::Ppo;
 use crate::rollout::EpisodeTracker;
@@ -506,7 +506,7 @@ impl Policy {
         episodes: u64,
         seed: u64,
     ) -> Result<EvalReport> {
-        self.evaluate_watched(scenario, episodes, seed, |_, _, _| Ok(()))
+        self.evaluate_watched(scenario, episodes, seed, |_| Ok(()))
     }
 
     /// [`Self::evaluate`] with a hook after every reset and step ([`evaluate_watched`]).
@@ -515,7 +515,7 @@ impl Policy {
         scenario: &Scenario,
         episodes: u64,
         seed: u64,
-        watch: impl FnMut(&mut dyn Env, u64, u32) -> Result<()>,
+        watch: impl FnMut(Moment<'_>) -> Result<()>,
     ) -> Result<EvalReport> {
         let spec = scenario.build(seed)?.spec().clone();
         checkpoint::check_contract(Path::new("(policy)"), &self.manifest, &spec)?;

@@ -119,3 +119,62 @@ fn the_stability_check_refuses_a_policy_without_the_msvf_by_name() {
     let err = check_msvf(&mut ppo, &cfg, 1, 0).unwrap_err();
     assert!(err.to_string().contains("structure.kind"), "{err}");
 }
+
+/// `latent_rates = "learned"` (ours): the stability claims hold with rates set apart, at the
+/// start and after updates, in the plane and in space; bad rates are refused by key.
+#[test]
+fn learned_latent_rates_keep_the_stability_claims_and_bad_rates_are_refused_by_key() {
+    use actuate_rl::msvf::{LatentRates, MsvfConfig};
+    let with_rates = |rates: Option<Vec<f64>>, learned: bool| {
+        StructureConfig::Msvf(MsvfConfig {
+            ode_hidden: vec![64, 64],
+            scale_hidden: vec![64, 64],
+            latent_rates: if learned {
+                LatentRates::Learned
+            } else {
+                LatentRates::Unit
+            },
+            initial_rates: rates,
+            ..Default::default()
+        })
+    };
+    let ppo = |env: &InsertionEnv, structure: StructureConfig| {
+        let cfg = PpoConfig {
+            pi_hidden: vec![64, 64],
+            n_steps: 128,
+            learning_rate: 1e-3,
+            structure,
+            ..PpoConfig::default()
+        };
+        let encoder = StateEncoder::new(&StateConfig::Flat, env.spec()).unwrap();
+        Ppo::new(cfg, (&scenario(env), env.spec()), encoder, 1, 0)
+    };
+    for (kind, rates) in [
+        (InsertionKind::Box2d, vec![4.0, 1.0, 4.0]),
+        (InsertionKind::Box3d, vec![4.0, 4.0, 1.0, 4.0, 4.0, 4.0]),
+    ] {
+        let env = InsertionEnv::new(InsertionConfig::new(kind, Region::T), 0).unwrap();
+        let mut learner = ppo(&env, with_rates(Some(rates), true)).unwrap();
+        check_stability(kind, &mut learner, "with rates apart");
+        let mut vec = vec_env(kind);
+        let mut episodes = actuate_rl::rollout::EpisodeTracker::new(1);
+        for u in 0..3 {
+            learner
+                .update(&mut vec, &mut episodes, u as f64 / 3.0)
+                .unwrap();
+        }
+        check_stability(kind, &mut learner, "with rates apart, after training");
+    }
+    let env = InsertionEnv::new(InsertionConfig::new(InsertionKind::Box2d, Region::T), 0).unwrap();
+    for (structure, why) in [
+        (with_rates(Some(vec![1.0; 6]), true), "has 6 values"),
+        (with_rates(Some(vec![1.0, 0.0, 1.0]), true), "got 0"),
+        (with_rates(Some(vec![1.0; 3]), false), "learned"),
+    ] {
+        let err = ppo(&env, structure).err().expect("refused").to_string();
+        assert!(
+            err.contains("ppo.structure.initial_rates") && err.contains(why),
+            "{err}"
+        );
+    }
+}

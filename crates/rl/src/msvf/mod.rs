@@ -35,6 +35,18 @@
 //!   s·Δt/‖z‖) (for ‖z‖ ≥ s·Δt exactly eq. 4's step, −s·Δt·z/‖z‖; inside that ball straight
 //!   to z = 0), so the goal is a fixed point and ‖z‖ never grows by the policy's own step.
 //!
+//! - `latent_rates = "learned"` (ours; default `"unit"`, eq. 4 as it is) gives each latent
+//!   dimension its own rate, ż = −s·Λ·z/‖z‖ with Λ = diag(softplus(ρ)), ρ learned and Λ = I
+//!   at initialisation; in discrete time Δz_i = −z_i·min(1, λ_i·s·Δt/‖z‖). Every |z_i| still
+//!   shrinks at every step (d‖z‖²/dt = −2s·zᵀΛz/‖z‖ < 0), so the goal stays the one fixed
+//!   point and ‖z‖ falls along every trajectory. Why: with eq. 4's one rate a trajectory's
+//!   direction in z never changes, so where F_θ is nearly linear the lateral error to a line
+//!   into the goal falls only as fast as the distance to the goal. A funnel onto a shaft (the
+//!   L's 1 mm clearance) needs the lateral error gone before the descent, which eq. 4 can
+//!   only get from an F_θ whose Jacobian grows a hundredfold over the last centimetres; with
+//!   λ_lateral > λ_vertical the latent trajectories themselves bend onto the slow axis, as
+//!   z_lat ∝ z_vert^(λ_lat/λ_vert).
+//!
 //! The fix-center loss of §4.4.1 keeps the goal the field's centre: L_FCL = w·‖F_θ(0)‖² +
 //! v·log(‖F_θ(0)‖² + α) ([`Msvf::fix_center_loss`]); it pre-trains F_θ and is added to the
 //! learner's objective. Its gradient, 2F_θ(0)·(w + v/(‖F_θ(0)‖² + α)), peaks at 1/√α where
@@ -96,6 +108,24 @@ pub struct MsvfConfig {
     pub pretrain_steps: usize,
     /// Learning rate of the pre-training (ours: 1e-3).
     pub pretrain_lr: f64,
+    /// One rate for the latent field (`unit`, eq. 4) or one learned per latent dimension
+    /// (`learned`, ours; module docs).
+    pub latent_rates: LatentRates,
+    /// With `learned` rates, Λ at initialisation, one value > 0 per tangent dimension in the
+    /// chart's order ((x, y, θ) or (p, ω); ours: all 1, eq. 4's field).
+    pub initial_rates: Option<Vec<f64>>,
+}
+
+/// The rates of the latent field ([`MsvfConfig::latent_rates`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LatentRates {
+    /// Seed 002 eq. 4: ż = −s·z/‖z‖.
+    #[default]
+    Unit,
+    /// Ours: ż = −s·Λ·z/‖z‖, Λ = diag(softplus(ρ)), ρ learned (variable `rate`), Λ = I at
+    /// first.
+    Learned,
 }
 
 /// How the MSVF keeps the goal at the latent origin ([`MsvfConfig::fix_center`]).
@@ -126,6 +156,8 @@ impl Default for MsvfConfig {
             fix_center: FixCenter::Loss,
             pretrain_steps: 200,
             pretrain_lr: 1e-3,
+            latent_rates: LatentRates::Unit,
+            initial_rates: None,
         }
     }
 }
@@ -165,7 +197,36 @@ impl MsvfConfig {
                 return bad(k, format!("must be in [{lo}, {hi}], got {v}"));
             }
         }
+        if let Some(r) = &self.initial_rates {
+            if self.latent_rates != LatentRates::Learned {
+                return bad("initial_rates", "needs latent_rates = \"learned\"".into());
+            }
+            if let Some(v) = r
+                .iter()
+                .find(|v| !(v.is_finite() && (1e-3..=1e3).contains(*v)))
+            {
+                return bad(
+                    "initial_rates",
+                    format!("every rate must be in [0.001, 1000], got {v}"),
+                );
+            }
+        }
         Ok(())
+    }
+
+    /// Checks the settings that depend on the tangent dimension `dim` (3 or 6), naming the
+    /// key under `prefix`.
+    pub fn check_dim(&self, dim: usize, prefix: &str) -> crate::error::Result<()> {
+        match &self.initial_rates {
+            Some(r) if r.len() != dim => Err(crate::error::RlError::config(
+                format!("{prefix}.initial_rates"),
+                format!(
+                    "has {} values, the tangent space has {dim} dimensions",
+                    r.len()
+                ),
+            )),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -178,7 +239,12 @@ pub struct Msvf {
     inv_scale: Tensor,
     ode: LeakyMlp,
     scale: LeakyMlp,
+    /// ρ of Λ = diag(softplus(ρ)), `[d]`, with `latent_rates = "learned"`.
+    rate: Option<Tensor>,
 }
+
+/// softplus⁻¹(1) = log(e − 1): ρ where λ = softplus(ρ) = 1, the initial rates.
+pub const UNIT_RATE_BIAS: f64 = 0.541_324_854_612_918_1;
 
 /// What one forward pass produces, for the policy and for the checks.
 #[derive(Debug, Clone)]
@@ -222,12 +288,19 @@ impl Msvf {
             })
             .collect();
         let inv_scale = Tensor::from_vec(inv, dim, vb.device())?.to_dtype(vb.dtype())?;
+        let rate = match cfg.latent_rates {
+            LatentRates::Unit => None,
+            LatentRates::Learned => {
+                Some(vb.get_with_hints(dim, "rate", candle_nn::Init::Const(UNIT_RATE_BIAS))?)
+            }
+        };
         Ok(Self {
             cfg: cfg.clone(),
             dim,
             inv_scale,
             ode,
             scale,
+            rate,
         })
     }
 
@@ -244,6 +317,16 @@ impl Msvf {
     /// The dtype of its variables (f32 in training, f64 in the gradient checks).
     pub fn dtype(&self) -> DType {
         self.ode.out.b.dtype()
+    }
+
+    /// softplus⁻¹ of the initial rates (`initial_rates`, or 1): the values ρ (`rate`)
+    /// starts at with `latent_rates = "learned"`.
+    pub fn initial_rate_bias(&self) -> Vec<f32> {
+        let inv = |y: f64| (y + (-(-y).exp_m1()).ln()) as f32;
+        match &self.cfg.initial_rates {
+            Some(r) => r.iter().map(|&y| inv(y)).collect(),
+            None => vec![UNIT_RATE_BIAS as f32; self.dim],
+        }
     }
 
     /// softplus⁻¹ of the initial scale: the bias `scale.out.bias` starts at.
@@ -317,12 +400,15 @@ impl Msvf {
     pub fn forward(&self, x: &Tensor) -> Result<MsvfOutput> {
         let (z, jacobian) = self.flow_with_jacobian(x)?;
         let scale = softplus(&self.scale.forward(&z)?)?;
-        // Δz = −z·min(1, s·Δt/‖z‖) (module docs).
+        // Δz = −z·min(1, s·Δt/‖z‖), or per dimension Δz_i = −z_i·min(1, λ_i·s·Δt/‖z‖)
+        // (module docs).
         let norm = (z.sqr()?.sum_keepdim(1)? + 1e-24)?.sqrt()?;
-        let factor = (&scale * self.cfg.dt)?
-            .broadcast_div(&norm)?
-            .clamp(0.0, 1.0)?;
-        let dz = z.broadcast_mul(&factor)?.neg()?;
+        let step = (&scale * self.cfg.dt)?.broadcast_div(&norm)?;
+        let step = match &self.rate {
+            None => step,
+            Some(rho) => step.broadcast_mul(&softplus(rho)?.unsqueeze(0)?)?,
+        };
+        let dz = z.broadcast_mul(&step.clamp(0.0, 1.0)?)?.neg()?;
         let delta = batched_solve(&jacobian, &dz)?;
         Ok(MsvfOutput {
             z,
@@ -659,7 +745,11 @@ mod tests {
             fix_center: FixCenter::Exact,
             ..small()
         };
-        for cfg in [small(), exact] {
+        let learned = MsvfConfig {
+            latent_rates: LatentRates::Learned,
+            ..exact.clone()
+        };
+        for cfg in [small(), exact, learned] {
             let (vm, m) = msvf_with(&cfg, 3, 3);
             let x = Tensor::cat(&[point(3), (point(3) * 0.3).unwrap()], 0).unwrap();
             let target = Tensor::from_vec(
@@ -680,13 +770,17 @@ mod tests {
             };
             let grads = loss(&m).backward().unwrap();
             let data = vm.data().lock().unwrap();
+            let rate = (cfg.latent_rates == LatentRates::Learned).then_some("rate");
             for name in [
                 "ode.l0.weight",
                 "ode.l1.bias",
                 "ode.out.weight",
                 "scale.l0.weight",
                 "scale.out.bias",
-            ] {
+            ]
+            .into_iter()
+            .chain(rate)
+            {
                 let var = &data[name];
                 let g: Vec<f64> = grads
                     .get(var)
@@ -717,7 +811,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(checked, 30);
+        assert_eq!(checked, 2 * 15 + 18);
     }
 
     #[test]
@@ -755,6 +849,101 @@ mod tests {
             .sum::<f64>()
             .sqrt();
         assert!(after < before, "‖z‖ {before} → {after}");
+    }
+
+    #[test]
+    fn learned_rates_start_as_eq_4_and_shrink_every_latent_component_at_its_own_rate() {
+        let learned = MsvfConfig {
+            latent_rates: LatentRates::Learned,
+            fix_center: FixCenter::Exact,
+            ..small_scaled()
+        };
+        let (vm, m) = msvf_with(&learned, 3, 7);
+        let set_rate = |rho: Vec<f64>| {
+            let data = vm.data().lock().unwrap();
+            let v = &data["rate"];
+            v.set(&Tensor::from_vec(rho, 3, &Device::Cpu).unwrap())
+                .unwrap();
+        };
+        // At Λ = I it is eq. 4's field with the same networks (the same variables).
+        set_rate(vec![UNIT_RATE_BIAS; 3]);
+        let unit = MsvfConfig {
+            latent_rates: LatentRates::Unit,
+            ..learned.clone()
+        };
+        let eq4 = Msvf::new(
+            &unit,
+            3,
+            VarBuilder::from_varmap(&vm, DType::F64, &Device::Cpu),
+        )
+        .unwrap();
+        let xs = Tensor::from_vec(
+            vec![0.03, 0.08, 0.2, -0.04, 0.12, -0.3, 0.001, 0.002, 0.01],
+            (3, 3),
+            &Device::Cpu,
+        )
+        .unwrap();
+        let d = max_abs_diff(
+            &m.forward(&xs).unwrap().delta,
+            &eq4.forward(&xs).unwrap().delta,
+        );
+        assert!(d < 1e-12, "Λ = I differs from eq. 4 by {d}");
+        // Anisotropic rates: λ = softplus(2, −1, 0.5) ≈ (2.13, 0.31, 0.97).
+        set_rate(vec![2.0, -1.0, 0.5]);
+        let lam = [2.126928, 0.313262, 0.974077];
+        let out = m.forward(&xs).unwrap();
+        let z: Vec<Vec<f64>> = out.z.to_vec2().unwrap();
+        let dz: Vec<Vec<f64>> = out
+            .jacobian
+            .matmul(&out.delta.unsqueeze(2).unwrap())
+            .unwrap()
+            .squeeze(2)
+            .unwrap()
+            .to_vec2()
+            .unwrap();
+        let s: Vec<Vec<f64>> = out.scale.to_vec2().unwrap();
+        for ((z, dz), s) in z.iter().zip(&dz).zip(&s) {
+            let norm = z.iter().map(|v| v * v).sum::<f64>().sqrt();
+            for i in 0..3 {
+                // Δz_i = −z_i·min(1, λ_i·s·Δt/‖z‖): every component shrinks, none past 0.
+                let f = (lam[i] * s[0] * learned.dt / norm).min(1.0);
+                assert!(
+                    (dz[i] + z[i] * f).abs() < 1e-6 * z[i].abs().max(1e-9),
+                    "Δz_{i} {} vs {}",
+                    dz[i],
+                    -z[i] * f
+                );
+                assert!((z[i] + dz[i]).abs() <= z[i].abs());
+            }
+        }
+        // `initial_rates` start ρ where softplus(ρ) is those rates.
+        let set = Msvf::new(
+            &MsvfConfig {
+                initial_rates: Some(vec![2.0, 0.5, 30.0]),
+                ..learned.clone()
+            },
+            3,
+            VarBuilder::from_varmap(&VarMap::new(), DType::F64, &Device::Cpu),
+        )
+        .unwrap();
+        for (rho, want) in set.initial_rate_bias().iter().zip([2.0, 0.5, 30.0]) {
+            let got = (*rho as f64).exp().ln_1p();
+            assert!(
+                (got / want - 1.0).abs() < 1e-5,
+                "softplus(ρ) {got} ≠ {want}"
+            );
+        }
+        // The goal stays a fixed point.
+        let zero = Tensor::zeros((1, 3), DType::F64, &Device::Cpu).unwrap();
+        let d: Vec<f64> = m
+            .forward(&zero)
+            .unwrap()
+            .delta
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        assert!(d.iter().all(|v| v.abs() < 1e-12), "{d:?}");
     }
 
     #[test]

@@ -111,6 +111,10 @@ impl Ppo {
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
         let act_dim = spec.action.dim();
         let model = ActorCritic::new(&cfg, &encoder, (scenario, spec), vb)?;
+        let rate_bias = model
+            .actor()
+            .msvf()
+            .map_or(vec![], |m| m.initial_rate_bias());
         let scale_bias = model
             .actor()
             .msvf()
@@ -137,6 +141,8 @@ impl Ppo {
                 Init::Orthogonal { gain: 0.01 }
             } else if name == "pi.msvf.scale.out.bias" {
                 Init::Const(scale_bias)
+            } else if name == "pi.msvf.rate" {
+                Init::Values(rate_bias.clone())
             } else if name.ends_with("bias") {
                 if ortho {
                     Init::Const(0.0)
