@@ -245,6 +245,9 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
     }
     let bar = progress(rounds, "bench");
     let mut parcel_steps = 0u64;
+    // The sum of every reward: a fingerprint of the trajectories (a change meant to be
+    // only faster must leave it the same).
+    let mut reward_sum = 0f64;
     let (mut on_module, mut samples) = (0u64, 0u64);
     let exit = module_exit(&scenario);
     let sorting = matches!(scenario, Scenario::Sorting(_));
@@ -253,6 +256,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
         vec.step(&pool[r as usize % pool.len()])?;
         for s in vec.steps() {
             parcel_steps += s.info.parcels_present as u64;
+            reward_sum += s.reward as f64;
         }
         if sorting && r % 16 == 0 {
             samples += 1;
@@ -283,6 +287,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
         "env_steps_per_s": env_steps as f64 / wall,
         "parcel_steps_per_s": parcel_steps as f64 / wall,
         "mean_parcels": parcel_steps as f64 / env_steps as f64,
+        "reward_sum": reward_sum,
         "mean_parcels_on_module": if sorting { Some(on_module as f64 / (samples * vec.len() as u64) as f64) } else { None },
         "machine": machine(),
     });

@@ -37,7 +37,8 @@ pub struct TrainArgs {
     /// Stop (with a checkpoint) after this many progress points.
     #[arg(long)]
     stop_after: Option<u64>,
-    /// Stop (with an evaluation and a checkpoint) after this many minutes of wall time.
+    /// Stop (with an evaluation and a checkpoint) after this many minutes of wall time,
+    /// counted from the start of the command: behaviour cloning from demonstrations counts.
     #[arg(long)]
     max_minutes: Option<f64>,
     /// One JSON line per progress point, and a final line with the checkpoint.
@@ -69,6 +70,10 @@ fn emit(line: &str) {
 }
 
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    if let Some(m) = args.max_minutes {
+        anyhow::ensure!(m.is_finite() && m > 0.0, "--max-minutes: must be positive");
+    }
     let mut trainer = match &args.resume {
         Some(dir) => {
             let cfg = actuate_rl::checkpoint::load(dir)?.manifest.config;
@@ -142,10 +147,11 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let bar = progress(total, "train");
     bar.set_position(trainer.step());
     let json = args.json;
-    if let Some(m) = args.max_minutes {
-        anyhow::ensure!(m.is_finite() && m > 0.0, "--max-minutes: must be positive");
-    }
-    let max_wall_s = args.max_minutes.map(|m| m * 60.0);
+    // What is left of the budget once the trainer is built (demonstrations cloned): a clone
+    // that used it all still gets one progress point, its evaluation and a checkpoint.
+    let max_wall_s = args
+        .max_minutes
+        .map(|m| (m * 60.0 - started.elapsed().as_secs_f64()).max(0.0));
     let final_dir = trainer.run_limited(args.stop_after, max_wall_s, |p: &Progress| {
         if json {
             let mut v = json!({
@@ -301,24 +307,36 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         anyhow::ensure!(args.trace.is_none(), "--trace: not with --stability");
         return stability(&args, &mut policy, &scenario);
     }
+    // The frames folder and the trace file are made at the first step, so a refused eval
+    // (a checkpoint that does not fit the scenario) leaves nothing behind.
     let renderer = match &args.frames {
         Some(dir) => {
             let (w, h) = parse_size(&args.frame_size)?;
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
             Some((Renderer::new(w, h), dir))
         }
         None => None,
     };
-    let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
+    let mut made_frames = false;
+    let mut trace = None;
     let mut report = policy.evaluate_watched(&scenario, args.episodes, args.seed, |m| {
         let shown = |err: anyhow::Error, path: &Path| RlError::Io {
             path: path.display().to_string(),
             cause: std::io::Error::other(format!("{err:#}")),
         };
         if let Some((renderer, dir)) = &renderer {
+            if !made_frames {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))
+                    .map_err(|e| shown(e, dir))?;
+                made_frames = true;
+            }
             save_frame(m.env, renderer, dir, m.episode, m.t).map_err(|e| shown(e, dir))?;
         }
-        if let (Some(out), Some(path)) = (&mut trace, &args.trace) {
+        if let Some(path) = &args.trace {
+            let out = match &mut trace {
+                Some(out) => out,
+                None => trace.insert(create_trace(path).map_err(|e| shown(e, path))?),
+            };
             write_trace(out, m.env, m.episode, m.t, m.action, m.reward)
                 .map_err(|e| shown(e, path))?;
         }

@@ -363,9 +363,11 @@ fn train_then_eval_then_refuse_a_foreign_env() {
         v["mean_return"]["mean"].as_f64().is_some() && v["mean_return"]["ci95"].as_f64().is_some()
     );
 
-    // A scenario whose action bounds differ from the policy's contract is refused.
+    // A scenario whose action bounds differ from the policy's contract is refused, and
+    // leaves no trace file or frames folder behind.
     let foreign = dir.join("strong.toml");
     std::fs::write(&foreign, "task = \"pendulum\"\nmax_torque_nm = 3.0\n").unwrap();
+    let (refused_trace, refused_frames) = (dir.join("refused.jsonl"), dir.join("refused"));
     let (code, _, stderr) = actuate(&[
         "eval",
         "--checkpoint",
@@ -374,9 +376,14 @@ fn train_then_eval_then_refuse_a_foreign_env() {
         foreign.to_str().unwrap(),
         "--episodes",
         "1",
+        "--trace",
+        refused_trace.to_str().unwrap(),
+        "--frames",
+        refused_frames.to_str().unwrap(),
     ]);
     assert_eq!(code, 2);
     assert!(stderr.contains("action space"), "{stderr}");
+    assert!(!refused_trace.exists() && !refused_frames.exists());
 
     // Bad configs name the key.
     std::fs::write(&cfg, "algorithm = \"ppo\"\ntotal_steps = 256\n[env]\ntask = \"pendulum\"\n[ppo]\nlearning_rate = -0.1\n").unwrap();
@@ -587,20 +594,67 @@ fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-#[test]
-fn train_with_demonstrations_reports_the_cloning_and_saves_the_clone_at_step_zero() {
-    let dir = std::env::temp_dir().join(format!("actuate-cli-demos-{}", std::process::id()));
+/// The last line of `actuate train --json` names the checkpoint `step` as the run's end.
+fn assert_last_checkpoint(train_out: &str, step: &str) {
+    let last = json(train_out.lines().last().unwrap());
+    assert!(
+        last["checkpoint"].as_str().unwrap().ends_with(step),
+        "{last}"
+    );
+}
+
+/// A fresh folder holding a small PPO config on insertion that clones the scripted
+/// controller first (2 episodes, 3 epochs), and `total_steps` of training after.
+fn cloning_run(name: &str, total_steps: u64) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("cloned.toml");
     std::fs::write(
         &cfg,
-        "algorithm = \"ppo\"\ntotal_steps = 64\n[env]\ntask = \"insertion\"\nnum_envs = 1\n\
-         [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\npi_hidden = [16]\nvf_hidden = [8]\n\
-         [eval]\nepisodes = 1\n\
-         [demonstrations]\ncontroller = \"scripted\"\nepisodes = 2\nepochs = 3\nbatch_size = 32\n",
+        format!(
+            "algorithm = \"ppo\"\ntotal_steps = {total_steps}\n[env]\ntask = \"insertion\"\n\
+             num_envs = 1\n[ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\npi_hidden = [16]\n\
+             vf_hidden = [8]\n[eval]\nepisodes = 1\n[demonstrations]\ncontroller = \"scripted\"\n\
+             episodes = 2\nepochs = 3\nbatch_size = 32\n"
+        ),
     )
     .unwrap();
+    (dir, cfg)
+}
+
+#[test]
+fn train_max_minutes_is_checked_before_the_cloning_and_counts_it() {
+    let (dir, cfg) = cloning_run("actuate-cli-budget", 64000);
+    let out = dir.join("run");
+    let train = |minutes: &str| {
+        actuate(&[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--max-minutes",
+            minutes,
+            "--json",
+        ])
+    };
+    // A bad budget is refused before any work: no cloning, nothing written.
+    let (code, stdout, stderr) = train("0");
+    assert_ne!(code, 0);
+    assert!(stderr.contains("--max-minutes"), "{stderr}");
+    assert!(stdout.is_empty(), "{stdout}");
+    assert!(!out.exists());
+    // A budget the cloning spends: one progress point, its evaluation and checkpoint.
+    let (code, stdout, stderr) = train("0.000001");
+    assert_eq!(code, 0, "{stderr}");
+    assert_last_checkpoint(&stdout, "step-0000000064");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn train_with_demonstrations_reports_the_cloning_and_saves_the_clone_at_step_zero() {
+    let (dir, cfg) = cloning_run("actuate-cli-demos", 64);
     let out = dir.join("run");
     let (code, train_out, stderr) = actuate(&[
         "train",
@@ -639,13 +693,6 @@ fn train_with_demonstrations_reports_the_cloning_and_saves_the_clone_at_step_zer
         "{v}"
     );
     // The lines after it are the run's own, ending with its checkpoint.
-    let last = json(train_out.lines().last().unwrap());
-    assert!(
-        last["checkpoint"]
-            .as_str()
-            .unwrap()
-            .ends_with("step-0000000064"),
-        "{last}"
-    );
+    assert_last_checkpoint(&train_out, "step-0000000064");
     let _ = std::fs::remove_dir_all(&dir);
 }
