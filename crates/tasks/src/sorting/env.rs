@@ -473,11 +473,13 @@ impl Env for SortingEnv {
             }
         }
 
-        // Algorithm 2 over the rewarding area.
+        // Algorithm 2 over the rewarding area: the parcels are sorted leading first, so taken
+        // from the back their intervals come nearly in the order `gap_reward` sorts them to.
         self.intervals.clear();
         self.intervals.extend(
             self.parcels
                 .iter()
+                .rev()
                 .filter(|p| p.y_m >= exit && p.y_m < end)
                 .map(|p| (p.y_min(), p.y_max())),
         );
