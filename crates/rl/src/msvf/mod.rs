@@ -70,6 +70,8 @@ mod layers;
 pub use layers::batched_solve;
 use layers::{LeakyMlp, softplus};
 
+use crate::init::Init;
+
 /// MSVF hyperparameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -337,6 +339,17 @@ impl Msvf {
     /// softplus⁻¹ of the initial scale: the bias `scale.out.bias` starts at.
     pub fn initial_scale_bias(&self) -> f64 {
         inverse_softplus(self.cfg.initial_scale)
+    }
+
+    /// The starting values the field's config fixes, for its variable `local` (its name
+    /// inside the field): S_ψ's output bias (`initial_scale`) and ρ (`initial_rates`). The
+    /// learners' initialisation asks this first, so PPO and SAC start the field alike.
+    pub fn initial_values(&self, local: &str) -> Option<Init> {
+        match local {
+            "scale.out.bias" => Some(Init::Const(self.initial_scale_bias() as f32)),
+            "rate" => Some(Init::Values(self.initial_rate_bias())),
+            _ => None,
+        }
     }
 
     /// H_θ(s, t) input: [s, t].

@@ -111,14 +111,7 @@ impl Ppo {
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &dev);
         let act_dim = spec.action.dim();
         let model = ActorCritic::new(&cfg, &encoder, (scenario, spec), vb)?;
-        let rate_bias = model
-            .actor()
-            .msvf()
-            .map_or(vec![], |m| m.initial_rate_bias());
-        let scale_bias = model
-            .actor()
-            .msvf()
-            .map_or(0.0, |m| m.initial_scale_bias() as f32);
+        let msvf = model.actor().msvf();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let sqrt2 = std::f32::consts::SQRT_2;
         let ortho = cfg.ortho_init;
@@ -134,15 +127,18 @@ impl Ppo {
         }
         let head_gain = cfg.policy_head_gain;
         reinit(&varmap, "", &mut rng, |name| {
+            let field = name.strip_prefix("pi.msvf.");
+            if let Some(init) = msvf
+                .zip(field)
+                .and_then(|(m, local)| m.initial_values(local))
+            {
+                return Some(init);
+            }
             Some(if name == "log_std" || name == "log_std_net.out.bias" {
                 Init::Values(log_std_init.clone())
             } else if name == "log_std_net.out.weight" {
                 // log σ_φ(s) starts at log_std_init everywhere, free to move per state.
                 Init::Orthogonal { gain: 0.01 }
-            } else if name == "pi.msvf.scale.out.bias" {
-                Init::Const(scale_bias)
-            } else if name == "pi.msvf.rate" {
-                Init::Values(rate_bias.clone())
             } else if name.ends_with("bias") {
                 if ortho {
                     Init::Const(0.0)

@@ -1,5 +1,6 @@
 //! Soft actor-critic (Haarnoja et al. 2018, with automatic entropy tuning) over a [`VecEnv`],
-//! in one file. Semantics and defaults are Stable-Baselines3's `SAC`:
+//! the algorithm in this file, actor and critics in `nets.rs`. Semantics and defaults are
+//! Stable-Baselines3's `SAC`:
 //!
 //! - actor: a = tanh(u), u ~ N(μ_φ(s), σ_φ(s)²), log σ clamped to [−20, 2]; the env gets a
 //!   scaled from [−1, 1] to the action box, the replay buffer keeps a;
@@ -238,15 +239,17 @@ impl Sac {
         )?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let alpha0 = cfg.ent_coef_init.ln() as f32;
-        let rate_bias = actor.msvf().map_or(vec![], |m| m.initial_rate_bias());
-        let scale_bias = actor.msvf().map_or(0.0, |m| m.initial_scale_bias() as f32);
+        let msvf = actor.msvf();
         reinit(&varmap, "", &mut rng, |name| {
+            let field = name.strip_prefix("actor.msvf.");
+            if let Some(init) = msvf
+                .zip(field)
+                .and_then(|(m, local)| m.initial_values(local))
+            {
+                return Some(init);
+            }
             Some(if name == "log_alpha" {
                 Init::Const(alpha0)
-            } else if name == "actor.msvf.scale.out.bias" {
-                Init::Const(scale_bias)
-            } else if name == "actor.msvf.rate" {
-                Init::Values(rate_bias.clone())
             } else if name.starts_with("actor.msvf.ode.out")
                 || name.starts_with("actor.msvf.scale.out")
             {
