@@ -16,7 +16,7 @@ use crate::checkpoint::{self, Manifest};
 use crate::config::{Algorithm, TrainConfig};
 use crate::demonstrations::{collect, collect_dagger};
 use crate::error::{Result, RlError};
-use crate::eval::{EvalReport, Moment, evaluate, evaluate_watched};
+use crate::eval::{EvalReport, Moment, evaluate, evaluate_env_watched};
 use crate::learner::Learner;
 use crate::ppo::Ppo;
 use crate::rollout::EpisodeTracker;
@@ -517,8 +517,9 @@ impl Policy {
         seed: u64,
         watch: impl FnMut(Moment<'_>) -> Result<()>,
     ) -> Result<EvalReport> {
-        let spec = scenario.build(seed)?.spec().clone();
-        checkpoint::check_contract(Path::new("(policy)"), &self.manifest, &spec)?;
-        evaluate_watched(self.learner.as_mut(), scenario, episodes, seed, watch)
+        let env = scenario.build(seed)?;
+        checkpoint::check_contract(Path::new("(policy)"), &self.manifest, env.spec())?;
+        let task = scenario.task();
+        evaluate_env_watched(self.learner.as_mut(), env, task, episodes, seed, watch)
     }
 }
