@@ -126,20 +126,20 @@ pub fn evaluate_watched(
     watch: impl FnMut(Moment<'_>) -> Result<()>,
 ) -> Result<EvalReport> {
     let env = scenario.build(seed)?;
-    evaluate_env_watched(learner, env, scenario.task(), episodes, seed, watch)
+    evaluate_env_watched(learner, env, episodes, seed, watch)
 }
 
-/// [`evaluate_watched`] in an env already built from the scenario (with `seed`) of `task`, for
-/// callers that inspect it first (a checkpoint's contract against its spec).
+/// [`evaluate_watched`] in an env already built from the scenario (with `seed`), for callers
+/// that inspect it first (a checkpoint's contract against its spec).
 pub fn evaluate_env_watched(
     learner: &mut dyn Learner,
     mut env: Box<dyn Env>,
-    task: &str,
     episodes: u64,
     seed: u64,
     mut watch: impl FnMut(Moment<'_>) -> Result<()>,
 ) -> Result<EvalReport> {
     let spec = env.spec().clone();
+    let task = spec.task.as_str();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut step = Step::empty();
     let mut per_episode = Vec::with_capacity(episodes as usize);

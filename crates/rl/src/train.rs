@@ -519,7 +519,6 @@ impl Policy {
     ) -> Result<EvalReport> {
         let env = scenario.build(seed)?;
         checkpoint::check_contract(Path::new("(policy)"), &self.manifest, env.spec())?;
-        let task = scenario.task();
-        evaluate_env_watched(self.learner.as_mut(), env, task, episodes, seed, watch)
+        evaluate_env_watched(self.learner.as_mut(), env, episodes, seed, watch)
     }
 }
