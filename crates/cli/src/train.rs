@@ -50,6 +50,12 @@ pub struct TrainArgs {
     /// Insertion start region, T or G (overrides the config's scenario).
     #[arg(long, conflicts_with = "resume")]
     region: Option<String>,
+    /// Override one value of the config, `KEY=VALUE` with a dotted key (`sac.learning_rate=1e-4`,
+    /// `sac.structure.lambda=0.2`); keys under `scenario.` set the scenario file's values
+    /// (`scenario.reward.miss_penalty=10`). Repeatable, later ones win; the checkpoint's
+    /// manifest keeps the config and scenario trained on, overrides included.
+    #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
+    overrides: Vec<String>,
 }
 
 /// Sets candle's CPU thread count for this process (candle reads `RAYON_NUM_THREADS` at each
@@ -60,6 +66,26 @@ pub fn set_candle_threads(n: usize) {
         // SAFETY: single-threaded here (flags parsed, no env, worker or pool started yet), so
         // nothing reads the environment concurrently.
         unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
+    }
+}
+
+/// The training config at `path` with `--set` overrides applied.
+fn config_with_overrides(path: &Path, overrides: &[String]) -> Result<TrainConfig, RlError> {
+    let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
+    let text = actuate_tasks::scenario::with_overrides(&text, overrides).map_err(|e| match e {
+        actuate_tasks::TaskError::Scenario { key, message } => RlError::config(key, message),
+        other => RlError::Task(other),
+    })?;
+    TrainConfig::from_toml(&text)
+}
+
+/// A scenario error from a `--set scenario.…` override, its key written as on the command line.
+fn prefix_scenario_key(e: RlError) -> RlError {
+    match e {
+        RlError::Task(actuate_tasks::TaskError::Scenario { key, message }) => {
+            RlError::config(format!("scenario.{key}"), message)
+        }
+        other => other,
     }
 }
 
@@ -82,7 +108,12 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         }
         None => {
             let path = args.config.as_ref().expect("clap requires --config");
-            let mut cfg = TrainConfig::from_file(path)
+            let (scenario_overrides, config_overrides): (Vec<String>, Vec<String>) = args
+                .overrides
+                .iter()
+                .cloned()
+                .partition(|o| o.trim_start().starts_with("scenario."));
+            let mut cfg = config_with_overrides(path, &config_overrides)
                 .with_context(|| format!("config {}", path.display()))?;
             if let Some(s) = args.seed {
                 cfg.seed = s;
@@ -94,6 +125,21 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
             set_candle_threads(cfg.candle_threads);
             let dir = path.parent().unwrap_or(Path::new("."));
             let (mut scenario, mut text) = scenario_of_config(&cfg, dir)?;
+            if !scenario_overrides.is_empty() {
+                let keys: Vec<String> = scenario_overrides
+                    .iter()
+                    .map(|o| o.trim_start()["scenario.".len()..].to_string())
+                    .collect();
+                // The default scenario (no file) is overridden as its full text.
+                let base = if text.is_empty() {
+                    scenario.to_toml()?
+                } else {
+                    text
+                };
+                (scenario, text) = actuate_tasks::scenario::with_overrides(&base, &keys)
+                    .and_then(|t| Ok((Scenario::from_toml(&cfg.env.task, &t)?, t)))
+                    .map_err(|e| prefix_scenario_key(e.into()))?;
+            }
             if args.env.is_some() || args.region.is_some() {
                 scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
                 // The manifest keeps the scenario trained on, overrides included.
@@ -170,6 +216,9 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                 if let Some(c) = &p.checkpoint {
                     obj.insert("checkpoint_saved".into(), json!(c));
                 }
+                if p.new_best {
+                    obj.insert("new_best".into(), json!(true));
+                }
             }
             emit(&v.to_string());
         }
@@ -183,11 +232,23 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     if json {
         emit(
-            &json!({"checkpoint": final_dir, "step": trainer.step(), "machine": machine()})
-                .to_string(),
+            &json!({
+                "checkpoint": final_dir,
+                "step": trainer.step(),
+                "best": trainer.best().map(|b| final_dir.with_file_name(&b.checkpoint)),
+                "machine": machine()
+            })
+            .to_string(),
         );
     } else {
         println!("checkpoint {}", final_dir.display());
+        if let Some(b) = trainer.best() {
+            println!(
+                "best {} (evaluation return {:.1})",
+                final_dir.with_file_name(&b.checkpoint).display(),
+                b.eval_mean_return
+            );
+        }
     }
     Ok(())
 }

@@ -394,6 +394,102 @@ fn train_then_eval_then_refuse_a_foreign_env() {
 }
 
 #[test]
+fn train_set_overrides_config_and_scenario_values_and_the_manifest_keeps_them() {
+    let dir = std::env::temp_dir().join(format!("actuate-cli-set-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "algorithm = \"ppo\"\ntotal_steps = 128\n[env]\ntask = \"pendulum\"\nnum_envs = 2\n\
+         [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\n[eval]\nepisodes = 1\n",
+    )
+    .unwrap();
+    let train = |extra: &[&str]| {
+        let out = dir.join("run");
+        let _ = std::fs::remove_dir_all(&out);
+        let mut args = vec!["train", "--config", cfg.to_str().unwrap()];
+        args.extend_from_slice(&["--out", out.to_str().unwrap(), "--json"]);
+        args.extend_from_slice(extra);
+        actuate(&args)
+    };
+    let (code, stdout, stderr) = train(&[
+        "--steps",
+        "640",
+        "--set",
+        "eval.every_steps=128",
+        "--set",
+        "ppo.learning_rate=1e-3",
+        "--set",
+        "ppo.pi_hidden=[8]",
+        "--set",
+        "scenario.max_torque_nm=3.0",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let ckpt = json(stdout.lines().last().unwrap())["checkpoint"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let manifest =
+        json(&std::fs::read_to_string(std::path::Path::new(&ckpt).join("manifest.json")).unwrap());
+    assert_eq!(manifest["config"]["ppo"]["learning_rate"], 1e-3);
+    assert_eq!(
+        manifest["config"]["ppo"]["pi_hidden"],
+        serde_json::json!([8])
+    );
+    let scenario = manifest["scenario_toml"].as_str().unwrap();
+    assert!(scenario.contains("max_torque_nm = 3.0"), "{scenario}");
+    // The policy's contract is the overridden scenario's: torque bounds ±3.
+    assert_eq!(manifest["action"]["high"], serde_json::json!([3.0]));
+
+    // The run keeps its best evaluation's checkpoint (SB3's EvalCallback rule: the highest
+    // mean return so far) in best.json, and the final line names it.
+    let lines: Vec<serde_json::Value> = stdout.lines().map(json).collect();
+    let evals: Vec<(u64, f64, bool)> = lines
+        .iter()
+        .filter_map(|l| {
+            let r = l.get("eval_mean_return")?.as_f64()?;
+            Some((l["step"].as_u64()?, r, l.get("new_best").is_some()))
+        })
+        .collect();
+    assert_eq!(evals.len(), 5, "{stdout}");
+    let mut best = f64::NEG_INFINITY;
+    for &(step, r, flagged) in &evals {
+        assert_eq!(flagged, r > best, "step {step}: {stdout}");
+        best = best.max(r);
+    }
+    let &(best_step, best_return, _) = evals.iter().rev().find(|e| e.2).unwrap();
+    let record = json(&std::fs::read_to_string(dir.join("run").join("best.json")).unwrap());
+    assert_eq!(record["step"], best_step);
+    assert_eq!(record["eval_mean_return"].as_f64(), Some(best_return));
+    let best_dir = dir.join("run").join(record["checkpoint"].as_str().unwrap());
+    assert!(best_dir.join("manifest.json").exists(), "{best_dir:?}");
+    assert_eq!(
+        lines.last().unwrap()["best"].as_str(),
+        best_dir.to_str(),
+        "{stdout}"
+    );
+
+    // Bad overrides are refused before anything is written, the key named as given.
+    for (bad, key) in [
+        ("ppo.learning_rate=-1", "ppo.learning_rate"),
+        ("ppo.lr=1e-3", "ppo.lr"),
+        ("ppo.learning_rate", "ppo.learning_rate"),
+        ("scenario.max_torque=3", "scenario.max_torque"),
+        ("scenario.max_torque_nm=strong", "scenario.max_torque_nm"),
+    ] {
+        let (code, _, stderr) = train(&["--set", bad]);
+        assert_eq!(code, 2, "{bad}: {stderr}");
+        assert!(stderr.contains(key), "{bad}: {stderr}");
+        assert!(
+            !dir.join("run").exists(),
+            "{bad}: a refused run leaves nothing"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
     let dir = std::env::temp_dir().join(format!("actuate-cli-ins-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -66,6 +66,38 @@ pub struct Manifest {
     pub episodes: EpisodeTracker,
     /// The learner's own counters, statistics and RNG.
     pub learner: serde_json::Value,
+    /// The run's best in-training evaluation so far (for resuming its bookkeeping; the run
+    /// directory's `best.json` says the same).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best: Option<BestEval>,
+}
+
+/// The checkpoint of a run whose in-training evaluation had the highest mean return so far
+/// (Stable-Baselines3's `EvalCallback` keeps its `best_model` by the same rule): what a user
+/// deploys when the last checkpoint is not the best one. Written as `best.json` beside the
+/// run's checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BestEval {
+    /// Env steps at that evaluation.
+    pub step: u64,
+    /// The checkpoint's directory name in the run directory (`step-<N>`).
+    pub checkpoint: String,
+    /// Its evaluation's mean return (the training reward, over `eval.episodes` episodes).
+    pub eval_mean_return: f64,
+    /// Its evaluation's task metrics (means).
+    pub eval_metrics: std::collections::BTreeMap<String, f64>,
+}
+
+/// The name of the best-checkpoint record in a run directory.
+pub const BEST_FILE: &str = "best.json";
+
+/// Writes `best` to `run_dir/best.json`, whole or not at all (a temporary file renamed).
+pub fn write_best(run_dir: &Path, best: &BestEval) -> Result<()> {
+    let path = run_dir.join(BEST_FILE);
+    let tmp = run_dir.join(format!("{BEST_FILE}.partial"));
+    let json = serde_json::to_string_pretty(best).expect("records serialise");
+    std::fs::write(&tmp, json).map_err(|e| RlError::io(&tmp, e))?;
+    std::fs::rename(&tmp, &path).map_err(|e| RlError::io(&path, e))
 }
 
 /// The version string written into manifests.

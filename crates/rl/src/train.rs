@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::checkpoint::{self, Manifest};
+use crate::checkpoint::{self, BestEval, Manifest};
 use crate::config::{Algorithm, TrainConfig};
 use crate::demonstrations::{collect, collect_dagger};
 use crate::error::{Result, RlError};
@@ -43,6 +43,9 @@ pub struct Progress {
     pub eval: Option<EvalReport>,
     /// A checkpoint written at this point.
     pub checkpoint: Option<PathBuf>,
+    /// Whether this point's evaluation is the best of the run so far (its checkpoint is then
+    /// the run's `best.json`).
+    pub new_best: bool,
 }
 
 enum Algo {
@@ -80,6 +83,7 @@ pub struct Trainer {
     wall_before_s: f64,
     out: PathBuf,
     demonstrations: Option<DemoReport>,
+    best: Option<BestEval>,
 }
 
 /// What behaviour cloning did before the run (`[demonstrations]`).
@@ -255,6 +259,7 @@ impl Trainer {
             step: 0,
             updates: 0,
             out,
+            best: None,
         })
     }
 
@@ -294,6 +299,7 @@ impl Trainer {
             wall_before_s: m.wall_s,
             out,
             demonstrations: None,
+            best: m.best,
         })
     }
 
@@ -305,6 +311,11 @@ impl Trainer {
     /// Env steps trained.
     pub fn step(&self) -> u64 {
         self.step
+    }
+
+    /// The checkpoint with the best in-training evaluation so far (`best.json`).
+    pub fn best(&self) -> Option<&BestEval> {
+        self.best.as_ref()
     }
 
     /// What behaviour cloning did before this run started (none when resumed).
@@ -377,8 +388,22 @@ impl Trainer {
             } else {
                 None
             };
+            let new_best = eval.as_ref().is_some_and(|e| {
+                self.best
+                    .as_ref()
+                    .is_none_or(|b| e.mean_return.mean > b.eval_mean_return)
+            });
+            if let (true, Some(e)) = (new_best, &eval) {
+                self.best = Some(BestEval {
+                    step: self.step,
+                    checkpoint: checkpoint_name(self.step),
+                    eval_mean_return: e.mean_return.mean,
+                    eval_metrics: e.metrics.iter().map(|(k, v)| (k.clone(), v.mean)).collect(),
+                });
+            }
             let checkpoint = if crossed(self.cfg.checkpoint_every_steps)
                 || finished
+                || new_best
                 || stop_after.is_some_and(|n| points == n)
             {
                 Some(self.save(self.wall_before_s + started.elapsed().as_secs_f64())?)
@@ -387,6 +412,9 @@ impl Trainer {
             };
             if checkpoint.is_some() {
                 last.clone_from(&checkpoint);
+            }
+            if let (true, Some(best)) = (new_best, &self.best) {
+                checkpoint::write_best(&self.out, best)?;
             }
             report(&Progress {
                 step: self.step,
@@ -397,6 +425,7 @@ impl Trainer {
                 losses,
                 eval,
                 checkpoint,
+                new_best,
             });
         }
         match last {
@@ -432,7 +461,7 @@ impl Trainer {
     pub fn save(&self, wall_s: f64) -> Result<PathBuf> {
         let learner = self.algo.learner_ref();
         let parts = learner.save()?;
-        let dir = self.out.join(format!("step-{:010}", self.step));
+        let dir = self.out.join(checkpoint_name(self.step));
         let manifest = Manifest {
             format: checkpoint::FORMAT.into(),
             name: self.cfg.name.clone(),
@@ -459,10 +488,16 @@ impl Trainer {
             envs: self.envs.snapshot(),
             episodes: self.episodes.clone(),
             learner: parts.json.clone(),
+            best: self.best.clone(),
         };
         checkpoint::save(&dir, &manifest, &parts)?;
         Ok(dir)
     }
+}
+
+/// The directory name of the checkpoint at `step` in a run directory.
+fn checkpoint_name(step: u64) -> String {
+    format!("step-{step:010}")
 }
 
 /// A trained policy read from a checkpoint, for acting and evaluation.

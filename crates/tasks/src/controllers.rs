@@ -134,9 +134,6 @@ pub struct Greedy {
 }
 
 impl Greedy {
-    /// Extra gap asked for over PI before a parcel is released at full speed (our choice).
-    pub const MARGIN: f32 = 0.1;
-
     /// The greedy controller for a singulation scenario.
     pub fn new(cfg: &SingulationConfig) -> Self {
         let array = BeltArray::new(&cfg.array);
@@ -144,7 +141,7 @@ impl Greedy {
         Self {
             rects: array.action_rects(),
             u_max: cfg.array.u_max_mps,
-            target_gap_m: cfg.reward.pass_interval_m * (1.0 + Self::MARGIN),
+            target_gap_m: cfg.reward.pass_interval_m * (1.0 + cfg.greedy.margin),
             scale: (o.x_scale_m, o.y_scale_m),
             speeds: Vec::new(),
             boxes: Vec::new(),
@@ -202,16 +199,13 @@ pub struct Heuristic {
 }
 
 impl Heuristic {
-    /// Gap ahead below which a parcel is slowed (our choice: 0.15 m).
-    pub const TARGET_GAP_M: f32 = 0.15;
-
     /// The heuristic for a sorting scenario.
     pub fn new(cfg: &SortingConfig) -> Self {
         Self {
             layout: AmsLayout::new(cfg),
             v_min: cfg.module.feed_speed_mps,
             v_max: cfg.module.speed_max_mps,
-            target_gap_m: Self::TARGET_GAP_M,
+            target_gap_m: cfg.heuristic.target_gap_m,
             parcels: Vec::new(),
         }
     }

@@ -56,6 +56,49 @@ fn greedy_singulates_better_than_random() {
     assert_eq!(rollout(&s, "zero", 1, 1).jams, 1);
 }
 
+/// The greedy controller's margin (scenario `greedy.margin`) is a real trade: releasing parcels
+/// at PI exactly moves more of them and passes fewer than asking for 30 % more.
+#[test]
+fn greedy_margin_trades_throughput_for_passes() {
+    let with = |margin: f32| {
+        let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+            unreachable!()
+        };
+        c.max_episode_steps = 600;
+        c.greedy.margin = margin;
+        rollout(&Scenario::Singulation(c), "greedy", 1, 1)
+    };
+    let (tight, wide) = (with(0.0), with(0.3));
+    assert!(
+        wide.pass_rate() > tight.pass_rate() + 0.2,
+        "{} vs {}",
+        wide.pass_rate(),
+        tight.pass_rate()
+    );
+    assert!(
+        tight.parcels_out > wide.parcels_out,
+        "{} vs {}",
+        tight.parcels_out,
+        wide.parcels_out
+    );
+}
+
+/// The heuristic's target gap (scenario `heuristic.target_gap_m`) reaches the controller: asking
+/// for 3 m between parcels changes what it does.
+#[test]
+fn heuristic_target_gap_is_the_scenarios() {
+    let with = |gap: f32| {
+        let Scenario::Sorting(mut c) = Scenario::default_for("sorting").unwrap() else {
+            unreachable!()
+        };
+        c.heuristic.target_gap_m = gap;
+        rollout(&Scenario::Sorting(c), "heuristic", 1, 1)
+            .summary()
+            .mean_return
+    };
+    assert_ne!(with(0.15), with(3.0));
+}
+
 #[test]
 fn heuristic_sorts_better_than_random() {
     let s = Scenario::default_for("sorting").unwrap();

@@ -80,6 +80,25 @@ pub struct SingulationConfig {
     /// Settings of the `rigid` fidelity.
     #[serde(default)]
     pub rigid: RigidConfig,
+    /// Settings of the `greedy` baseline controller (it reads the scenario it runs on).
+    #[serde(default)]
+    pub greedy: GreedyConfig,
+}
+
+/// The `greedy` controller's one free choice (seed 000 describes Kim's rule in words only;
+/// see `actuate_tasks::controllers`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GreedyConfig {
+    /// Extra gap over PI asked for before a parcel is released at full speed, as a fraction
+    /// of PI (ours: 0.1). Larger: more passes, fewer parcels per hour.
+    pub margin: f32,
+}
+
+impl Default for GreedyConfig {
+    fn default() -> Self {
+        Self { margin: 0.1 }
+    }
 }
 
 /// Layout of the sparse belt-actuator array.
@@ -164,6 +183,11 @@ pub struct RewardConfig {
     pub pass_reward_floor: f32,
     /// Fail reward 20·(d − PI)/PI, floored at −20 (reference: 20).
     pub fail_penalty: f32,
+    /// Ours (0 in the reference): a constant subtracted from the fail reward on every miss,
+    /// so that even a near miss costs this much more than the reference's 20·(d − PI)/PI.
+    /// A training signal that weighs pass rate against throughput; the pass criterion and
+    /// every metric stay the reference's.
+    pub miss_penalty: f32,
     /// Jam: the summed v_x of all parcels below this ends the episode
     /// (reference: 5 units/step = 0.125 m/s).
     pub jam_speed_sum_mps: f32,
@@ -180,6 +204,7 @@ impl Default for RewardConfig {
             pass_reward_per_m: (1.0 / (30.0 * 0.005)) as f32,
             pass_reward_floor: 0.0,
             fail_penalty: 20.0,
+            miss_penalty: 0.0,
             jam_speed_sum_mps: per_step(5.0),
             jam_reward: -20.0,
         }
@@ -293,6 +318,7 @@ impl Default for SingulationConfig {
             generator: GeneratorConfig::default(),
             observation: ObservationConfig::default(),
             rigid: RigidConfig::default(),
+            greedy: GreedyConfig::default(),
         }
     }
 }
@@ -319,6 +345,7 @@ impl SingulationConfig {
         }
         check_range("max_episode_steps", self.max_episode_steps as f64, 1.0, 1e7)?;
         check_range("dt_s", self.dt_s as f64, 1e-4, 10.0)?;
+        check_range("greedy.margin", self.greedy.margin as f64, 0.0, 10.0)?;
         let a = &self.array;
         check_range("array.rows", a.rows as f64, 1.0, 64.0)?;
         check_range("array.columns", a.columns as f64, 1.0, 64.0)?;
@@ -366,6 +393,7 @@ impl SingulationConfig {
             ("reward.pass_reward_per_m", r.pass_reward_per_m),
             ("reward.pass_reward_floor", r.pass_reward_floor),
             ("reward.fail_penalty", r.fail_penalty),
+            ("reward.miss_penalty", r.miss_penalty),
             ("reward.jam_speed_sum_mps", r.jam_speed_sum_mps),
             ("reward.jam_reward", r.jam_reward),
         ] {

@@ -221,6 +221,7 @@ impl SingulationEnv {
             (r.pass_reward_at_zero - r.pass_reward_per_m * d).max(r.pass_reward_floor)
         } else if r.pass_interval_m > 0.0 {
             (r.fail_penalty * (d - r.pass_interval_m) / r.pass_interval_m).max(-r.fail_penalty)
+                - r.miss_penalty
         } else {
             0.0
         }
@@ -534,5 +535,42 @@ impl Env for SingulationEnv {
             made += 1;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env_with(reward: super::super::config::RewardConfig) -> SingulationEnv {
+        let cfg = SingulationConfig {
+            reward,
+            ..SingulationConfig::default()
+        };
+        SingulationEnv::new(cfg, 0).unwrap()
+    }
+
+    /// The reference's gap reward (units of 0.005 m): 15 − d/30 for a pass (10 at PI = 150,
+    /// 0 from 450 on), 20·(d − 150)/150 for a miss (down to −20), a missing gap counted as PI.
+    #[test]
+    fn gap_reward_is_the_references_and_the_miss_penalty_only_shifts_misses() {
+        let env = env_with(Default::default());
+        let pi = env.cfg.reward.pass_interval_m;
+        let close = |a: f32, b: f32| assert!((a - b).abs() < 1e-4, "{a} != {b}");
+        close(env.reward_for_gap(Some(pi)), 10.0);
+        close(env.reward_for_gap(Some(3.0 * pi)), 0.0);
+        close(env.reward_for_gap(Some(5.0 * pi)), 0.0);
+        close(env.reward_for_gap(Some(0.5 * pi)), -10.0);
+        close(env.reward_for_gap(Some(0.0)), -20.0);
+        close(env.reward_for_gap(None), 10.0);
+
+        let env = env_with(super::super::config::RewardConfig {
+            miss_penalty: 5.0,
+            ..Default::default()
+        });
+        close(env.reward_for_gap(Some(pi)), 10.0);
+        close(env.reward_for_gap(Some(2.0 * pi)), 5.0);
+        close(env.reward_for_gap(Some(0.999 * pi)), -5.02);
+        close(env.reward_for_gap(Some(0.0)), -25.0);
     }
 }

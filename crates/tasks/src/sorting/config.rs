@@ -50,6 +50,25 @@ pub struct SortingConfig {
     /// Settings of the `dynamic` fidelity.
     #[serde(default)]
     pub dynamic: DynamicConfig,
+    /// Settings of the `heuristic` baseline controller (it reads the scenario it runs on).
+    #[serde(default)]
+    pub heuristic: HeuristicConfig,
+}
+
+/// The `heuristic` controller's free choice (seed 001 gives no baseline controller; see
+/// `actuate_tasks::controllers`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HeuristicConfig {
+    /// Gap to the parcel ahead below which a parcel is slowed in proportion, metres (ours:
+    /// 0.15).
+    pub target_gap_m: f32,
+}
+
+impl Default for HeuristicConfig {
+    fn default() -> Self {
+        Self { target_gap_m: 0.15 }
+    }
 }
 
 /// Geometry and limits of the AMS matrix. Parcels travel along +y; x is lateral.
@@ -261,6 +280,7 @@ impl Default for SortingConfig {
             reward: SortingRewardConfig::default(),
             generator: SortingGeneratorConfig::default(),
             dynamic: DynamicConfig::default(),
+            heuristic: HeuristicConfig::default(),
         }
     }
 }
@@ -283,6 +303,12 @@ impl SortingConfig {
         }
         check_range("max_episode_steps", self.max_episode_steps as f64, 1.0, 1e7)?;
         check_range("dt_s", self.dt_s as f64, 1e-4, 1.0)?;
+        check_range(
+            "heuristic.target_gap_m",
+            self.heuristic.target_gap_m as f64,
+            1e-3,
+            10.0,
+        )?;
         let m = &self.module;
         check_range("module.rows", m.rows as f64, 1.0, 64.0)?;
         check_range("module.columns", m.columns as f64, 1.0, 64.0)?;

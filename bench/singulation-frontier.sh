@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Reruns BENCHMARKS.md "S3-SAC against greedy's frontier" (issue 3's singulation check): trains
+# residual S3-SAC over greedy with λ 0.2 and a miss penalty of 10 on seed 000's 9-parcel
+# scenario for 30 minutes, the seeds side by side (one core each); then evaluates each run's
+# best checkpoint (best.json: the highest in-training evaluation return) and its final one,
+# and the greedy controller at several margins, on the same episodes (20 from seed 0 and 20
+# from seed 1). Prints one JSON line per evaluation.
+# Env: OUT (default /tmp/actuate-bench-singulation), MINUTES (30), SEEDS ("0 1 2"),
+#      MISS (10), LAMBDA (0.2), MARGINS ("0.05 0.1 0.15 0.2 0.25 0.3"), EPISODES (20).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -q -p actuate-cli
+A=target/release/actuate
+OUT=${OUT:-/tmp/actuate-bench-singulation}
+MINUTES=${MINUTES:-30}
+SEEDS=${SEEDS:-0 1 2}
+N=${EPISODES:-20}
+S09=configs/singulation-s09-paper-code.toml
+mkdir -p "$OUT"
+pids=()
+for s in $SEEDS; do
+  rm -rf "${OUT:?}/seed$s"
+  $A train --config configs/singulation-s3-residual-sac.toml --seed "$s" \
+    --set "sac.structure.lambda=${LAMBDA:-0.2}" --set "scenario.reward.miss_penalty=${MISS:-10}" \
+    --max-minutes "$MINUTES" --out "$OUT/seed$s" --json > "$OUT/seed$s.log" &
+  pids+=($!)
+done
+wait "${pids[@]}"
+summary() { # label
+  python3 -c "
+import json, sys
+d = json.load(sys.stdin)
+m = d.get('metrics')
+keep = {k: d[k] for k in ('pass_rate', 'pph', 'parcels_out', 'mean_return', 'jams') if k in d}
+if m:
+    keep = {k: m[k] for k in ('pass_rate', 'pph', 'efficiency_pph') if k in m}
+    keep['pooled'] = d.get('pooled'); keep['mean_return'] = d['mean_return']
+keep['run'] = '$1'
+print(json.dumps(keep))"
+}
+for e in 0 1; do
+  for s in $SEEDS; do
+    best=$(python3 -c "import json; print(json.load(open('$OUT/seed$s/best.json'))['checkpoint'])")
+    final=$(grep '"checkpoint":' "$OUT/seed$s.log" | tail -1 | python3 -c "import json,sys; print(json.load(sys.stdin)['checkpoint'])")
+    $A eval --checkpoint "$OUT/seed$s/$best" --scenario $S09 --episodes "$N" --seed "$e" --json | summary "seed $s best ($best), episodes from seed $e"
+    $A eval --checkpoint "$final" --scenario $S09 --episodes "$N" --seed "$e" --json | summary "seed $s final ($(basename "$final")), episodes from seed $e"
+  done
+  for m in ${MARGINS:-0.05 0.1 0.15 0.2 0.25 0.3}; do
+    f="$OUT/greedy-margin$m.toml"
+    { cat $S09; printf '\n[greedy]\nmargin = %s\n' "$m"; } > "$f"
+    $A rollout --task singulation --scenario "$f" --controller greedy --episodes "$N" --seed "$e" --json | summary "greedy margin $m, episodes from seed $e"
+  done
+done
