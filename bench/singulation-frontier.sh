@@ -46,8 +46,7 @@ for e in 0 1; do
     $A eval --checkpoint "$final" --scenario $S09 --episodes "$N" --seed "$e" --json | summary "seed $s final ($(basename "$final")), episodes from seed $e"
   done
   for m in ${MARGINS:-0.05 0.1 0.15 0.2 0.25 0.3}; do
-    f="$OUT/greedy-margin$m.toml"
-    { cat $S09; printf '\n[greedy]\nmargin = %s\n' "$m"; } > "$f"
-    $A rollout --task singulation --scenario "$f" --controller greedy --episodes "$N" --seed "$e" --json | summary "greedy margin $m, episodes from seed $e"
+    $A rollout --task singulation --scenario $S09 --set "greedy.margin=$m" --controller greedy \
+      --episodes "$N" --seed "$e" --json | summary "greedy margin $m, episodes from seed $e"
   done
 done

@@ -11,16 +11,24 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
-/// The scenario for `task`: the file's, or the paper default.
-pub fn load_scenario(task: &str, file: Option<&Path>) -> anyhow::Result<Scenario> {
-    match file {
-        None => Ok(Scenario::default_for(task)?),
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading scenario {}", path.display()))?;
-            Scenario::from_toml(task, &text).with_context(|| format!("scenario {}", path.display()))
-        }
-    }
+/// The scenario for `task`: the file's, or the paper default, with `--set` overrides of its
+/// keys applied.
+pub fn load_scenario(
+    task: &str,
+    file: Option<&Path>,
+    overrides: &[String],
+) -> anyhow::Result<Scenario> {
+    let text = match file {
+        None => String::new(),
+        Some(path) => std::fs::read_to_string(path)
+            .with_context(|| format!("reading scenario {}", path.display()))?,
+    };
+    let what = file.map_or("the default scenario".into(), |p| {
+        format!("scenario {}", p.display())
+    });
+    Ok(Scenario::from_toml_with_overrides(task, &text, overrides)
+        .with_context(|| what)?
+        .0)
 }
 
 /// The flags that pick a task's scenario, shared by the subcommands that run an env.
@@ -39,12 +47,16 @@ pub struct ScenarioArgs {
     /// Insertion start region: T (training) or G (generalisation; overrides the scenario's).
     #[arg(long)]
     pub region: Option<String>,
+    /// Override one value of the scenario, `KEY=VALUE` with a dotted key
+    /// (`greedy.margin=0.2`, `reward.miss_penalty=10`); repeatable, later ones win.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
 }
 
 impl ScenarioArgs {
     /// The scenario these flags name.
     pub fn load(&self) -> anyhow::Result<Scenario> {
-        let mut s = load_scenario(&self.task, self.scenario.as_deref())?;
+        let mut s = load_scenario(&self.task, self.scenario.as_deref(), &self.overrides)?;
         s.set_insertion(self.env.as_deref(), self.region.as_deref())?;
         Ok(s)
     }

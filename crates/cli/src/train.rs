@@ -130,14 +130,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                     .iter()
                     .map(|o| o.trim_start()["scenario.".len()..].to_string())
                     .collect();
-                // The default scenario (no file) is overridden as its full text.
-                let base = if text.is_empty() {
-                    scenario.to_toml()?
-                } else {
-                    text
-                };
-                (scenario, text) = actuate_tasks::scenario::with_overrides(&base, &keys)
-                    .and_then(|t| Ok((Scenario::from_toml(&cfg.env.task, &t)?, t)))
+                (scenario, text) = Scenario::from_toml_with_overrides(&cfg.env.task, &text, &keys)
                     .map_err(|e| prefix_scenario_key(e.into()))?;
             }
             if args.env.is_some() || args.region.is_some() {
@@ -280,6 +273,10 @@ pub struct EvalArgs {
     /// Insertion start region, T or G (overrides the scenario's).
     #[arg(long)]
     region: Option<String>,
+    /// Override one value of the scenario (the file's, or the one trained on), `KEY=VALUE`
+    /// with a dotted key (`reward.miss_penalty=0`); repeatable, later ones win.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
     /// Check seed 002's stability claims on an MSVF policy instead (the goal a fixed point,
     /// ‖z‖ falling along the field and along the episodes' free-space steps) over the
     /// episodes' starts; fails when a claim does not hold.
@@ -359,8 +356,14 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     set_candle_threads(manifest.config.candle_threads);
     let mut policy = Policy::load(&args.checkpoint)?;
     let mut scenario = match &args.scenario {
-        Some(p) => load_scenario(&policy.manifest.task, Some(p))?,
-        None => policy.scenario()?,
+        Some(p) => load_scenario(&policy.manifest.task, Some(p), &args.overrides)?,
+        None if args.overrides.is_empty() => policy.scenario()?,
+        None => {
+            let m = &policy.manifest;
+            Scenario::from_toml_with_overrides(&m.task, &m.scenario_toml, &args.overrides)
+                .context("the scenario trained on")?
+                .0
+        }
     };
     scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
     if args.stability {

@@ -159,6 +159,46 @@ fn bad_input_is_refused_with_the_field_named() {
 }
 
 #[test]
+fn rollout_set_overrides_scenario_keys_by_name() {
+    let rollout = |margin: &str| {
+        actuate(&[
+            "rollout",
+            "--task",
+            "singulation",
+            "--controller",
+            "greedy",
+            "--episodes",
+            "1",
+            "--seed",
+            "1",
+            "--json",
+            "--set",
+            "max_episode_steps=300",
+            "--set",
+            margin,
+        ])
+    };
+    let (code, tight, err) = rollout("greedy.margin=0.0");
+    assert_eq!(code, 0, "{err}");
+    let (code, wide, err) = rollout("greedy.margin=0.5");
+    assert_eq!(code, 0, "{err}");
+    let (tight, wide) = (json(&tight), json(&wide));
+    assert!(
+        wide["pass_rate"].as_f64() > tight["pass_rate"].as_f64(),
+        "{tight} vs {wide}"
+    );
+    for (bad, key) in [
+        ("greedy.margn=0.1", "greedy.margn"),
+        ("greedy.margin=-1", "greedy.margin"),
+        ("greedy.margin", "greedy.margin"),
+    ] {
+        let (code, _, err) = rollout(bad);
+        assert_eq!(code, 2, "{bad}: {err}");
+        assert!(err.contains(key), "{bad}: {err}");
+    }
+}
+
+#[test]
 fn insertion_rollouts_report_success_steps_and_bounds() {
     let run = |env: &str, region: &str, controller: &str| {
         let (code, out, err) = actuate(&[
@@ -469,6 +509,30 @@ fn train_set_overrides_config_and_scenario_values_and_the_manifest_keeps_them() 
         best_dir.to_str(),
         "{stdout}"
     );
+
+    // eval --set changes the scenario trained on: a shorter episode is still this policy's
+    // env; a weaker motor is not, and is refused with what differs.
+    let eval = |set: &str| {
+        actuate(&[
+            "eval",
+            "--checkpoint",
+            &ckpt,
+            "--episodes",
+            "1",
+            "--json",
+            "--set",
+            set,
+        ])
+    };
+    let (code, stdout, stderr) = eval("max_episode_steps=50");
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(json(&stdout)["episodes"], 1);
+    let (code, _, stderr) = eval("max_torque_nm=2.0");
+    assert_eq!(code, 2);
+    assert!(stderr.contains("action space"), "{stderr}");
+    let (code, _, stderr) = eval("max_torq=2.0");
+    assert_eq!(code, 2);
+    assert!(stderr.contains("max_torq"), "{stderr}");
 
     // Bad overrides are refused before anything is written, the key named as given.
     for (bad, key) in [

@@ -49,6 +49,31 @@ impl Scenario {
         }
     }
 
+    /// The scenario of `text` (the task's default when empty) with `overrides` of its keys
+    /// applied (`dotted.key=VALUE`, see [`crate::scenario::with_overrides`]), and its text:
+    /// `text` itself when there is no override.
+    pub fn from_toml_with_overrides(
+        task: &str,
+        text: &str,
+        overrides: &[String],
+    ) -> Result<(Self, String), TaskError> {
+        if overrides.is_empty() {
+            let scenario = if text.is_empty() {
+                Self::default_for(task)?
+            } else {
+                Self::from_toml(task, text)?
+            };
+            return Ok((scenario, text.to_string()));
+        }
+        let base = if text.is_empty() {
+            Self::default_for(task)?.to_toml()?
+        } else {
+            text.to_string()
+        };
+        let text = crate::scenario::with_overrides(&base, overrides)?;
+        Ok((Self::from_toml(task, &text)?, text))
+    }
+
     /// The task name.
     pub fn task(&self) -> &'static str {
         match self {
