@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Reruns BENCHMARKS.md "S3-SAC against greedy's frontier" (issue 3's singulation check): trains
 # residual S3-SAC over greedy with λ 0.2 and a miss penalty of 10 on seed 000's 9-parcel
-# scenario for 30 minutes, the seeds side by side (one core each); then evaluates each run's
-# best checkpoint (best.json: the highest in-training evaluation return) and its final one,
-# and the greedy controller at several margins, on the same episodes (20 from seed 0 and 20
-# from seed 1). Prints one JSON line per evaluation.
+# scenario for 30 minutes, the seeds side by side (one core each); then evaluates every
+# checkpoint of each run (the one best.json names, the highest in-training evaluation return,
+# marked "best") and the greedy controller at several margins, on the same episodes (20 from
+# seed 0 and 20 from seed 1). Prints one JSON line per evaluation.
 # Env: OUT (default /tmp/actuate-bench-singulation), MINUTES (30), SEEDS ("0 1 2"),
-#      MISS (10), LAMBDA (0.2), MARGINS ("0.05 0.1 0.15 0.2 0.25 0.3"), EPISODES (20).
+#      MISS (10; the table's second run: MISS=30 SEEDS=0), LAMBDA (0.2),
+#      MARGINS ("0.0 0.05 0.1 0.15 0.2 0.25 0.3 0.5"), EPISODES (20).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p actuate-cli
@@ -41,11 +42,12 @@ print(json.dumps(keep))"
 for e in 0 1; do
   for s in $SEEDS; do
     best=$(python3 -c "import json; print(json.load(open('$OUT/seed$s/best.json'))['checkpoint'])")
-    final=$(grep '"checkpoint":' "$OUT/seed$s.log" | tail -1 | python3 -c "import json,sys; print(json.load(sys.stdin)['checkpoint'])")
-    $A eval --checkpoint "$OUT/seed$s/$best" --scenario $S09 --episodes "$N" --seed "$e" --json | summary "seed $s best ($best), episodes from seed $e"
-    $A eval --checkpoint "$final" --scenario $S09 --episodes "$N" --seed "$e" --json | summary "seed $s final ($(basename "$final")), episodes from seed $e"
+    for c in "$OUT/seed$s"/step-*; do
+      tag=$(basename "$c"); [ "$tag" = "$best" ] && tag="$tag, best"
+      $A eval --checkpoint "$c" --scenario $S09 --episodes "$N" --seed "$e" --json | summary "seed $s $tag, episodes from seed $e"
+    done
   done
-  for m in ${MARGINS:-0.05 0.1 0.15 0.2 0.25 0.3}; do
+  for m in ${MARGINS:-0.0 0.05 0.1 0.15 0.2 0.25 0.3 0.5}; do
     $A rollout --task singulation --scenario $S09 --set "greedy.margin=$m" --controller greedy \
       --episodes "$N" --seed "$e" --json | summary "greedy margin $m, episodes from seed $e"
   done

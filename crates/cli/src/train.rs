@@ -69,16 +69,6 @@ pub fn set_candle_threads(n: usize) {
     }
 }
 
-/// The training config at `path` with `--set` overrides applied.
-fn config_with_overrides(path: &Path, overrides: &[String]) -> Result<TrainConfig, RlError> {
-    let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
-    let text = actuate_tasks::scenario::with_overrides(&text, overrides).map_err(|e| match e {
-        actuate_tasks::TaskError::Scenario { key, message } => RlError::config(key, message),
-        other => RlError::Task(other),
-    })?;
-    TrainConfig::from_toml(&text)
-}
-
 /// A scenario error from a `--set scenario.…` override, its key written as on the command line.
 fn prefix_scenario_key(e: RlError) -> RlError {
     match e {
@@ -113,7 +103,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                 .iter()
                 .cloned()
                 .partition(|o| o.trim_start().starts_with("scenario."));
-            let mut cfg = config_with_overrides(path, &config_overrides)
+            let mut cfg = TrainConfig::from_file_with_overrides(path, &config_overrides)
                 .with_context(|| format!("config {}", path.display()))?;
             if let Some(s) = args.seed {
                 cfg.seed = s;
@@ -357,7 +347,6 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let mut policy = Policy::load(&args.checkpoint)?;
     let mut scenario = match &args.scenario {
         Some(p) => load_scenario(&policy.manifest.task, Some(p), &args.overrides)?,
-        None if args.overrides.is_empty() => policy.scenario()?,
         None => {
             let m = &policy.manifest;
             Scenario::from_toml_with_overrides(&m.task, &m.scenario_toml, &args.overrides)

@@ -346,16 +346,11 @@ fn bench_sim_prints_rates() {
 
 #[test]
 fn train_then_eval_then_refuse_a_foreign_env() {
-    let dir = std::env::temp_dir().join(format!("actuate-cli-train-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("tiny.toml");
-    std::fs::write(
-        &cfg,
+    let (dir, cfg) = fresh_config(
+        "actuate-cli-train",
         "algorithm = \"ppo\"\ntotal_steps = 256\n[env]\ntask = \"pendulum\"\nnum_envs = 2\n\
          [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\n[eval]\nepisodes = 2\n",
-    )
-    .unwrap();
+    );
     let out = dir.join("run");
     let (code, stdout, stderr) = actuate(&[
         "train",
@@ -435,16 +430,11 @@ fn train_then_eval_then_refuse_a_foreign_env() {
 
 #[test]
 fn train_set_overrides_config_and_scenario_values_and_the_manifest_keeps_them() {
-    let dir = std::env::temp_dir().join(format!("actuate-cli-set-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("tiny.toml");
-    std::fs::write(
-        &cfg,
+    let (dir, cfg) = fresh_config(
+        "actuate-cli-set",
         "algorithm = \"ppo\"\ntotal_steps = 128\n[env]\ntask = \"pendulum\"\nnum_envs = 2\n\
          [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\n[eval]\nepisodes = 1\n",
-    )
-    .unwrap();
+    );
     let train = |extra: &[&str]| {
         let out = dir.join("run");
         let _ = std::fs::remove_dir_all(&out);
@@ -555,18 +545,13 @@ fn train_set_overrides_config_and_scenario_values_and_the_manifest_keeps_them() 
 
 #[test]
 fn insertion_trains_with_a_structure_and_evaluates_from_either_region() {
-    let dir = std::env::temp_dir().join(format!("actuate-cli-ins-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("tiny.toml");
-    std::fs::write(
-        &cfg,
+    let (dir, cfg) = fresh_config(
+        "actuate-cli-ins",
         "algorithm = \"ppo\"\ntotal_steps = 128\n[env]\ntask = \"insertion\"\nnum_envs = 2\n\
          [ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\npi_hidden = [16]\n\
          [ppo.structure]\nkind = \"msvf\"\node_hidden = [16]\nscale_hidden = [8]\n\
          euler_steps = 4\npretrain_steps = 10\n[eval]\nepisodes = 2\n",
-    )
-    .unwrap();
+    );
     let out = dir.join("run");
     let (code, stdout, stderr) = actuate(&[
         "train",
@@ -763,24 +748,28 @@ fn assert_last_checkpoint(train_out: &str, step: &str) {
     );
 }
 
-/// A fresh folder holding a small PPO config on insertion that clones the scripted
-/// controller first (2 episodes, 3 epochs), and `total_steps` of training after.
-fn cloning_run(name: &str, total_steps: u64) -> (std::path::PathBuf, std::path::PathBuf) {
+/// A fresh folder `name-<pid>` holding `config.toml` with `text`: (folder, config path).
+fn fresh_config(name: &str, text: &str) -> (std::path::PathBuf, std::path::PathBuf) {
     let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("cloned.toml");
-    std::fs::write(
-        &cfg,
-        format!(
+    let cfg = dir.join("config.toml");
+    std::fs::write(&cfg, text).unwrap();
+    (dir, cfg)
+}
+
+/// A fresh folder holding a small PPO config on insertion that clones the scripted
+/// controller first (2 episodes, 3 epochs), and `total_steps` of training after.
+fn cloning_run(name: &str, total_steps: u64) -> (std::path::PathBuf, std::path::PathBuf) {
+    fresh_config(
+        name,
+        &format!(
             "algorithm = \"ppo\"\ntotal_steps = {total_steps}\n[env]\ntask = \"insertion\"\n\
              num_envs = 1\n[ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\npi_hidden = [16]\n\
              vf_hidden = [8]\n[eval]\nepisodes = 1\n[demonstrations]\ncontroller = \"scripted\"\n\
              episodes = 2\nepochs = 3\nbatch_size = 32\n"
         ),
     )
-    .unwrap();
-    (dir, cfg)
 }
 
 #[test]

@@ -125,18 +125,32 @@ fn flat() -> StateConfig {
 impl TrainConfig {
     /// Parses and checks `text`.
     pub fn from_toml(text: &str) -> Result<Self> {
-        let cfg: Self = actuate_tasks::scenario::parse(text).map_err(|e| match e {
+        Self::from_toml_with_overrides(text, &[])
+    }
+
+    /// Parses and checks `text` with `overrides` of its keys applied (`dotted.key=VALUE`,
+    /// see [`actuate_tasks::scenario::with_overrides`]); a bad one is refused by its key.
+    pub fn from_toml_with_overrides(text: &str, overrides: &[String]) -> Result<Self> {
+        let as_config = |e| match e {
             actuate_tasks::TaskError::Scenario { key, message } => RlError::config(key, message),
             other => RlError::Task(other),
-        })?;
+        };
+        let text = actuate_tasks::scenario::with_overrides(text, overrides).map_err(as_config)?;
+        let cfg: Self = actuate_tasks::scenario::parse(&text).map_err(as_config)?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// Reads, parses and checks a config file.
     pub fn from_file(path: &Path) -> Result<Self> {
+        Self::from_file_with_overrides(path, &[])
+    }
+
+    /// [`from_file`](Self::from_file) with `overrides` applied, as
+    /// [`from_toml_with_overrides`](Self::from_toml_with_overrides).
+    pub fn from_file_with_overrides(path: &Path, overrides: &[String]) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
-        Self::from_toml(&text)
+        Self::from_toml_with_overrides(&text, overrides)
     }
 
     /// Checks every value, naming the key of the first bad one.

@@ -139,12 +139,9 @@ pub fn load_scenario(cfg: &TrainConfig, config_dir: &Path) -> Result<(Scenario, 
     }
 }
 
+/// The scenario a manifest keeps (its TOML; empty: the task's default).
 fn scenario_from_text(task: &str, text: &str) -> Result<Scenario> {
-    Ok(if text.is_empty() {
-        Scenario::default_for(task)?
-    } else {
-        Scenario::from_toml(task, text)?
-    })
+    Ok(Scenario::from_toml_with_overrides(task, text, &[])?.0)
 }
 
 /// A learner for `cfg` on envs of `scenario` with `spec`, initialised from `seed` (no

@@ -40,6 +40,9 @@ pub fn with_overrides(text: &str, overrides: &[String]) -> Result<String, TaskEr
             ));
         };
         let key = key.trim();
+        if key.is_empty() {
+            return Err(TaskError::scenario(o.trim(), "no key before the '='"));
+        }
         let parts: Vec<&str> = key.split('.').map(str::trim).collect();
         if parts.iter().any(|p| p.is_empty()) {
             return Err(TaskError::scenario(key, "empty part in the dotted key"));
@@ -184,6 +187,7 @@ mod tests {
             "sac.learning_rate"
         );
         assert_eq!(run(text, &["sac..x=1"]).unwrap_err().field(), "sac..x");
+        assert_eq!(run(text, &["=1"]).unwrap_err().field(), "=1");
         assert_eq!(run(text, &["name.x=1"]).unwrap_err().field(), "name");
         // The schema refuses what the override cannot know: unknown keys, wrong types.
         assert_eq!(run(text, &["sac.lr=1"]).unwrap_err().field(), "sac.lr");
