@@ -226,9 +226,11 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     } else {
         println!("checkpoint {}", final_dir.display());
         if let Some(b) = trainer.best() {
+            let (score, _) = b.score();
             println!(
-                "best {} (evaluation return {:.1})",
+                "best {} (evaluation {} {score:.4}, return {:.1})",
                 final_dir.with_file_name(&b.checkpoint).display(),
+                b.best_by,
                 b.eval_mean_return
             );
         }

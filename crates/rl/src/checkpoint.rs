@@ -73,8 +73,9 @@ pub struct Manifest {
 }
 
 /// The checkpoint of a run whose in-training evaluation had the highest mean return so far
-/// (Stable-Baselines3's `EvalCallback` keeps its `best_model` by the same rule): what a user
-/// deploys when the last checkpoint is not the best one. Written as `best.json` beside the
+/// (Stable-Baselines3's `EvalCallback` keeps its `best_model` by the same rule), or the highest
+/// task metric `eval.best_by` names: what a user deploys when the last checkpoint is not the
+/// best one. Written as `best.json` beside the
 /// run's checkpoints.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BestEval {
@@ -86,6 +87,25 @@ pub struct BestEval {
     pub eval_mean_return: f64,
     /// Its evaluation's task metrics (means).
     pub eval_metrics: std::collections::BTreeMap<String, f64>,
+    /// The rule that made it the best (`eval.best_by`: `mean_return` or a task metric).
+    #[serde(default = "mean_return")]
+    pub best_by: String,
+}
+
+fn mean_return() -> String {
+    crate::config::MEAN_RETURN.into()
+}
+
+impl BestEval {
+    /// The evaluation's score under its `best_by` rule, then its mean return (the tie-break):
+    /// a later evaluation is the new best when its score is higher.
+    pub fn score(&self) -> (f64, f64) {
+        let r = self.eval_mean_return;
+        match self.eval_metrics.get(&self.best_by) {
+            Some(&m) if self.best_by != crate::config::MEAN_RETURN => (m, r),
+            _ => (r, r),
+        }
+    }
 }
 
 /// The name of the best-checkpoint record in a run directory.
@@ -98,6 +118,21 @@ pub fn write_best(run_dir: &Path, best: &BestEval) -> Result<()> {
     let json = serde_json::to_string_pretty(best).expect("records serialise");
     std::fs::write(&tmp, json).map_err(|e| RlError::io(&tmp, e))?;
     std::fs::rename(&tmp, &path).map_err(|e| RlError::io(&path, e))
+}
+
+/// Makes `run_dir`'s `best.json` say `best`: written when there is one, removed when there is
+/// none yet (a fresh run in a directory an earlier run left one in), so that a run, or a run
+/// resumed from an earlier checkpoint than its last, never shows another run's best.
+pub fn sync_best(run_dir: &Path, best: Option<&BestEval>) -> Result<()> {
+    match best {
+        Some(b) => write_best(run_dir, b),
+        None => match std::fs::remove_file(run_dir.join(BEST_FILE)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(RlError::io(run_dir.join(BEST_FILE), e))
+            }
+            _ => Ok(()),
+        },
+    }
 }
 
 /// The version string written into manifests.
@@ -235,4 +270,44 @@ pub fn check_contract(dir: &Path, manifest: &Manifest, spec: &EnvSpec) -> Result
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eval(by: &str, pass_rate: f64, ret: f64) -> BestEval {
+        BestEval {
+            step: 0,
+            checkpoint: "step-0".into(),
+            eval_mean_return: ret,
+            eval_metrics: [("pass_rate".to_string(), pass_rate)].into(),
+            best_by: by.into(),
+        }
+    }
+
+    #[test]
+    fn the_best_is_the_highest_metric_then_the_highest_return() {
+        let by = |rule| {
+            let better = |a: BestEval, b: BestEval| a.score() > b.score();
+            (
+                better(eval(rule, 0.99, 3000.0), eval(rule, 0.98, 3300.0)),
+                better(eval(rule, 0.98, 3300.0), eval(rule, 0.98, 3200.0)),
+                better(eval(rule, 0.98, 3200.0), eval(rule, 0.98, 3200.0)),
+            )
+        };
+        // More passed wins at a lower return; equal pass rates go to the higher return; an
+        // equal evaluation is no new best (the earlier checkpoint stays).
+        assert_eq!(by("pass_rate"), (true, true, false));
+        // SB3's rule: the return alone.
+        assert_eq!(by("mean_return"), (false, true, false));
+    }
+
+    #[test]
+    fn a_record_without_a_rule_is_by_return() {
+        let old = r#"{"step": 5, "checkpoint": "step-5", "eval_mean_return": 1.5,
+                      "eval_metrics": {"pass_rate": 0.5}}"#;
+        let b: BestEval = serde_json::from_str(old).unwrap();
+        assert_eq!((b.best_by.as_str(), b.score()), ("mean_return", (1.5, 1.5)));
+    }
 }

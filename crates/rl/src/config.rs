@@ -53,6 +53,9 @@ fn thousand() -> u64 {
     1000
 }
 
+/// [`EvalConfig::best_by`]'s default: the evaluation's mean return.
+pub const MEAN_RETURN: &str = "mean_return";
+
 /// Evaluation during and after training.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -63,6 +66,12 @@ pub struct EvalConfig {
     pub seed: u64,
     /// Evaluate every this many env steps; 0: only at the end.
     pub every_steps: u64,
+    /// What makes an evaluation the run's best (`best.json`): `mean_return` (Stable-Baselines3
+    /// `EvalCallback`'s rule, the default) or one of the task's metrics where more is better
+    /// ([`crate::eval::selectable_metrics`]: singulation `pass_rate`, `efficiency_pph`, `pph`;
+    /// sorting `accuracy`, `pph`; insertion `success_rate`), ties going to the higher mean
+    /// return. Ours: a task's target is often its metric, not the return the learner shapes.
+    pub best_by: String,
 }
 
 impl Default for EvalConfig {
@@ -71,6 +80,7 @@ impl Default for EvalConfig {
             episodes: 10,
             seed: 1_000_000,
             every_steps: 0,
+            best_by: MEAN_RETURN.into(),
         }
     }
 }
@@ -180,6 +190,18 @@ impl TrainConfig {
         if self.report_every_steps == 0 {
             return Err(RlError::config("report_every_steps", "need at least 1"));
         }
+        let selectable = crate::eval::selectable_metrics(&self.env.task);
+        if self.eval.best_by != MEAN_RETURN && !selectable.contains(&self.eval.best_by.as_str()) {
+            return Err(RlError::config(
+                "eval.best_by",
+                format!(
+                    "{:?} is not {MEAN_RETURN} or a {} metric where more is better ({})",
+                    self.eval.best_by,
+                    self.env.task,
+                    selectable.join(", ")
+                ),
+            ));
+        }
         if self.eval.episodes == 0 {
             return Err(RlError::config("eval.episodes", "need at least 1"));
         }
@@ -260,6 +282,13 @@ mod tests {
         assert_eq!(key("[ppo]\nlearnin_rate = 0.1\n"), "ppo.learnin_rate");
         assert_eq!(key("[ppo]\nn_steps = \"many\"\n"), "ppo.n_steps");
         assert_eq!(key("[sac]\ntau = 2.0\n"), "sac.tau");
+        assert_eq!(
+            key("[sac]\nactor_learning_rate = -1e-5\n"),
+            "sac.actor_learning_rate"
+        );
+        assert_eq!(key("[sac]\nlinear_lr_decay = 1\n"), "sac.linear_lr_decay");
+        assert_eq!(key("[eval]\nbest_by = \"accuracy\"\n"), "eval.best_by");
+        assert_eq!(key("[eval]\nbest_by = \"steps_to_goal\"\n"), "eval.best_by");
         let demo = |extra: &str| key(&format!("[demonstrations]\ncontroller = \"zero\"\n{extra}"));
         assert_eq!(demo("epochs = 0\n"), "demonstrations.epochs");
         assert_eq!(

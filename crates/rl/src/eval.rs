@@ -231,6 +231,17 @@ pub fn evaluate_env_watched(
     })
 }
 
+/// The metrics of `task`'s evaluations where more is better, which can pick a run's best
+/// checkpoint ([`crate::config::EvalConfig::best_by`]).
+pub fn selectable_metrics(task: &str) -> &'static [&'static str] {
+    match task {
+        "singulation" => &["pass_rate", "efficiency_pph", "pph"],
+        "sorting" => &["accuracy", "pph"],
+        "insertion" => &["success_rate"],
+        _ => &[],
+    }
+}
+
 /// [`EvalReport::pooled`] of `episodes` of `task`.
 fn pooled(task: &str, episodes: &[EpisodeResult]) -> BTreeMap<String, f64> {
     let key = match task {

@@ -356,6 +356,7 @@ impl Trainer {
         cancel: &AtomicBool,
         mut report: impl FnMut(&Progress),
     ) -> Result<PathBuf> {
+        checkpoint::sync_best(&self.out, self.best.as_ref())?;
         let started = Instant::now();
         let start_step = self.step;
         let mut points = 0;
@@ -385,18 +386,18 @@ impl Trainer {
             } else {
                 None
             };
-            let new_best = eval.as_ref().is_some_and(|e| {
-                self.best
-                    .as_ref()
-                    .is_none_or(|b| e.mean_return.mean > b.eval_mean_return)
+            let candidate = eval.as_ref().map(|e| BestEval {
+                step: self.step,
+                checkpoint: checkpoint_name(self.step),
+                eval_mean_return: e.mean_return.mean,
+                eval_metrics: e.metrics.iter().map(|(k, v)| (k.clone(), v.mean)).collect(),
+                best_by: self.cfg.eval.best_by.clone(),
             });
-            if let (true, Some(e)) = (new_best, &eval) {
-                self.best = Some(BestEval {
-                    step: self.step,
-                    checkpoint: checkpoint_name(self.step),
-                    eval_mean_return: e.mean_return.mean,
-                    eval_metrics: e.metrics.iter().map(|(k, v)| (k.clone(), v.mean)).collect(),
-                });
+            let new_best = candidate
+                .as_ref()
+                .is_some_and(|c| self.best.as_ref().is_none_or(|b| c.score() > b.score()));
+            if new_best {
+                self.best = candidate;
             }
             let checkpoint = if crossed(self.cfg.checkpoint_every_steps)
                 || finished
@@ -446,6 +447,7 @@ impl Trainer {
             Algo::Sac(s) => {
                 let target = (self.step + self.cfg.report_every_steps).min(total);
                 while s.env_steps() < target {
+                    s.anneal(s.env_steps() as f64 / total as f64);
                     s.step(&mut self.envs, &mut self.episodes)?;
                 }
                 self.step = s.env_steps();

@@ -155,6 +155,173 @@ fn sac_resume_continues_the_same_run() {
 }
 
 #[test]
+fn sac_with_a_linear_lr_decay_resumes_the_same_run() {
+    // The step size is a function of the progress, so the resumed half continues the
+    // schedule rather than restarting it from learning_rate.
+    let text = SAC.replace("[sac]", "[sac]\nlinear_lr_decay = true");
+    check_resume_equals_straight(&text, "sac-lr-decay");
+}
+
+#[test]
+fn sac_linear_lr_decay_falls_from_each_learning_rate_to_zero_with_the_progress() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rate = |text: &str, dir: &str| {
+        let mut rates = Vec::new();
+        trainer(text, &tmp.path().join(dir))
+            .run(None, |p| {
+                let rate = |k: &str| p.losses[k].as_f64().unwrap();
+                rates.push((p.step, rate("learning_rate"), rate("actor_learning_rate")))
+            })
+            .unwrap();
+        rates
+    };
+    let text = SAC.replace(
+        "[sac]",
+        "[sac]\nlinear_lr_decay = true\nactor_learning_rate = 1e-5",
+    );
+    let decayed = rate(&text, "decay");
+    assert_eq!(decayed.len(), 4, "a point every 60 of 240 steps");
+    for &(step, critic, actor) in &decayed {
+        // The last gradient step of a point ran at the progress before its env step.
+        let left = 1.0 - (step - 1) as f64 / 240.0;
+        assert!(
+            (critic - 3e-4 * left).abs() < 1e-12,
+            "step {step}: {critic}"
+        );
+        assert!(
+            (actor - 1e-5 * left).abs() < 1e-12,
+            "step {step}: actor {actor}"
+        );
+    }
+    for (step, critic, actor) in rate(SAC, "constant") {
+        assert_eq!(
+            (critic, actor),
+            (3e-4, 3e-4),
+            "step {step}: without the decay the rates stay"
+        );
+    }
+}
+
+#[test]
+fn best_json_always_describes_this_run() {
+    use actuate_rl::checkpoint::{BEST_FILE, BestEval};
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let read = || -> Option<BestEval> {
+        let text = std::fs::read_to_string(run.join(BEST_FILE)).ok()?;
+        Some(serde_json::from_str(&text).unwrap())
+    };
+    let stale = |step: u64| {
+        let b = BestEval {
+            step,
+            checkpoint: format!("step-{step}"),
+            eval_mean_return: 1e9,
+            eval_metrics: Default::default(),
+            best_by: "mean_return".into(),
+        };
+        checkpoint::write_best(&run, &b).unwrap();
+    };
+    // A fresh run in a directory another run left a best.json in: gone before this run has
+    // evaluated anything (its first point, at 60 steps, has no evaluation).
+    std::fs::create_dir_all(&run).unwrap();
+    stale(999);
+    let text = SAC.replace("[eval]", "[eval]\nevery_steps = 120");
+    let first = trainer(&text, &run).run(Some(1), |_| {}).unwrap();
+    assert_eq!(
+        read(),
+        None,
+        "a stale best.json outlived the start of a new run"
+    );
+    // The rest of the run: evaluations at 120 and 240, the file follows the trainer.
+    let mut rest = Trainer::resume(&first).unwrap();
+    rest.run(None, |_| {}).unwrap();
+    let best = rest.best().cloned().expect("two evaluations");
+    assert_eq!(read().as_ref(), Some(&best));
+    // Resumed from an earlier checkpoint than the last, the run's best is that checkpoint's,
+    // whatever the file said before.
+    stale(999);
+    let earlier = Trainer::resume(&run.join("step-0000000120")).unwrap();
+    let want = earlier
+        .best()
+        .cloned()
+        .expect("the first evaluation is a best");
+    assert_eq!(want.step, 120);
+    let mut earlier = earlier;
+    earlier.run(Some(1), |_| {}).unwrap();
+    assert_eq!(read(), Some(want));
+}
+
+#[test]
+fn best_by_a_task_metric_picks_the_evaluation_with_the_most_of_it() {
+    use actuate_rl::checkpoint::{BEST_FILE, BestEval};
+    let tmp = tempfile::tempdir().unwrap();
+    let text = r#"
+algorithm = "ppo"
+total_steps = 1024
+seed = 5
+[env]
+task = "singulation"
+num_envs = 1
+[state]
+kind = "zero_pad"
+slots = 12
+[ppo]
+n_steps = 128
+batch_size = 64
+n_epochs = 1
+learning_rate = 3e-3
+[eval]
+episodes = 1
+every_steps = 128
+best_by = "pass_rate"
+"#;
+    let cfg = TrainConfig::from_toml(text).unwrap();
+    // Seed 000's 9-parcel scenario in 150-step episodes.
+    let file = include_str!("../../../configs/singulation-s09-paper-code.toml");
+    let short = ["max_episode_steps=150".to_string()];
+    let (scenario, toml) =
+        actuate_tasks::Scenario::from_toml_with_overrides("singulation", file, &short).unwrap();
+    let mut evals = Vec::new();
+    let mut t = Trainer::new(cfg, scenario, toml, tmp.path().join("run")).unwrap();
+    t.run(None, |p| {
+        if let Some(e) = &p.eval {
+            let pass = e.metrics["pass_rate"].mean;
+            evals.push((p.step, (pass, e.mean_return.mean), p.new_best));
+        }
+    })
+    .unwrap();
+    assert_eq!(evals.len(), 8);
+    // This seed tells the rules apart: the evaluation with the most passed has less than the
+    // highest return (if a change of numbers loses that, pick a seed that has it).
+    let top_return = evals
+        .iter()
+        .map(|e| e.1.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let top_pass = evals
+        .iter()
+        .map(|e| e.1.0)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        evals
+            .iter()
+            .any(|e| e.1.0 == top_pass && e.1.1 < top_return),
+        "{evals:?}"
+    );
+    let mut top = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for &(step, score, flagged) in &evals {
+        assert_eq!(flagged, score > top, "step {step}: {evals:?}");
+        if flagged {
+            top = score;
+        }
+    }
+    let text = std::fs::read_to_string(tmp.path().join("run").join(BEST_FILE)).unwrap();
+    let record: BestEval = serde_json::from_str(&text).unwrap();
+    assert_eq!(record.best_by, "pass_rate");
+    assert_eq!(record.score(), top);
+    assert_eq!(t.best(), Some(&record));
+}
+
+#[test]
 fn a_cancelled_run_stops_at_the_next_progress_point_with_a_checkpoint_that_resumes() {
     use std::sync::atomic::{AtomicBool, Ordering};
     let tmp = tempfile::tempdir().unwrap();

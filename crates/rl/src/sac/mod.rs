@@ -43,6 +43,15 @@ pub use nets::{Actor, Critic};
 pub struct SacConfig {
     /// Adam step size of actor, critics and temperature (3e-4).
     pub learning_rate: f64,
+    /// The actor's step size, when it should differ from the critics' (SB3: one rate for all).
+    /// Ours: a slower actor than critic is the two-timescale condition of actor-critic
+    /// convergence (Konda & Tsitsiklis 2000); a residual policy that starts at a good
+    /// controller then moves only as fast as its critic learns where to.
+    pub actor_learning_rate: Option<f64>,
+    /// Decay the step size linearly to 0 over the run's total steps, for all three optimisers
+    /// (SB3: constant; rl-baselines3-zoo's `lin_…` schedules, e.g. its SAC settings for
+    /// several Bullet tasks). SB3 sets it from the progress before each gradient phase, as here.
+    pub linear_lr_decay: bool,
     /// Replay buffer capacity in transitions (1,000,000).
     pub buffer_size: usize,
     /// Env steps of uniform random actions before learning (100).
@@ -89,6 +98,8 @@ impl Default for SacConfig {
     fn default() -> Self {
         Self {
             learning_rate: 3e-4,
+            actor_learning_rate: None,
+            linear_lr_decay: false,
             buffer_size: 1_000_000,
             learning_starts: 100,
             batch_size: 256,
@@ -110,6 +121,11 @@ impl Default for SacConfig {
 }
 
 impl SacConfig {
+    /// The actor's step size: `actor_learning_rate`, else `learning_rate`.
+    pub fn actor_lr(&self) -> f64 {
+        self.actor_learning_rate.unwrap_or(self.learning_rate)
+    }
+
     /// Checks every value, naming the key (`sac.…`).
     pub fn validate(&self) -> Result<()> {
         let k = |f: &str| format!("sac.{f}");
@@ -121,6 +137,9 @@ impl SacConfig {
             }
         };
         positive("learning_rate", self.learning_rate)?;
+        if let Some(lr) = self.actor_learning_rate {
+            positive("actor_learning_rate", lr)?;
+        }
         positive("buffer_size", self.buffer_size as f64)?;
         positive("batch_size", self.batch_size as f64)?;
         positive("train_freq", self.train_freq as f64)?;
@@ -180,6 +199,10 @@ pub struct SacStats {
     pub ent_coef_loss: f32,
     /// Gradient steps so far.
     pub n_updates: u64,
+    /// The critics' step size at that gradient step (SB3 logs `train/learning_rate`).
+    pub learning_rate: f64,
+    /// The actor's.
+    pub actor_learning_rate: f64,
 }
 
 /// A SAC learner with its replay buffer.
@@ -278,7 +301,7 @@ impl Sac {
                 .cloned()
                 .collect::<Vec<_>>()
         };
-        let actor_opt = Adam::new(pick("actor."), cfg.learning_rate, 1e-8)?;
+        let actor_opt = Adam::new(pick("actor."), cfg.actor_lr(), 1e-8)?;
         let critic_opt = Adam::new(pick("critic."), cfg.learning_rate, 1e-8)?;
         let alpha_opt = if cfg.auto_ent_coef {
             Some(Adam::new(pick("log_alpha"), cfg.learning_rate, 1e-8)?)
@@ -294,6 +317,12 @@ impl Sac {
         let target_entropy = cfg.target_entropy.unwrap_or(-(act_dim as f64));
         let critic_frozen = critic.detached();
         let target = target.detached();
+        // The step sizes are reported before the first gradient step too.
+        let stats = SacStats {
+            learning_rate: cfg.learning_rate,
+            actor_learning_rate: cfg.actor_lr(),
+            ..SacStats::default()
+        };
         Ok(Self {
             buffer: ReplayBuffer::new(cfg.buffer_size, obs_dim, act_dim),
             observer: Observer::new(encoder, None),
@@ -317,7 +346,7 @@ impl Sac {
             obs: Vec::new(),
             env_steps: 0,
             n_updates: 0,
-            stats: SacStats::default(),
+            stats,
         })
     }
 }
@@ -480,6 +509,22 @@ impl Sac {
         Ok(due)
     }
 
+    /// Sets the optimisers' step size for `progress` ∈ [0, 1] of the run (the env steps done
+    /// over the total): each rate ·(1 − progress) under `linear_lr_decay`, else unchanged.
+    /// Computed from the progress alone, so a resumed run continues the same schedule.
+    pub fn anneal(&mut self, progress: f64) {
+        if !self.cfg.linear_lr_decay {
+            return;
+        }
+        let left = (1.0 - progress).clamp(0.0, 1.0);
+        let lr = self.cfg.learning_rate * left;
+        self.actor_opt.lr = self.cfg.actor_lr() * left;
+        self.critic_opt.lr = lr;
+        if let Some(o) = self.alpha_opt.as_mut() {
+            o.lr = lr;
+        }
+    }
+
     /// Statistics of the last gradient step.
     pub fn stats(&self) -> &SacStats {
         &self.stats
@@ -547,6 +592,8 @@ impl Sac {
             ent_coef: alpha.to_vec1::<f32>()?[0],
             ent_coef_loss,
             n_updates: self.n_updates,
+            learning_rate: self.critic_opt.lr,
+            actor_learning_rate: self.actor_opt.lr,
         };
         Ok(())
     }
