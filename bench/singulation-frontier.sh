@@ -10,7 +10,7 @@
 #      MISS (10; the table's second run: MISS=30 SEEDS=0), LAMBDA (0.2),
 #      MARGINS ("0.0 0.05 0.1 0.15 0.2 0.25 0.3 0.5"), EPISODES (20),
 #      PAR (2: seeds trained at once), SETS (more train overrides, space-separated KEY=VALUE;
-#      default none. The decayed runs picked by pass rate: SEEDS="0 1 2 3"
+#      default none. The decayed runs picked by pass rate: SEEDS="0 1 2 3 4 5"
 #      SETS="sac.linear_lr_decay=true total_steps=90000 eval.episodes=10 eval.every_steps=10000
 #      checkpoint_every_steps=10000 eval.best_by=pass_rate").
 set -euo pipefail
