@@ -99,12 +99,14 @@ fn mean_return() -> String {
 impl BestEval {
     /// The evaluation's score under its `best_by` rule, then its mean return (the tie-break):
     /// a later evaluation is the new best when its score is higher.
+    /// (The rule's metric is always in `eval_metrics`: the trainer refuses an evaluation
+    /// without it; `mean_return` is not a metric, so it scores by the return.)
     pub fn score(&self) -> (f64, f64) {
         let r = self.eval_mean_return;
-        match self.eval_metrics.get(&self.best_by) {
-            Some(&m) if self.best_by != crate::config::MEAN_RETURN => (m, r),
-            _ => (r, r),
-        }
+        (
+            self.eval_metrics.get(&self.best_by).copied().unwrap_or(r),
+            r,
+        )
     }
 }
 

@@ -386,12 +386,22 @@ impl Trainer {
             } else {
                 None
             };
+            let by = &self.cfg.eval.best_by;
+            if let Some(e) = &eval
+                && by != crate::config::MEAN_RETURN
+                && !e.metrics.contains_key(by)
+            {
+                return Err(RlError::config(
+                    "eval.best_by",
+                    format!("the {} evaluation reports no {by:?}", e.task),
+                ));
+            }
             let candidate = eval.as_ref().map(|e| BestEval {
                 step: self.step,
                 checkpoint: checkpoint_name(self.step),
                 eval_mean_return: e.mean_return.mean,
                 eval_metrics: e.metrics.iter().map(|(k, v)| (k.clone(), v.mean)).collect(),
-                best_by: self.cfg.eval.best_by.clone(),
+                best_by: by.clone(),
             });
             let new_best = candidate
                 .as_ref()
