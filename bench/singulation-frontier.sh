@@ -12,7 +12,10 @@
 #      PAR (2: seeds trained at once), SETS (more train overrides, space-separated KEY=VALUE;
 #      default none. The decayed runs picked by pass rate: SEEDS="0 1 2 3 4 5"
 #      SETS="sac.linear_lr_decay=true total_steps=90000 eval.episodes=10 eval.every_steps=10000
-#      checkpoint_every_steps=10000 eval.best_by=pass_rate").
+#      checkpoint_every_steps=10000 eval.best_by=pass_rate"),
+#      CONFIG (configs/singulation-s3-residual-sac.toml; the six seeds beyond greedy:
+#      CONFIG=configs/singulation-s3-residual-sac-30min.toml SEEDS="0 1 2 3 4 5" EPISODES=100,
+#      whose λ and penalty are the defaults here).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p actuate-cli
@@ -28,7 +31,7 @@ for kv in ${SETS:-}; do extra+=(--set "$kv"); done
 pids=()
 for s in $SEEDS; do
   rm -rf "${OUT:?}/seed$s"
-  $A train --config configs/singulation-s3-residual-sac.toml --seed "$s" \
+  $A train --config "${CONFIG:-configs/singulation-s3-residual-sac.toml}" --seed "$s" \
     --set "sac.structure.lambda=${LAMBDA:-0.2}" --set "scenario.reward.miss_penalty=${MISS:-10}" \
     ${extra[@]+"${extra[@]}"} --max-minutes "$MINUTES" --out "$OUT/seed$s" --json > "$OUT/seed$s.log" &
   pids+=($!)

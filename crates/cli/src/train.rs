@@ -269,6 +269,10 @@ pub struct EvalArgs {
     /// with a dotted key (`reward.miss_penalty=0`); repeatable, later ones win.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Act with the trained actor of a SAC policy that averages it (`sac.actor_ema_tau`)
+    /// instead of the average, to compare the two on one checkpoint.
+    #[arg(long)]
+    trained_actor: bool,
     /// Check seed 002's stability claims on an MSVF policy instead (the goal a fixed point,
     /// ‖z‖ falling along the field and along the episodes' free-space steps) over the
     /// episodes' starts; fails when a claim does not hold.
@@ -347,6 +351,9 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let manifest = actuate_rl::checkpoint::load(&args.checkpoint)?.manifest;
     set_candle_threads(manifest.config.candle_threads);
     let mut policy = Policy::load(&args.checkpoint)?;
+    if args.trained_actor {
+        policy.learner.act_with_trained_actor()?;
+    }
     let mut scenario = match &args.scenario {
         Some(p) => load_scenario(&policy.manifest.task, Some(p), &args.overrides)?,
         None => {

@@ -287,6 +287,8 @@ mod tests {
             "sac.actor_learning_rate"
         );
         assert_eq!(key("[sac]\nlinear_lr_decay = 1\n"), "sac.linear_lr_decay");
+        assert_eq!(key("[sac]\nactor_ema_tau = 0.0\n"), "sac.actor_ema_tau");
+        assert_eq!(key("[sac]\nactor_ema_tau = 1.5\n"), "sac.actor_ema_tau");
         assert_eq!(key("[eval]\nbest_by = \"accuracy\"\n"), "eval.best_by");
         assert_eq!(key("[eval]\nbest_by = \"steps_to_goal\"\n"), "eval.best_by");
         let demo = |extra: &str| key(&format!("[demonstrations]\ncontroller = \"zero\"\n{extra}"));

@@ -47,6 +47,15 @@ pub trait Learner: Send {
     fn observer_mut(&mut self) -> &mut Observer;
     /// Everything needed to continue (or, model only, to act).
     fn save(&self) -> Result<Parts>;
+    /// Makes the trained actor the deterministic policy where the policy is an average of it
+    /// (SAC's `actor_ema_tau`), to compare the two on one run; an error for every other
+    /// learner.
+    fn act_with_trained_actor(&mut self) -> Result<()> {
+        Err(crate::error::RlError::config(
+            "sac.actor_ema_tau",
+            "this policy is its trained actor: there is no averaged one",
+        ))
+    }
     /// The MSVF of the policy's structure, if it has one ([`crate::stability`]).
     fn msvf(&self) -> Option<&crate::msvf::Msvf> {
         None

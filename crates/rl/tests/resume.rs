@@ -163,6 +163,75 @@ fn sac_with_a_linear_lr_decay_resumes_the_same_run() {
 }
 
 #[test]
+fn sac_with_an_averaged_actor_resumes_the_same_run() {
+    // The averaged weights are part of the run: a resumed half that restarted them from the
+    // trained actor would act differently at the end.
+    let text = SAC.replace("[sac]", "[sac]\nactor_ema_tau = 0.05");
+    check_resume_equals_straight(&text, "sac-averaged-actor");
+}
+
+#[test]
+fn an_averaged_actor_leaves_training_as_it_was_and_is_the_deterministic_policy() {
+    let root = std::env::temp_dir().join(format!("actuate-averaged-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let plain = trainer(SAC, &root.join("plain")).run(None, |_| {}).unwrap();
+    let averaged = trainer(
+        &SAC.replace("[sac]", "[sac]\nactor_ema_tau = 0.05"),
+        &root.join("averaged"),
+    )
+    .run(None, |_| {})
+    .unwrap();
+    let (a, b) = (tensors(&plain), tensors(&averaged));
+    // Every tensor of the plain run (actor, critics, targets, α) is the same in the other:
+    // exploration and the gradients use the trained actor, and averaging draws no numbers.
+    let extra: Vec<_> = b
+        .iter()
+        .filter(|(k, _)| !a.iter().any(|(ka, _)| ka == k))
+        .map(|(k, _)| k.clone())
+        .collect();
+    assert!(!extra.is_empty() && extra.iter().all(|k| k.starts_with("averaged.actor.")));
+    for (k, v) in &a {
+        let w = &b.iter().find(|(kb, _)| kb == k).unwrap().1;
+        assert!(v == w, "tensor {k} differs with an averaged actor");
+    }
+    // The averaged weights lag the trained ones: 190 actor steps at τ 0.05 leave them apart.
+    let weight = |name: &str| &b.iter().find(|(k, _)| k == name).unwrap().1;
+    assert_ne!(
+        weight("actor.net.out.weight"),
+        weight("averaged.actor.net.out.weight")
+    );
+    // The deterministic policy is the average; the plain run's is the trained actor.
+    let rows: Vec<f32> = (0..30)
+        .map(|i| ((i * 37) % 11) as f32 * 0.2 - 1.0)
+        .collect();
+    let act = |dir: &Path| Policy::load(dir).unwrap().learner.act(&rows, true).unwrap();
+    assert_ne!(act(&plain), act(&averaged));
+    // Asked for its trained actor, the averaged run's policy is the plain run's; a policy
+    // with no average refuses, naming the key.
+    let mut trained = Policy::load(&averaged).unwrap();
+    trained.learner.act_with_trained_actor().unwrap();
+    assert_eq!(trained.learner.act(&rows, true).unwrap(), act(&plain));
+    let refused = Policy::load(&plain)
+        .unwrap()
+        .learner
+        .act_with_trained_actor()
+        .unwrap_err();
+    assert!(
+        refused.to_string().contains("sac.actor_ema_tau"),
+        "{refused}"
+    );
+    // With τ_π = 1 the average is the trained actor, so the two policies act alike.
+    let copy = trainer(
+        &SAC.replace("[sac]", "[sac]\nactor_ema_tau = 1.0"),
+        &root.join("copy"),
+    )
+    .run(None, |_| {})
+    .unwrap();
+    assert_eq!(act(&plain), act(&copy));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
 fn sac_linear_lr_decay_falls_from_each_learning_rate_to_zero_with_the_progress() {
     let tmp = tempfile::tempdir().unwrap();
     let rate = |text: &str, dir: &str| {

@@ -92,6 +92,15 @@ pub struct SacConfig {
     /// Gradient steps in which only the critics learn, the actor and α waiting: the burn-in
     /// of Silver et al. 2018, so a residual is not steered by an untrained critic. SB3: 0.
     pub actor_burn_in: u64,
+    /// τ_π of an averaged actor (ours; SB3: none): after every actor step a second copy of the
+    /// actor's weights moves by φ̄ ← τ_π·φ + (1 − τ_π)·φ̄, the Polyak averaging of the target
+    /// critics applied to the policy (weight averaging for stability in deep RL: Nikishin et
+    /// al. 2018; TD3's target actor, Fujimoto et al. 2018). The deterministic policy (every
+    /// evaluation, `best.json`, the policy service) is then the average, over about 1/τ_π
+    /// updates; exploration and the gradients keep the trained actor, so the training itself is
+    /// the same as without it. `None` (the default): the trained actor is the policy.
+    /// BENCHMARKS.md (singulation, τ_π 0.0005): fewer collapsed checkpoints, no better best.
+    pub actor_ema_tau: Option<f64>,
 }
 
 impl Default for SacConfig {
@@ -116,6 +125,7 @@ impl Default for SacConfig {
             structure: StructureConfig::Mlp,
             mean_head_zero: false,
             actor_burn_in: 0,
+            actor_ema_tau: None,
         }
     }
 }
@@ -146,11 +156,16 @@ impl SacConfig {
         positive("gradient_steps", self.gradient_steps as f64)?;
         positive("target_update_interval", self.target_update_interval as f64)?;
         positive("ent_coef_init", self.ent_coef_init)?;
-        if !(self.tau > 0.0 && self.tau <= 1.0) {
-            return Err(RlError::config(
-                k("tau"),
-                format!("must be in (0, 1], got {}", self.tau),
-            ));
+        let unit = |f: &str, v: f64| {
+            if v > 0.0 && v <= 1.0 {
+                Ok(())
+            } else {
+                Err(RlError::config(k(f), format!("must be in (0, 1], got {v}")))
+            }
+        };
+        unit("tau", self.tau)?;
+        if let Some(tau) = self.actor_ema_tau {
+            unit("actor_ema_tau", tau)?;
         }
         if !(0.0..=1.0).contains(&self.gamma) {
             return Err(RlError::config(
@@ -211,6 +226,8 @@ pub struct Sac {
     varmap: VarMap,
     target_varmap: VarMap,
     actor: Actor,
+    /// The averaged actor (`actor_ema_tau`) and its variables.
+    averaged: Option<(VarMap, Actor)>,
     critic: Critic,
     critic_frozen: Critic,
     target: Critic,
@@ -288,6 +305,17 @@ impl Sac {
         if cfg.mean_head_zero {
             zero_mean_head(&varmap, act_dim)?;
         }
+        // The averaged actor starts as a copy of the initial actor.
+        let averaged = match cfg.actor_ema_tau {
+            Some(_) => {
+                let m = VarMap::new();
+                let vb = VarBuilder::from_varmap(&m, DType::F32, &dev);
+                let a = Actor::new(&cfg, &encoder, spec, vb.pp("actor"))?;
+                copy_vars(&varmap, &m, 1.0)?;
+                Some((m, a))
+            }
+            None => None,
+        };
         // The target critic starts as a copy of the critic.
         let target_varmap = VarMap::new();
         let tvb = VarBuilder::from_varmap(&target_varmap, DType::F32, &dev);
@@ -331,6 +359,7 @@ impl Sac {
             varmap,
             target_varmap,
             actor,
+            averaged,
             critic,
             critic_frozen,
             target,
@@ -357,9 +386,15 @@ impl Sac {
         &self.cfg
     }
 
-    /// The actor.
+    /// The trained actor.
     pub fn actor(&self) -> &Actor {
         &self.actor
+    }
+
+    /// The actor of the deterministic policy: the averaged one under `actor_ema_tau`, else the
+    /// trained one.
+    pub fn policy_actor(&self) -> &Actor {
+        self.averaged.as_ref().map_or(&self.actor, |(_, a)| a)
     }
 
     /// Env steps taken (all envs).
@@ -413,10 +448,10 @@ impl Sac {
     fn act_squashed(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
         let n = rows.len() / self.observer.dim();
         let x = Tensor::from_slice(rows, (n, self.observer.dim()), &Device::Cpu)?;
-        let (mean, log_std) = self.actor.forward(&x)?;
         let u = if deterministic {
-            mean
+            self.policy_actor().forward(&x)?.0
         } else {
+            let (mean, log_std) = self.actor.forward(&x)?;
             let eps = self.noise(n)?;
             (&mean + (log_std.exp()? * eps)?)?
         };
@@ -577,6 +612,9 @@ impl Sac {
         }
         if actor_learns {
             self.actor_opt.step(&actor_loss.backward()?)?;
+            if let (Some(tau), Some((m, _))) = (self.cfg.actor_ema_tau, &self.averaged) {
+                copy_vars(&self.varmap, m, tau)?;
+            }
         }
 
         self.n_updates += 1;
@@ -637,7 +675,17 @@ impl Learner for Sac {
     }
 
     fn msvf(&self) -> Option<&Msvf> {
-        self.actor.msvf()
+        self.policy_actor().msvf()
+    }
+
+    fn act_with_trained_actor(&mut self) -> Result<()> {
+        match self.averaged.take() {
+            Some(_) => Ok(()),
+            None => Err(RlError::config(
+                "sac.actor_ema_tau",
+                "this policy is its trained actor: there is no averaged one",
+            )),
+        }
     }
 
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
@@ -664,6 +712,9 @@ impl Learner for Sac {
     fn save(&self) -> Result<Parts> {
         let mut model = var_tensors(&self.varmap, "");
         model.extend(var_tensors(&self.target_varmap, "target."));
+        if let Some((m, _)) = &self.averaged {
+            model.extend(var_tensors(m, "averaged."));
+        }
         let mut train = self.actor_opt.state("opt.actor")?;
         train.extend(self.critic_opt.state("opt.critic")?);
         if let Some(o) = &self.alpha_opt {
@@ -699,6 +750,9 @@ impl Learner for Sac {
         let bad = |m: String| RlError::checkpoint("", m);
         load_vars(&named_vars(&self.varmap), "", model).map_err(bad)?;
         load_vars(&named_vars(&self.target_varmap), "target.", model).map_err(bad)?;
+        if let Some((m, _)) = &self.averaged {
+            load_vars(&named_vars(m), "averaged.", model).map_err(bad)?;
+        }
         let Some((tensors, json)) = train else {
             return Ok(());
         };
