@@ -25,6 +25,14 @@ pub struct Parts {
 /// Loaded tensors, looked up by name.
 pub type TensorMap = HashMap<String, Tensor>;
 
+/// The refusal of [`Learner::act_with_trained_actor`] by a policy that is its trained actor.
+pub(crate) fn no_averaged_actor() -> crate::error::RlError {
+    crate::error::RlError::config(
+        "sac.actor_ema_tau",
+        "this policy is its trained actor: there is no averaged one",
+    )
+}
+
 /// PPO or SAC, as the trainer and the evaluator see them.
 pub trait Learner: Send {
     /// `ppo` or `sac`.
@@ -51,10 +59,7 @@ pub trait Learner: Send {
     /// (SAC's `actor_ema_tau`), to compare the two on one run; an error for every other
     /// learner.
     fn act_with_trained_actor(&mut self) -> Result<()> {
-        Err(crate::error::RlError::config(
-            "sac.actor_ema_tau",
-            "this policy is its trained actor: there is no averaged one",
-        ))
+        Err(no_averaged_actor())
     }
     /// The MSVF of the policy's structure, if it has one ([`crate::stability`]).
     fn msvf(&self) -> Option<&crate::msvf::Msvf> {

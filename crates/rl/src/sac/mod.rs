@@ -679,13 +679,10 @@ impl Learner for Sac {
     }
 
     fn act_with_trained_actor(&mut self) -> Result<()> {
-        match self.averaged.take() {
-            Some(_) => Ok(()),
-            None => Err(RlError::config(
-                "sac.actor_ema_tau",
-                "this policy is its trained actor: there is no averaged one",
-            )),
-        }
+        self.averaged
+            .take()
+            .map(|_| ())
+            .ok_or_else(crate::learner::no_averaged_actor)
     }
 
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
