@@ -38,6 +38,11 @@ pub struct RigidParams {
     /// rapier solver iterations per substep (rapier's default is 4; each of our substeps
     /// already re-solves contacts, so 1 is enough and four times cheaper).
     pub solver_iterations: usize,
+    /// rapier's continuous collision detection of fast bodies against the fixed guides
+    /// (`max_ccd_substeps` 1, rapier's default) or none (0). A parcel cannot tunnel through a
+    /// guide when its travel per substep is below the guide's thickness (0.2 m in both tasks),
+    /// so the conveyors run without it (our choice; BENCHMARKS.md, "Rigid singulation").
+    pub ccd: bool,
 }
 
 /// A rapier world holding one rigid body per parcel, plus fixed guides.
@@ -54,6 +59,7 @@ impl RigidConveyor {
         world.gravity = Vector::ZERO;
         world.integration_parameters.dt = dt_s / params.substeps as f32;
         world.integration_parameters.num_solver_iterations = params.solver_iterations.max(1);
+        world.integration_parameters.max_ccd_substeps = params.ccd as usize;
         for &(x0, y0, x1, y1) in guides {
             world.insert(
                 RigidBodyBuilder::fixed()
@@ -259,6 +265,7 @@ mod tests {
             sample_spacing_m: 0.04,
             contact_friction: 0.3,
             solver_iterations: 1,
+            ccd: false,
         }
     }
 
@@ -275,6 +282,32 @@ mod tests {
         assert!((ps[0].vx_mps - 0.3).abs() < 1e-3, "{}", ps[0].vx_mps);
         assert!(max_v <= 0.3 + 1e-4, "overshoot {max_v}");
         assert!(ps[0].angle_rad.abs() < 1e-4);
+    }
+
+    /// `ccd` is what stops a body that would cross a thin guide within one substep; the
+    /// conveyors' guides are thick enough to run without it.
+    #[test]
+    fn continuous_collision_detection_stops_a_parcel_at_a_thin_guide() {
+        let end_x = |ccd: bool| {
+            let p = RigidParams {
+                substeps: 1,
+                ccd,
+                ..params()
+            };
+            // A 1 cm guide across the path at x = 1 m; the parcel moves 2.5 m a step.
+            let mut world = RigidConveyor::new(p, 0.05, &[(1.0, -1.0, 1.01, 1.0)]);
+            let mut ps = vec![Parcel {
+                vx_mps: 50.0,
+                size_x_m: 0.1,
+                size_y_m: 0.1,
+                ..parcel()
+            }];
+            world.push(&ps[0]);
+            world.step(&mut ps, &Uniform(50.0, 0.0));
+            ps[0].x_m
+        };
+        assert!(end_x(true) < 1.0, "with CCD: {}", end_x(true));
+        assert!(end_x(false) > 1.01, "without CCD: {}", end_x(false));
     }
 
     #[test]

@@ -278,6 +278,10 @@ pub struct RigidConfig {
     pub sample_spacing_m: f32,
     /// rapier solver iterations per substep.
     pub solver_iterations: u32,
+    /// rapier's continuous collision detection against the side guides (our choice: off; a
+    /// parcel moves ≤ 100 mm a substep, the guides are 0.2 m thick; on, it costs ~8 % of a
+    /// step: BENCHMARKS.md).
+    pub ccd: bool,
 }
 
 impl Default for RigidConfig {
@@ -288,6 +292,7 @@ impl Default for RigidConfig {
             contact_friction: 0.3,
             sample_spacing_m: units(20.0),
             solver_iterations: 1,
+            ccd: false,
         }
     }
 }

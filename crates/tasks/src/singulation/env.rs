@@ -81,6 +81,7 @@ impl SingulationEnv {
                     sample_spacing_m: cfg.rigid.sample_spacing_m,
                     contact_friction: cfg.rigid.contact_friction,
                     solver_iterations: cfg.rigid.solver_iterations as usize,
+                    ccd: cfg.rigid.ccd,
                 },
                 cfg.dt_s,
                 // Side guides along the whole conveyor (our choice: real singulators have them).

@@ -237,6 +237,9 @@ pub struct DynamicConfig {
     pub contact_friction: f32,
     /// rapier solver iterations per substep.
     pub solver_iterations: u32,
+    /// rapier's continuous collision detection against the side walls (our choice: off; at
+    /// ≤ 2 m/s a parcel moves ≤ 25 mm a substep, the walls are 0.2 m thick).
+    pub ccd: bool,
 }
 
 impl Default for DynamicConfig {
@@ -248,6 +251,7 @@ impl Default for DynamicConfig {
             sample_spacing_m: 0.04,
             contact_friction: 0.3,
             solver_iterations: 1,
+            ccd: false,
         }
     }
 }

@@ -102,6 +102,7 @@ impl SortingEnv {
                     sample_spacing_m: d.sample_spacing_m,
                     contact_friction: d.contact_friction,
                     solver_iterations: d.solver_iterations as usize,
+                    ccd: d.ccd,
                 },
                 cfg.dt_s,
                 // The module's side walls, continued along feed and outfeed.
