@@ -297,6 +297,9 @@ fn about_checkpoint(mut v: serde_json::Value, dir: &Path, policy: &Policy) -> se
         o.insert("checkpoint".into(), json!(dir));
         o.insert("algorithm".into(), json!(policy.manifest.algorithm));
         o.insert("step".into(), json!(policy.manifest.step));
+        if let Some(actor) = policy.learner.deterministic_actor() {
+            o.insert("actor".into(), json!(actor));
+        }
     }
     v
 }

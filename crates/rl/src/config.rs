@@ -68,9 +68,12 @@ pub struct EvalConfig {
     pub every_steps: u64,
     /// What makes an evaluation the run's best (`best.json`): `mean_return` (Stable-Baselines3
     /// `EvalCallback`'s rule, the default) or one of the task's metrics where more is better
-    /// ([`crate::eval::selectable_metrics`]: singulation `pass_rate`, `efficiency_pph`, `pph`;
-    /// sorting `accuracy`, `pph`; insertion `success_rate`), ties going to the higher mean
-    /// return. Ours: a task's target is often its metric, not the return the learner shapes.
+    /// ([`crate::eval::selectable_metrics`]: singulation `pass_rate`, `pooled_pass_rate`,
+    /// `efficiency_pph`, `pph`; sorting `accuracy`, `pooled_accuracy`, `pph`; insertion
+    /// `success_rate`), ties going to the higher mean return. `pass_rate` is the mean of the
+    /// episodes' rates, `pooled_pass_rate` parcels passed over parcels out across all the
+    /// episodes, which one short jammed episode moves far less. Ours: a task's target is
+    /// often its metric, not the return the learner shapes.
     pub best_by: String,
 }
 
@@ -256,6 +259,22 @@ mod tests {
     }
 
     #[test]
+    fn a_conveyor_run_can_be_judged_by_its_pooled_rate() {
+        let recipe = include_str!("../../../configs/singulation-s3-residual-sac-30min.toml");
+        let pooled = recipe.replace("best_by = \"pass_rate\"", "best_by = \"pooled_pass_rate\"");
+        assert_ne!(pooled, recipe);
+        assert_eq!(
+            TrainConfig::from_toml(&pooled).unwrap().eval.best_by,
+            "pooled_pass_rate"
+        );
+        let sorting = pooled.replace("pooled_pass_rate", "pooled_accuracy");
+        assert_eq!(
+            TrainConfig::from_toml(&sorting).unwrap_err().field(),
+            "eval.best_by"
+        );
+    }
+
+    #[test]
     fn bad_values_name_their_key() {
         let key = |extra: &str| {
             TrainConfig::from_toml(&format!("{OK}{extra}"))
@@ -291,6 +310,10 @@ mod tests {
         assert_eq!(key("[sac]\nactor_ema_tau = 1.5\n"), "sac.actor_ema_tau");
         assert_eq!(key("[eval]\nbest_by = \"accuracy\"\n"), "eval.best_by");
         assert_eq!(key("[eval]\nbest_by = \"steps_to_goal\"\n"), "eval.best_by");
+        assert_eq!(
+            key("[eval]\nbest_by = \"pooled_pass_rate\"\n"),
+            "eval.best_by"
+        );
         let demo = |extra: &str| key(&format!("[demonstrations]\ncontroller = \"zero\"\n{extra}"));
         assert_eq!(demo("epochs = 0\n"), "demonstrations.epochs");
         assert_eq!(

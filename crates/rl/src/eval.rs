@@ -90,6 +90,24 @@ pub struct EvalReport {
     pub per_episode: Vec<EpisodeResult>,
 }
 
+impl EvalReport {
+    /// What [`crate::config::EvalConfig::best_by`] can name: each metric's mean over the
+    /// episodes, and for the conveyor tasks the pooled rate as `pooled_pass_rate` /
+    /// `pooled_accuracy` (0 when no parcel came out).
+    pub fn selection_metrics(&self) -> BTreeMap<String, f64> {
+        let mut m: BTreeMap<String, f64> = self
+            .metrics
+            .iter()
+            .map(|(k, v)| (k.clone(), v.mean))
+            .collect();
+        if let Some(key) = pooled_metric(&self.task) {
+            let rate = self.pooled.get(key).copied().unwrap_or(0.0);
+            m.insert(format!("pooled_{key}"), rate);
+        }
+        m
+    }
+}
+
 /// Runs `episodes` episodes of `scenario`, episode e from `episode_seed(seed, 0, e)`, acting
 /// with `learner`'s deterministic policy.
 pub fn evaluate(
@@ -235,19 +253,26 @@ pub fn evaluate_env_watched(
 /// checkpoint ([`crate::config::EvalConfig::best_by`]).
 pub fn selectable_metrics(task: &str) -> &'static [&'static str] {
     match task {
-        "singulation" => &["pass_rate", "efficiency_pph", "pph"],
-        "sorting" => &["accuracy", "pph"],
+        "singulation" => &["pass_rate", "pooled_pass_rate", "efficiency_pph", "pph"],
+        "sorting" => &["accuracy", "pooled_accuracy", "pph"],
         "insertion" => &["success_rate"],
         _ => &[],
     }
 }
 
+/// The metric of `task` that [`EvalReport::pooled`] pools, if any.
+fn pooled_metric(task: &str) -> Option<&'static str> {
+    match task {
+        "singulation" => Some("pass_rate"),
+        "sorting" => Some("accuracy"),
+        _ => None,
+    }
+}
+
 /// [`EvalReport::pooled`] of `episodes` of `task`.
 fn pooled(task: &str, episodes: &[EpisodeResult]) -> BTreeMap<String, f64> {
-    let key = match task {
-        "singulation" => "pass_rate",
-        "sorting" => "accuracy",
-        _ => return BTreeMap::new(),
+    let Some(key) = pooled_metric(task) else {
+        return BTreeMap::new();
     };
     let sum = |k: &str| episodes.iter().map(|e| e.metrics[k]).sum::<f64>();
     let out = sum("parcels_out");
@@ -289,5 +314,43 @@ mod tests {
         assert!((p["accuracy"] - 10.0 / 12.0).abs() < 1e-12, "{p:?}");
         assert!(pooled("insertion", &[]).is_empty());
         assert!(pooled("sorting", &[episode(0.0, 0.0)]).is_empty());
+        // `best_by` sees both: the mean as `accuracy`, the pooled rate as `pooled_accuracy`,
+        // and 0 for the pooled rate of an evaluation in which no parcel came out.
+        let report = |task: &str, eps: &[EpisodeResult]| EvalReport {
+            task: task.into(),
+            episodes: eps.len() as u64,
+            seed: 0,
+            mean_return: Estimate::of(&[0.0]),
+            metrics: BTreeMap::from([(
+                "accuracy".to_string(),
+                Estimate::of(
+                    &eps.iter()
+                        .map(|e| e.metrics["accuracy"])
+                        .collect::<Vec<_>>(),
+                ),
+            )]),
+            pooled: pooled(task, eps),
+            per_episode: eps.to_vec(),
+        };
+        let s = report("sorting", &eps).selection_metrics();
+        assert!((s["accuracy"] - 0.7).abs() < 1e-12, "{s:?}");
+        assert!((s["pooled_accuracy"] - 10.0 / 12.0).abs() < 1e-12, "{s:?}");
+        let none_out = [EpisodeResult {
+            metrics: BTreeMap::from([
+                ("accuracy".to_string(), 0.0),
+                ("passed".to_string(), 0.0),
+                ("parcels_out".to_string(), 0.0),
+            ]),
+            ..eps[0].clone()
+        }];
+        assert_eq!(
+            report("sorting", &none_out).selection_metrics()["pooled_accuracy"],
+            0.0
+        );
+        assert!(
+            !report("insertion", &[])
+                .selection_metrics()
+                .contains_key("pooled_accuracy")
+        );
     }
 }

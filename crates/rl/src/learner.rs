@@ -57,9 +57,14 @@ pub trait Learner: Send {
     fn save(&self) -> Result<Parts>;
     /// Makes the trained actor the deterministic policy where the policy is an average of it
     /// (SAC's `actor_ema_tau`), to compare the two on one run; an error for every other
-    /// learner.
+    /// learner. The average stays in the learner, so what it saves afterwards is still whole.
     fn act_with_trained_actor(&mut self) -> Result<()> {
         Err(no_averaged_actor())
+    }
+    /// Which of two actors acts deterministically: `Some("averaged")` or `Some("trained")`
+    /// where the learner keeps both (SAC's `actor_ema_tau`), `None` where there is one.
+    fn deterministic_actor(&self) -> Option<&'static str> {
+        None
     }
     /// The MSVF of the policy's structure, if it has one ([`crate::stability`]).
     fn msvf(&self) -> Option<&crate::msvf::Msvf> {

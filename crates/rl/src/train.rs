@@ -387,20 +387,21 @@ impl Trainer {
                 None
             };
             let by = &self.cfg.eval.best_by;
-            if let Some(e) = &eval
+            let scores = eval.as_ref().map(|e| e.selection_metrics());
+            if let (Some(e), Some(s)) = (&eval, &scores)
                 && by != crate::config::MEAN_RETURN
-                && !e.metrics.contains_key(by)
+                && !s.contains_key(by)
             {
                 return Err(RlError::config(
                     "eval.best_by",
                     format!("the {} evaluation reports no {by:?}", e.task),
                 ));
             }
-            let candidate = eval.as_ref().map(|e| BestEval {
+            let candidate = eval.as_ref().zip(scores).map(|(e, s)| BestEval {
                 step: self.step,
                 checkpoint: checkpoint_name(self.step),
                 eval_mean_return: e.mean_return.mean,
-                eval_metrics: e.metrics.iter().map(|(k, v)| (k.clone(), v.mean)).collect(),
+                eval_metrics: s,
                 best_by: by.clone(),
             });
             let new_best = candidate

@@ -209,8 +209,32 @@ fn an_averaged_actor_leaves_training_as_it_was_and_is_the_deterministic_policy()
     // Asked for its trained actor, the averaged run's policy is the plain run's; a policy
     // with no average refuses, naming the key.
     let mut trained = Policy::load(&averaged).unwrap();
+    assert_eq!(trained.learner.deterministic_actor(), Some("averaged"));
     trained.learner.act_with_trained_actor().unwrap();
+    assert_eq!(trained.learner.deterministic_actor(), Some("trained"));
     assert_eq!(trained.learner.act(&rows, true).unwrap(), act(&plain));
+    // It keeps the average: what it saves still holds every tensor of the run.
+    let saved = trained.learner.save().unwrap();
+    let names = |parts: &[(String, candle_core::Tensor)]| {
+        let mut n: Vec<String> = parts.iter().map(|(k, _)| k.clone()).collect();
+        n.sort();
+        n
+    };
+    assert_eq!(
+        names(&saved.model),
+        names(
+            &Policy::load(&averaged)
+                .unwrap()
+                .learner
+                .save()
+                .unwrap()
+                .model
+        )
+    );
+    assert_eq!(
+        Policy::load(&plain).unwrap().learner.deterministic_actor(),
+        None
+    );
     let refused = Policy::load(&plain)
         .unwrap()
         .learner

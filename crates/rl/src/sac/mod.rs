@@ -228,6 +228,9 @@ pub struct Sac {
     actor: Actor,
     /// The averaged actor (`actor_ema_tau`) and its variables.
     averaged: Option<(VarMap, Actor)>,
+    /// The trained actor acts deterministically even though there is an average
+    /// ([`Learner::act_with_trained_actor`]).
+    trained_acts: bool,
     critic: Critic,
     critic_frozen: Critic,
     target: Critic,
@@ -360,6 +363,7 @@ impl Sac {
             target_varmap,
             actor,
             averaged,
+            trained_acts: false,
             critic,
             critic_frozen,
             target,
@@ -391,10 +395,13 @@ impl Sac {
         &self.actor
     }
 
-    /// The actor of the deterministic policy: the averaged one under `actor_ema_tau`, else the
-    /// trained one.
+    /// The actor of the deterministic policy: the averaged one under `actor_ema_tau` (unless
+    /// [`Learner::act_with_trained_actor`] was asked for), else the trained one.
     pub fn policy_actor(&self) -> &Actor {
-        self.averaged.as_ref().map_or(&self.actor, |(_, a)| a)
+        match &self.averaged {
+            Some((_, a)) if !self.trained_acts => a,
+            _ => &self.actor,
+        }
     }
 
     /// Env steps taken (all envs).
@@ -679,10 +686,21 @@ impl Learner for Sac {
     }
 
     fn act_with_trained_actor(&mut self) -> Result<()> {
-        self.averaged
-            .take()
-            .map(|_| ())
-            .ok_or_else(crate::learner::no_averaged_actor)
+        if self.averaged.is_none() {
+            return Err(crate::learner::no_averaged_actor());
+        }
+        self.trained_acts = true;
+        Ok(())
+    }
+
+    fn deterministic_actor(&self) -> Option<&'static str> {
+        self.averaged.as_ref().map(|_| {
+            if self.trained_acts {
+                "trained"
+            } else {
+                "averaged"
+            }
+        })
     }
 
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
