@@ -193,6 +193,10 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     assert!(evaluations[0].metrics.contains_key("accuracy"));
     let (_, listed) = get(&http, format!("{}/api/v1/runs/{id}/evaluations", p.url)).await;
     assert_eq!(listed["evaluations"][0]["main_metric"]["name"], "accuracy");
+    // Its one evaluation is its best so far: the run and its checkpoint list say which.
+    assert_eq!(got["best_checkpoint_id"], json!(checkpoints[0].id), "{got}");
+    let (_, listed) = get(&http, format!("{}/api/v1/runs/{id}/checkpoints", p.url)).await;
+    assert_eq!(listed["checkpoints"][0]["best"], json!(true), "{listed}");
 
     // Served: load the checkpoint, act on an observation from the simulation service.
     let (status, policy) = post(

@@ -173,6 +173,41 @@ impl Store {
         .collect())
     }
 
+    /// The checkpoint of the run's best evaluation so far (the trainer's `best.json`), if a
+    /// progress point has named one ([`crate::ProgressPoint::best`]).
+    pub async fn best_checkpoint(&self, run_id: i64) -> Result<Option<Checkpoint>, StoreError> {
+        Ok(sqlx::query_as!(
+            CheckpointRow,
+            r#"SELECT c.id, c.run_id, c.step, c.path, c.sha256, c.bytes, c.created_ms
+               FROM best_checkpoints b JOIN checkpoints c ON c.id = b.checkpoint_id
+               WHERE b.run_id = ?"#,
+            run_id
+        )
+        .fetch_optional(&self.pool)
+        .await?
+        .map(Checkpoint::from))
+    }
+
+    /// [`best_checkpoint`](Self::best_checkpoint)'s id for each of `run_ids` that has one.
+    pub async fn best_checkpoint_ids(
+        &self,
+        run_ids: &[i64],
+    ) -> Result<std::collections::HashMap<i64, i64>, StoreError> {
+        let ids: Vec<String> = run_ids.iter().map(i64::to_string).collect();
+        let ids = format!("[{}]", ids.join(","));
+        let rows = sqlx::query!(
+            r#"SELECT run_id AS "run_id!: i64", checkpoint_id AS "checkpoint_id!: i64"
+               FROM best_checkpoints WHERE run_id IN (SELECT value FROM json_each(?1))"#,
+            ids
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|r| (r.run_id, r.checkpoint_id))
+            .collect())
+    }
+
     /// The run's checkpoint with the highest step, if any.
     pub async fn latest_checkpoint(&self, run_id: i64) -> Result<Option<Checkpoint>, StoreError> {
         Ok(sqlx::query_as!(

@@ -38,6 +38,9 @@ pub struct ProgressPoint<'a> {
     pub checkpoint: Option<NewCheckpoint>,
     /// The evaluation of that checkpoint (refused without one).
     pub evaluation: Option<PointEvaluation>,
+    /// That checkpoint is now the run's best ([`Store::best_checkpoint`]; refused without
+    /// one).
+    pub best: bool,
 }
 
 impl Store {
@@ -56,6 +59,12 @@ impl Store {
                     "must be of this run and this step",
                 ));
             }
+        }
+        if point.best && point.checkpoint.is_none() {
+            return Err(StoreError::invalid(
+                "best",
+                "the run's best is a checkpoint: record it at the same point",
+            ));
         }
         let evaluation = match (&point.checkpoint, &point.evaluation) {
             (None, Some(_)) => {
@@ -82,6 +91,16 @@ impl Store {
         let mut recorded = (None, None);
         if let Some(c) = &point.checkpoint {
             let checkpoint = insert_checkpoint(&mut tx, c).await?;
+            if point.best {
+                sqlx::query!(
+                    r#"INSERT INTO best_checkpoints (run_id, checkpoint_id) VALUES (?, ?)
+                       ON CONFLICT (run_id) DO UPDATE SET checkpoint_id = excluded.checkpoint_id"#,
+                    run_id,
+                    checkpoint.id
+                )
+                .execute(&mut *tx)
+                .await?;
+            }
             if let Some(mut e) = evaluation {
                 e.checkpoint_id = checkpoint.id;
                 recorded.1 = Some(insert_evaluation(&mut tx, &e).await?);

@@ -462,6 +462,7 @@ async fn a_progress_point_is_recorded_whole_or_not_at_all() {
             metrics: BTreeMap::new(),
             ..evaluation.clone()
         }),
+        best: false,
     };
     // The evaluation lacks mean_return: nothing at all is written.
     let error = store.record_progress(run, &point).await.unwrap_err();
@@ -491,4 +492,63 @@ async fn a_progress_point_is_recorded_whole_or_not_at_all() {
     let error = store.record_progress(run, &other_step).await.unwrap_err();
     assert!(error.to_string().starts_with("checkpoint:"), "{error}");
     assert_eq!(store.metrics_after(run, Some(2048)).await.unwrap(), []);
+}
+
+#[tokio::test]
+async fn the_best_checkpoint_is_the_last_one_a_point_named_best() {
+    use actuate_store::ProgressPoint;
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store
+        .create_run(&new_run("a", "singulation"))
+        .await
+        .unwrap()
+        .id;
+    let other = store
+        .create_run(&new_run("b", "singulation"))
+        .await
+        .unwrap()
+        .id;
+    let values = [("mean_return", -5.0)];
+    let point = |step: u64, best: bool| ProgressPoint {
+        step,
+        wall_ms: 1,
+        values: &values,
+        checkpoint: Some(NewCheckpoint {
+            run_id: run,
+            step,
+            path: format!("runs/{run}/step-{step:010}"),
+            sha256: "b".repeat(64),
+            bytes: 10,
+        }),
+        evaluation: None,
+        best,
+    };
+    assert_eq!(store.best_checkpoint(run).await.unwrap(), None);
+    let (first, _) = store
+        .record_progress(run, &point(1000, true))
+        .await
+        .unwrap();
+    // A later checkpoint that is not better leaves the best where it was.
+    store
+        .record_progress(run, &point(2000, false))
+        .await
+        .unwrap();
+    assert_eq!(store.best_checkpoint(run).await.unwrap(), first);
+    let (third, _) = store
+        .record_progress(run, &point(3000, true))
+        .await
+        .unwrap();
+    assert_eq!(store.best_checkpoint(run).await.unwrap(), third);
+    assert_eq!(store.best_checkpoint(other).await.unwrap(), None);
+    let ids = store.best_checkpoint_ids(&[run, other, 99]).await.unwrap();
+    assert_eq!(ids, [(run, third.as_ref().unwrap().id)].into());
+    // A best with no checkpoint at its point is refused, and changes nothing.
+    let bare = ProgressPoint {
+        checkpoint: None,
+        ..point(4000, true)
+    };
+    let error = store.record_progress(run, &bare).await.unwrap_err();
+    assert!(error.to_string().starts_with("best:"), "{error}");
+    assert_eq!(store.best_checkpoint(run).await.unwrap(), third);
+    assert_eq!(store.metrics_after(run, Some(3000)).await.unwrap(), []);
 }

@@ -34,6 +34,8 @@ pub struct Checkpoint {
     pub bytes: u64,
     /// Unix ms.
     pub created_ms: i64,
+    /// It is its run's best checkpoint (the run's `best_checkpoint_id`).
+    pub best: bool,
 }
 
 impl From<pb::Checkpoint> for Checkpoint {
@@ -46,6 +48,7 @@ impl From<pb::Checkpoint> for Checkpoint {
             sha256: c.sha256,
             bytes: c.bytes,
             created_ms: c.created_ms,
+            best: c.best,
         }
     }
 }

@@ -77,6 +77,9 @@ pub struct Run {
     pub finished_ms: Option<i64>,
     /// Why it failed.
     pub error: Option<String>,
+    /// The checkpoint of its best in-training evaluation so far (what the run's `best.json`
+    /// names; the config's `eval.best_by` is the rule), when there is one.
+    pub best_checkpoint_id: Option<i64>,
     /// The job as submitted (`config_toml` and the overrides): in `GET /runs/{run_id}`
     /// only, so that a run can be read back or submitted again.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -117,6 +120,7 @@ impl From<pb::Job> for Run {
             started_ms: some(j.started_ms),
             finished_ms: some(j.finished_ms),
             error: (!j.error.is_empty()).then_some(j.error),
+            best_checkpoint_id: some(j.best_checkpoint_id),
             spec: None,
         }
     }

@@ -52,8 +52,8 @@ pub fn status_filter(value: i32) -> Result<Option<RunStatus>, ServiceError> {
     }
 }
 
-/// A run as a job, with its newest recorded step.
-pub fn job(run: &Run, step: u64) -> pb::Job {
+/// A run as a job, with its newest recorded step and its best checkpoint (0: none yet).
+pub fn job(run: &Run, step: u64, best_checkpoint_id: i64) -> pb::Job {
     pb::Job {
         run_id: run.id,
         name: run.name.clone(),
@@ -69,11 +69,12 @@ pub fn job(run: &Run, step: u64) -> pb::Job {
         total_steps: run.total_steps,
         step,
         spec_json: run.spec_json.clone(),
+        best_checkpoint_id,
     }
 }
 
-/// A checkpoint on the wire.
-pub fn checkpoint(c: &Checkpoint) -> pb::Checkpoint {
+/// A checkpoint on the wire; `best`: it is its run's best.
+pub fn checkpoint(c: &Checkpoint, best: bool) -> pb::Checkpoint {
     pb::Checkpoint {
         checkpoint_id: c.id,
         run_id: c.run_id,
@@ -82,6 +83,7 @@ pub fn checkpoint(c: &Checkpoint) -> pb::Checkpoint {
         sha256: c.sha256.clone(),
         bytes: c.bytes,
         created_ms: c.created_ms,
+        best,
     }
 }
 

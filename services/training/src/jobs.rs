@@ -535,12 +535,15 @@ fn record(
     };
     let evaluation = checkpoint.as_ref().and_then(|_| point_evaluation(p, cfg));
     let wall_ms = now_ms();
+    // The trainer writes a checkpoint at every new best, so a best point always has one.
+    let best = p.new_best && checkpoint.is_some();
     let point = ProgressPoint {
         step: p.step,
         wall_ms,
         values: &keyed,
         checkpoint,
         evaluation,
+        best,
     };
     handle
         .block_on(store.record_progress(id, &point))

@@ -38,13 +38,16 @@ impl TrainingService {
     }
 
     async fn job_of(&self, run: &Run) -> Result<pb::Job, ServiceError> {
-        let step = self
-            .jobs
-            .store()
+        let store = self.jobs.store();
+        let step = store
             .latest_step(run.id)
             .await
             .map_err(|e| store_error(e, "run_id"))?;
-        Ok(job(run, step.unwrap_or(0)))
+        let best = store
+            .best_checkpoint(run.id)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        Ok(job(run, step.unwrap_or(0), best.map_or(0, |c| c.id)))
     }
 
     async fn get(&self, id: i64) -> Result<pb::Job, ServiceError> {
@@ -148,10 +151,19 @@ impl Training for TrainingService {
             .latest_steps(&ids)
             .await
             .map_err(|e| store_error(e, "page"))?;
+        let best = self
+            .jobs
+            .store()
+            .best_checkpoint_ids(&ids)
+            .await
+            .map_err(|e| store_error(e, "page"))?;
         let jobs = page
             .runs
             .iter()
-            .map(|run| job(run, steps.get(&run.id).copied().unwrap_or(0)))
+            .map(|run| {
+                let step = steps.get(&run.id).copied().unwrap_or(0);
+                job(run, step, best.get(&run.id).copied().unwrap_or(0))
+            })
             .collect();
         Ok(Response::new(pb::ListJobsResponse {
             jobs,
@@ -314,8 +326,17 @@ impl Training for TrainingService {
         } else {
             String::new()
         };
+        let runs: Vec<i64> = checkpoints.iter().map(|c| c.run_id).collect();
+        let best = store
+            .best_checkpoint_ids(&runs)
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        let is_best = |c: &actuate_store::Checkpoint| best.get(&c.run_id) == Some(&c.id);
         Ok(Response::new(pb::ListCheckpointsResponse {
-            checkpoints: checkpoints.iter().map(convert::checkpoint).collect(),
+            checkpoints: checkpoints
+                .iter()
+                .map(|c| convert::checkpoint(c, is_best(c)))
+                .collect(),
             next_page_token: next,
         }))
     }

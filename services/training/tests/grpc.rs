@@ -161,6 +161,24 @@ async fn a_job_trains_to_the_end_and_leaves_its_records() {
         checkpoints.iter().map(|c| c.step).collect::<Vec<_>>(),
         [256, 128]
     );
+    // One of them is the run's best, the one its best.json names; the job says which.
+    let best: Vec<_> = checkpoints.iter().filter(|c| c.best).collect();
+    assert_eq!(best.len(), 1, "{checkpoints:?}");
+    let run_dir = data.path().join("runs").join(job.run_id.to_string());
+    let best_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("best.json")).unwrap()).unwrap();
+    assert_eq!(best_json["step"], best[0].step, "{best_json}");
+    let fetched = client
+        .get_job(GetJobRequest { run_id: job.run_id })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(fetched.best_checkpoint_id, best[0].checkpoint_id);
+    assert_eq!(last.best_checkpoint_id, best[0].checkpoint_id);
+    assert_eq!(
+        job.best_checkpoint_id, 0,
+        "none before the first evaluation"
+    );
     for c in store
         .list_checkpoints(Some(job.run_id), None, 10)
         .await
