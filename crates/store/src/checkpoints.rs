@@ -193,8 +193,7 @@ impl Store {
         &self,
         run_ids: &[i64],
     ) -> Result<std::collections::HashMap<i64, i64>, StoreError> {
-        let ids: Vec<String> = run_ids.iter().map(i64::to_string).collect();
-        let ids = format!("[{}]", ids.join(","));
+        let ids = crate::json_ids(run_ids);
         let rows = sqlx::query!(
             r#"SELECT run_id AS "run_id!: i64", checkpoint_id AS "checkpoint_id!: i64"
                FROM best_checkpoints WHERE run_id IN (SELECT value FROM json_each(?1))"#,

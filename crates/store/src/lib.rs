@@ -112,6 +112,13 @@ pub fn now_ms() -> i64 {
         .map_or(0, |d| d.as_millis() as i64)
 }
 
+/// Ids as a JSON array, for `… IN (SELECT value FROM json_each(?))`: one query for a whole
+/// page of runs.
+fn json_ids(ids: &[i64]) -> String {
+    let ids: Vec<String> = ids.iter().map(i64::to_string).collect();
+    format!("[{}]", ids.join(","))
+}
+
 /// A u64 (seeds, steps) in a signed 64-bit column, bit for bit.
 fn to_db(value: u64) -> i64 {
     value as i64

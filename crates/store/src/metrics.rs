@@ -142,8 +142,7 @@ impl Store {
     /// out), in one query, so a page of runs costs one round trip rather than one per run.
     /// Each run's maximum is a lookup in the `(run_id, step)` index, not a scan of its points.
     pub async fn latest_steps(&self, run_ids: &[i64]) -> Result<HashMap<i64, u64>, StoreError> {
-        let ids: Vec<String> = run_ids.iter().map(i64::to_string).collect();
-        let ids = format!("[{}]", ids.join(","));
+        let ids = crate::json_ids(run_ids);
         let rows = sqlx::query!(
             r#"SELECT id AS "run_id!: i64",
                       (SELECT MAX(step) FROM metric_points WHERE run_id = runs.id) AS "step?: i64"
