@@ -297,6 +297,10 @@ mod tests {
         );
         assert_eq!(key("[ppo]\nadaptive_lr_kl = -0.01\n"), "ppo.adaptive_lr_kl");
         assert_eq!(key("[ppo]\ndual_clip = 1.0\n"), "ppo.dual_clip");
+        assert_eq!(
+            key("[ppo]\nvf_learning_rate = -1e-3\n"),
+            "ppo.vf_learning_rate"
+        );
         assert_eq!(key("[ppo]\nlog_std_min = 3.0\n"), "ppo.log_std_min");
         assert_eq!(key("[ppo]\nlearnin_rate = 0.1\n"), "ppo.learnin_rate");
         assert_eq!(key("[ppo]\nn_steps = \"many\"\n"), "ppo.n_steps");

@@ -14,6 +14,8 @@ pub struct Adam {
     step: u64,
     /// Learning rate α (may change between steps: linear decay).
     pub lr: f64,
+    /// Each variable's step size as a multiple of α (1 unless [`Adam::scale_lr`] set it).
+    lr_scale: Vec<f64>,
     beta1: f64,
     beta2: f64,
     eps: f64,
@@ -28,6 +30,7 @@ impl Adam {
             .collect();
         Ok(Self {
             v: m.clone(),
+            lr_scale: vec![1.0; vars.len()],
             m,
             vars,
             step: 0,
@@ -36,6 +39,17 @@ impl Adam {
             beta2: 0.999,
             eps,
         })
+    }
+
+    /// Steps the variables whose names `pick` accepts at `factor`·α instead of α (one
+    /// optimiser, one step count and one checkpoint layout for two rates).
+    pub fn scale_lr(mut self, pick: impl Fn(&str) -> bool, factor: f64) -> Self {
+        for ((name, _), scale) in self.vars.iter().zip(&mut self.lr_scale) {
+            if pick(name) {
+                *scale = factor;
+            }
+        }
+        self
     }
 
     /// The variables, in update order.
@@ -61,6 +75,7 @@ impl Adam {
         let eps = self.eps as f32;
         for (i, (_, var)) in self.vars.iter().enumerate() {
             let Some(g) = grads.get(var) else { continue };
+            let step_size = step_size * self.lr_scale[i] as f32;
             let g = g.flatten_all()?.to_vec1::<f32>()?;
             let mut p = var.as_tensor().flatten_all()?.to_vec1::<f32>()?;
             let (m, v) = (&mut self.m[i], &mut self.v[i]);
@@ -172,6 +187,21 @@ mod tests {
             (v[0] - 0.9).abs() < 1e-6 && (v[1] + 1.9).abs() < 1e-6,
             "{v:?}"
         );
+    }
+
+    #[test]
+    fn a_scaled_variable_steps_at_its_multiple_of_lr() {
+        let var = |v: f32| Var::from_tensor(&Tensor::new(&[v], &Device::Cpu).unwrap()).unwrap();
+        let (a, b) = (var(1.0), var(1.0));
+        let vars = vec![("pi.w".into(), a.clone()), ("vf.w".into(), b.clone())];
+        let mut opt = Adam::new(vars, 0.01, 1e-8)
+            .unwrap()
+            .scale_lr(|n| n.starts_with("vf."), 30.0);
+        let loss = (a.as_tensor() + b.as_tensor()).unwrap().sum_all().unwrap();
+        opt.step(&loss.backward().unwrap()).unwrap();
+        let moved = |v: &Var| 1.0 - v.as_tensor().to_vec1::<f32>().unwrap()[0];
+        assert!((moved(&a) - 0.01).abs() < 1e-6, "{}", moved(&a));
+        assert!((moved(&b) - 0.3).abs() < 1e-5, "{}", moved(&b));
     }
 
     #[test]

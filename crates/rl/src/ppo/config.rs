@@ -37,6 +37,14 @@ pub struct PpoConfig {
     pub learning_rate: f64,
     /// Decay α linearly to 0 over the run's total steps (SB3: constant).
     pub linear_lr_decay: bool,
+    /// Adam step size of the value network (`vf.*`; none: `learning_rate`, SB3's one rate
+    /// for both). The critic steps at this multiple of the policy's α throughout, so linear
+    /// decay and the adaptive schedule scale both. Ours, for fine-tuning a policy cloned from
+    /// demonstrations (`[demonstrations]`): the policy must move slowly (at α = 1e-5 a clone
+    /// lost its 1.0 on Box3D), but at the policy's 1e-6 the untrained critic never fitted
+    /// (explained variance 0.00 over 50 updates on Box3D, PandaStick and PandaLShape,
+    /// BENCHMARKS.md), leaving the advantages without a baseline.
+    pub vf_learning_rate: Option<f64>,
     /// Steps per env per rollout (SB3: 2048).
     pub n_steps: usize,
     /// Minibatch size (SB3: 64).
@@ -150,6 +158,7 @@ impl Default for PpoConfig {
         Self {
             learning_rate: 3e-4,
             linear_lr_decay: false,
+            vf_learning_rate: None,
             n_steps: 2048,
             batch_size: 64,
             n_epochs: 10,
@@ -206,6 +215,9 @@ impl PpoConfig {
             }
         };
         positive("learning_rate", self.learning_rate)?;
+        if let Some(lr) = self.vf_learning_rate {
+            positive("vf_learning_rate", lr)?;
+        }
         positive("n_steps", self.n_steps as f64)?;
         positive("batch_size", self.batch_size as f64)?;
         positive("n_epochs", self.n_epochs as f64)?;

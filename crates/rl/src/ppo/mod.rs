@@ -163,7 +163,9 @@ impl Ppo {
         if let Some(msvf) = model.actor().msvf() {
             pretrain_fix_center(msvf, &varmap, "pi.msvf.ode.")?;
         }
-        let opt = Adam::new(named_vars(&varmap), cfg.learning_rate, cfg.adam_eps)?;
+        let vf_lr = cfg.vf_learning_rate.unwrap_or(cfg.learning_rate);
+        let opt = Adam::new(named_vars(&varmap), cfg.learning_rate, cfg.adam_eps)?
+            .scale_lr(|n| n.starts_with("vf."), vf_lr / cfg.learning_rate);
         let observer = Observer::new(encoder, cfg.normalize_obs.then_some(cfg.clip_obs));
         let mirror = cfg.mirror(spec, observer.dim())?;
         Ok(Self {
@@ -702,6 +704,67 @@ mod tests {
             (sample - mean).abs() < 10.0 * after[0].exp(),
             "{sample} vs {mean}"
         );
+    }
+
+    /// Each variable of `ppo` by name, as host values.
+    fn weights(ppo: &Ppo) -> Vec<(String, Vec<f32>)> {
+        let vars = ppo.varmap.data().lock().unwrap();
+        let mut out: Vec<(String, Vec<f32>)> = vars
+            .iter()
+            .map(|(n, v)| (n.clone(), v.flatten_all().unwrap().to_vec1().unwrap()))
+            .collect();
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
+    }
+
+    #[test]
+    fn the_value_network_steps_at_its_own_rate_and_leaves_the_policy_alone() {
+        // No gradient clipping, so the two networks' steps do not share a scale: the policy's
+        // loss does not depend on the critic within an update (the advantages are fixed), so
+        // its steps must be the same whatever the critic's rate.
+        let run = |vf_learning_rate: Option<f64>| {
+            let cfg = PpoConfig {
+                n_steps: 64,
+                batch_size: 32,
+                n_epochs: 2,
+                learning_rate: 1e-4,
+                vf_learning_rate,
+                max_grad_norm: 1e30,
+                ..PpoConfig::default()
+            };
+            let (mut ppo, scenario) = pendulum_ppo(cfg, 2);
+            let before = weights(&ppo);
+            let (mut envs, mut episodes) = two_envs(&scenario);
+            ppo.update(&mut envs, &mut episodes, 0.0).unwrap();
+            let moved = |value: bool| -> f32 {
+                let pairs = weights(&ppo).into_iter().zip(&before);
+                let it = pairs.filter(|((n, _), _)| n.starts_with("vf.") == value);
+                it.flat_map(|((_, a), (_, b))| a.into_iter().zip(b).map(|(a, b)| (a - b).abs()))
+                    .fold(0.0, f32::max)
+            };
+            (weights(&ppo), moved(false), moved(true))
+        };
+        let (same, pi_same, vf_same) = run(None);
+        let (fast, pi_fast, vf_fast) = run(Some(3e-3));
+        // Adam moves each weight by at most ~α a step: 8 steps here.
+        assert!(vf_same <= 8.0 * 1e-4 * 1.01, "{vf_same}");
+        assert!(
+            vf_fast > 8.0 * 1e-4 * 1.5,
+            "the critic steps at 3e-3: {vf_fast}"
+        );
+        assert!(
+            pi_fast > 0.0 && (pi_fast - pi_same).abs() < 1e-9,
+            "{pi_fast} {pi_same}"
+        );
+        for ((name, a), (_, b)) in same.iter().zip(&fast) {
+            if !name.starts_with("vf.") {
+                assert_eq!(
+                    a, b,
+                    "{name}: the policy's steps do not depend on the critic's rate"
+                );
+            }
+        }
+        assert!(vf_same > 0.0);
     }
 
     #[test]
