@@ -138,22 +138,17 @@ impl Training for TrainingService {
         };
         let (size, token) = page_size(&r.page);
         let before = page_token(&token)?;
-        let page = self
-            .jobs
-            .store()
+        let store = self.jobs.store();
+        let page = store
             .list_runs(&filter, before, size)
             .await
             .map_err(|e| store_error(e, "page.page_size"))?;
         let ids: Vec<i64> = page.runs.iter().map(|run| run.id).collect();
-        let steps = self
-            .jobs
-            .store()
+        let steps = store
             .latest_steps(&ids)
             .await
             .map_err(|e| store_error(e, "page"))?;
-        let best = self
-            .jobs
-            .store()
+        let best = store
             .best_checkpoint_ids(&ids)
             .await
             .map_err(|e| store_error(e, "page"))?;

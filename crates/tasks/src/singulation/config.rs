@@ -279,8 +279,8 @@ pub struct RigidConfig {
     /// rapier solver iterations per substep.
     pub solver_iterations: u32,
     /// rapier's continuous collision detection against the side guides (our choice: off; a
-    /// parcel moves ≤ 100 mm a substep, the guides are 0.2 m thick; on, it costs ~8 % of a
-    /// step: BENCHMARKS.md).
+    /// parcel moves ≤ 100 mm a substep, the guides are 0.2 m thick; on, the 12-parcel rigid
+    /// benchmark runs ~10 % slower: BENCHMARKS.md).
     pub ccd: bool,
 }
 
