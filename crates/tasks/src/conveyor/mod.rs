@@ -17,4 +17,4 @@ pub use metrics::{
     gap_to_nearest_behind,
 };
 pub use parcel::{Parcel, ParcelKind};
-pub use rigid::{RigidConveyor, RigidParams, SurfaceField};
+pub use rigid::{GUIDE_THICKNESS_M, RigidConveyor, RigidParams, SurfaceField, check_ccd};

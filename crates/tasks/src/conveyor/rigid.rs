@@ -12,6 +12,7 @@
 use rapier2d::prelude::*;
 
 use super::parcel::Parcel;
+use crate::error::TaskError;
 
 /// Standard gravity, m/s² (normal force of a parcel lying on the conveyor).
 const G_MPS2: f32 = 9.81;
@@ -43,6 +44,33 @@ pub struct RigidParams {
     /// guide when its travel per substep is below the guide's thickness (0.2 m in both tasks),
     /// so the conveyors run without it (our choice; BENCHMARKS.md, "Rigid singulation").
     pub ccd: bool,
+}
+
+/// Thickness of the fixed guides and walls both conveyors build, metres (ours).
+pub const GUIDE_THICKNESS_M: f32 = 0.2;
+
+/// Refuses `ccd = false` (as `key`) where a parcel at `top_speed_mps` would travel a guide's
+/// thickness or more in one substep of `dt_s / substeps`: without continuous collision
+/// detection it could then pass through a guide between two substeps.
+pub fn check_ccd(
+    key: &str,
+    ccd: bool,
+    top_speed_mps: f32,
+    dt_s: f32,
+    substeps: u32,
+) -> Result<(), TaskError> {
+    let travel = top_speed_mps * dt_s / substeps.max(1) as f32;
+    if ccd || travel < GUIDE_THICKNESS_M {
+        return Ok(());
+    }
+    Err(TaskError::scenario(
+        key,
+        format!(
+            "false lets a parcel at {top_speed_mps} m/s travel {travel:.3} m a substep, as far \
+             as the guides are thick ({GUIDE_THICKNESS_M} m), so it could pass through one; \
+             turn it on or raise the substeps"
+        ),
+    ))
 }
 
 /// A rapier world holding one rigid body per parcel, plus fixed guides.

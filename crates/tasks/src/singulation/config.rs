@@ -15,7 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::conveyor::SizeDistribution;
+use crate::conveyor::{SizeDistribution, check_ccd};
 use crate::error::TaskError;
 
 /// Seconds per step of the default scenario (see the module docs).
@@ -455,6 +455,11 @@ impl SingulationConfig {
             0.0,
             2.0,
         )?;
+        // The belts drive the parcels, so none is faster than their top speed.
+        let r = &self.rigid;
+        if self.fidelity == SingulationFidelity::Rigid {
+            check_ccd("rigid.ccd", r.ccd, a.u_max_mps, self.dt_s, r.substeps)?;
+        }
         Ok(())
     }
 
@@ -488,5 +493,26 @@ mod tests {
                 ..c
             }
         );
+    }
+
+    #[test]
+    fn rigid_ccd_off_is_refused_where_a_parcel_could_pass_a_guide_in_one_substep() {
+        // 1.5 m/s × 0.2 s in one substep is 0.3 m, more than the guides' 0.2 m.
+        let mut c = SingulationConfig {
+            fidelity: SingulationFidelity::Rigid,
+            dt_s: 0.2,
+            ..SingulationConfig::default()
+        };
+        c.rigid.substeps = 1;
+        assert_eq!(c.validate().unwrap_err().field(), "rigid.ccd");
+        c.rigid.substeps = 2; // 0.15 m a substep
+        c.validate().unwrap();
+        c.rigid.substeps = 1;
+        c.rigid.ccd = true;
+        c.validate().unwrap();
+        // The paper-code fidelity has no guides to pass.
+        c.rigid.ccd = false;
+        c.fidelity = SingulationFidelity::PaperCode;
+        c.validate().unwrap();
     }
 }

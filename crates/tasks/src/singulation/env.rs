@@ -29,8 +29,8 @@ use rand_chacha::ChaCha8Rng;
 use super::array::BeltArray;
 use super::config::{SingulationConfig, SingulationFidelity};
 use crate::conveyor::{
-    Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams, gap_to_nearest_behind,
-    parcels_intersect,
+    GUIDE_THICKNESS_M, Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams,
+    gap_to_nearest_behind, parcels_intersect,
 };
 use crate::env::{
     BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
@@ -73,6 +73,7 @@ impl SingulationEnv {
         let spec = make_spec(&cfg, &array, generator.max_side_m());
         let rigid = (cfg.fidelity == SingulationFidelity::Rigid).then(|| {
             let (h, end) = (array.height(), array.goal_x() + 2.0);
+            let t = GUIDE_THICKNESS_M;
             RigidConveyor::new(
                 RigidParams {
                     substeps: cfg.rigid.substeps,
@@ -85,7 +86,7 @@ impl SingulationEnv {
                 },
                 cfg.dt_s,
                 // Side guides along the whole conveyor (our choice: real singulators have them).
-                &[(-2.0, -0.2, end, 0.0), (-2.0, h, end, h + 0.2)],
+                &[(-2.0, -t, end, 0.0), (-2.0, h, end, h + t)],
             )
         });
         let goal_x = array.goal_x();

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::conveyor::SizeDistribution;
+use crate::conveyor::{SizeDistribution, check_ccd};
 use crate::error::TaskError;
 use crate::scenario::check_range;
 
@@ -426,11 +426,43 @@ impl SortingConfig {
             0.0,
             2.0,
         )?;
+        // Cells, feed and outfeed drive the parcels: none is faster than the fastest of them.
+        let top = m
+            .speed_max_mps
+            .max(m.feed_speed_mps)
+            .max(m.outfeed_speed_mps);
+        if self.fidelity == SortingFidelity::Dynamic {
+            check_ccd("dynamic.ccd", d.ccd, top, self.dt_s, d.substeps)?;
+        }
         Ok(())
     }
 
     /// Cells per module, N = n·m.
     pub fn cells_per_module(&self) -> usize {
         self.module.rows * self.module.columns
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dynamic_ccd_off_is_refused_where_a_parcel_could_pass_a_wall_in_one_substep() {
+        let mut c = SortingConfig {
+            fidelity: SortingFidelity::Dynamic,
+            ..SortingConfig::default()
+        };
+        c.validate().unwrap();
+        // The fastest surface (the cells' 2 m/s here) for 0.5 s in 4 substeps: 0.25 m.
+        c.dt_s = 0.5;
+        c.module.feed_speed_mps = 0.5;
+        c.module.outfeed_speed_mps = 0.5;
+        assert_eq!(c.validate().unwrap_err().field(), "dynamic.ccd");
+        c.dynamic.ccd = true;
+        c.validate().unwrap();
+        c.dynamic.ccd = false;
+        c.fidelity = SortingFidelity::Kinematic;
+        c.validate().unwrap();
     }
 }

@@ -23,7 +23,7 @@ use super::config::{ArrivalConfig, ScoreGain, SortingConfig, SortingFidelity};
 use super::kinematic::{AmsLayout, KinematicScratch, kinematic_step};
 use super::reward::gap_reward;
 use crate::conveyor::{
-    Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams, SurfaceField,
+    GUIDE_THICKNESS_M, Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams, SurfaceField,
     gap_to_nearest_ahead,
 };
 use crate::env::{
@@ -106,7 +106,10 @@ impl SortingEnv {
                 },
                 cfg.dt_s,
                 // The module's side walls, continued along feed and outfeed.
-                &[(-0.2, lo, 0.0, hi), (w, lo, w + 0.2, hi)],
+                &[
+                    (-GUIDE_THICKNESS_M, lo, 0.0, hi),
+                    (w, lo, w + GUIDE_THICKNESS_M, hi),
+                ],
             )
         });
         let (w, exit) = (layout.width_m, layout.exit_y_m);
