@@ -183,8 +183,11 @@ fn a_push_straight_at_the_goal_locks_on_friction_in_the_lshape_shaft() {
             "from {height}: stalls at {stall}"
         );
     }
-    // Without friction the same slow push from 2 cm above the goal gets in.
-    assert_eq!(push_from_the_shaft(0.0, 0.02, 0.1, 0.0), None);
+    // Without friction the same slow push gets in, from 2 cm and from 5 cm (which caught a
+    // corner on the seam of a left wall cut in two boxes until each wall was one box).
+    for height in [0.02, 0.05] {
+        assert_eq!(push_from_the_shaft(0.0, height, 0.1, 0.0), None, "{height}");
+    }
 }
 
 /// What the bend can do instead: a push aimed below the goal by the lateral distance left

@@ -122,29 +122,50 @@ impl Grid {
 }
 
 /// The solid of `outer` minus the union of `cavities`, as boxes: the grid of every face
-/// coordinate, cells outside all cavities kept, runs along x merged.
+/// coordinate, cells outside all cavities kept, runs along x merged, and runs of the same x
+/// extent in consecutive rows along y merged into one box. So each wall beside a cavity is
+/// one box and its face has no seam: a peg sliding down the shaft of the 2D L caught its
+/// corner on the seam of a wall cut at the pocket's top, the lower box's top face taking the
+/// contact (rapier and PyBullet alike: 20 mm above the goal with μ = 0,
+/// `bench/experiments/pybullet-lshape-lock.py`). The 3D tasks collide with
+/// [`surface_around`]'s mesh instead.
 pub fn solid_around(outer: &Block, cavities: &[Block]) -> Vec<Block> {
     let grid = Grid::new(outer, cavities);
     let [nx, ny, nz] = grid.cells();
     let [xs, ys, zs] = &grid.cuts;
-    let mut out = Vec::new();
+    let mut out: Vec<Block> = Vec::new();
     for k in 0..nz {
+        // The previous row's runs by their x cells, as indices into `out`.
+        let mut below = std::collections::HashMap::new();
         for j in 0..ny {
+            let mut row = std::collections::HashMap::new();
             let mut run: Option<usize> = None;
             for i in 0..=nx {
                 let solid = i < nx && grid.is_solid([i as i64, j as i64, k as i64]);
                 match (solid, run) {
                     (true, None) => run = Some(i),
                     (false, Some(start)) => {
-                        out.push(Block::new(
-                            [xs[start], ys[j], zs[k]],
-                            [xs[i], ys[j + 1], zs[k + 1]],
-                        ));
+                        let index = match below.get(&(start, i)) {
+                            Some(&b) => {
+                                let grown: &mut Block = &mut out[b];
+                                grown.max.y = ys[j + 1];
+                                b
+                            }
+                            None => {
+                                out.push(Block::new(
+                                    [xs[start], ys[j], zs[k]],
+                                    [xs[i], ys[j + 1], zs[k + 1]],
+                                ));
+                                out.len() - 1
+                            }
+                        };
+                        row.insert((start, i), index);
                         run = None;
                     }
                     _ => {}
                 }
             }
+            below = row;
         }
     }
     out
@@ -752,6 +773,26 @@ mod tests {
                 None
             );
         }
+    }
+
+    #[test]
+    fn each_wall_of_the_planar_l_hole_is_one_box() {
+        let g = Geometry::new(InsertionKind::Lshape2d, 0.001);
+        // Floor, the left wall from the floor to the top, the overhang's column and the
+        // column beside the pocket.
+        assert_eq!(g.hole.len(), 4, "{:?}", g.hole);
+        let left = g
+            .hole
+            .iter()
+            .min_by(|a, b| a.max.x.total_cmp(&b.max.x))
+            .unwrap();
+        let floor = g
+            .hole
+            .iter()
+            .min_by(|a, b| a.min.y.total_cmp(&b.min.y))
+            .unwrap();
+        assert_eq!(left.min.y, floor.max.y, "the left wall starts at the floor");
+        assert_eq!(left.max.y, g.top, "and ends at the opening");
     }
 
     #[test]
