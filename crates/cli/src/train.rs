@@ -34,6 +34,13 @@ pub struct TrainArgs {
     /// Continue the run saved in this checkpoint directory.
     #[arg(long, conflicts_with_all = ["config", "seed", "steps"])]
     resume: Option<PathBuf>,
+    /// Start from the networks of this checkpoint directory (its weights, PPO's σ excepted,
+    /// and observation statistics; a fresh optimiser, counters and envs) instead of their
+    /// initialisation;
+    /// replaces the config's `[demonstrations]`, so a cloned policy (`step-0000000000`) is
+    /// trained on without cloning again. Sets the config's `init_from`.
+    #[arg(long, conflicts_with = "resume")]
+    init_from: Option<PathBuf>,
     /// Stop (with a checkpoint) after this many progress points.
     #[arg(long)]
     stop_after: Option<u64>,
@@ -107,6 +114,13 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("config {}", path.display()))?;
             if let Some(s) = args.seed {
                 cfg.seed = s;
+            }
+            if let Some(dir) = &args.init_from {
+                cfg.demonstrations = None;
+                cfg.init_from = Some(std::path::absolute(dir).unwrap_or_else(|_| dir.clone()));
+            } else if let Some(dir) = cfg.init_from.take() {
+                // A path in the config file is read from the file's directory, as its scenario.
+                cfg.init_from = Some(path.parent().unwrap_or(Path::new(".")).join(dir));
             }
             if let Some(n) = args.steps {
                 anyhow::ensure!(n >= 1, "--steps: need at least 1");
@@ -273,6 +287,11 @@ pub struct EvalArgs {
     /// instead of the average, to compare the two on one checkpoint.
     #[arg(long)]
     trained_actor: bool,
+    /// Act with samples of the policy's distribution (drawn from --seed) instead of its
+    /// mean: the stochastic policy, as MushroomRL's `Core.evaluate` acts (seed 002's
+    /// library). The JSON says which (`"actions": "sampled"` or `"mean"`).
+    #[arg(long, conflicts_with = "stability")]
+    sampled: bool,
     /// Check seed 002's stability claims on an MSVF policy instead (the goal a fixed point,
     /// ‖z‖ falling along the field and along the episodes' free-space steps) over the
     /// episodes' starts; fails when a claim does not hold.
@@ -300,6 +319,12 @@ fn about_checkpoint(mut v: serde_json::Value, dir: &Path, policy: &Policy) -> se
         if let Some(actor) = policy.learner.deterministic_actor() {
             o.insert("actor".into(), json!(actor));
         }
+        let actions = if policy.samples_actions() {
+            "sampled"
+        } else {
+            "mean"
+        };
+        o.insert("actions".into(), json!(actions));
     }
     v
 }
@@ -356,6 +381,10 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let mut policy = Policy::load(&args.checkpoint)?;
     if args.trained_actor {
         policy.learner.act_with_trained_actor()?;
+    }
+    if args.sampled {
+        // Not the episodes' seed itself, so the noise is not the envs' starts.
+        policy.sample_actions(args.seed ^ 0x5A3D_1E00);
     }
     let mut scenario = match &args.scenario {
         Some(p) => load_scenario(&policy.manifest.task, Some(p), &args.overrides)?,
@@ -424,8 +453,16 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         println!("{v}");
     } else {
         println!(
-            "{} episodes of {} ({} at step {})",
-            report.episodes, report.task, policy.manifest.algorithm, policy.manifest.step
+            "{} episodes of {} ({} at step {}, {} actions)",
+            report.episodes,
+            report.task,
+            policy.manifest.algorithm,
+            policy.manifest.step,
+            if policy.samples_actions() {
+                "sampled"
+            } else {
+                "mean"
+            }
         );
         println!(
             "return  {:.2} ± {:.2}",

@@ -3,8 +3,14 @@
 use std::process::Command;
 
 fn actuate(args: &[&str]) -> (i32, String, String) {
+    actuate_in(&std::env::current_dir().unwrap(), args)
+}
+
+/// [`actuate`] with `dir` as its working directory.
+fn actuate_in(dir: &std::path::Path, args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_actuate"))
         .args(args)
+        .current_dir(dir)
         .output()
         .unwrap();
     (
@@ -397,6 +403,21 @@ fn train_then_eval_then_refuse_a_foreign_env() {
     assert!(
         v["mean_return"]["mean"].as_f64().is_some() && v["mean_return"]["ci95"].as_f64().is_some()
     );
+    assert_eq!(v["actions"], "mean");
+    // The stochastic policy: samples drawn from the seed, so it repeats for a seed and
+    // differs from the mean's evaluation and from another seed's.
+    let sampled = |seed: &str| {
+        let args = ["eval", "--checkpoint", &ckpt, "--episodes", "3", "--json"];
+        let (code, stdout, stderr) = actuate(&[&args[..], &["--seed", seed, "--sampled"]].concat());
+        assert_eq!(code, 0, "{stderr}");
+        let v = json(&stdout);
+        assert_eq!(v["actions"], "sampled");
+        v["mean_return"]["mean"].as_f64().unwrap()
+    };
+    let mean = v["mean_return"]["mean"].as_f64().unwrap();
+    assert_eq!(sampled("4"), sampled("4"));
+    assert_ne!(sampled("4"), mean);
+    assert_ne!(sampled("4"), sampled("5"));
 
     // A scenario whose action bounds differ from the policy's contract is refused, and
     // leaves no trace file or frames folder behind.
@@ -843,5 +864,57 @@ fn train_with_demonstrations_reports_the_cloning_and_saves_the_clone_at_step_zer
     );
     // The lines after it are the run's own, ending with its checkpoint.
     assert_last_checkpoint(&train_out, "step-0000000064");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn train_init_from_starts_from_the_saved_clone_without_cloning_again() {
+    let (dir, cfg) = cloning_run("actuate-cli-init", 64);
+    let out = dir.join("run");
+    let cfg_s = cfg.to_str().unwrap();
+    let (code, _, stderr) = actuate(&["train", "--config", cfg_s, "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    let zero = out.join("step-0000000000");
+    // From the working directory the clone's path may be relative: the manifest keeps it whole.
+    let again = dir.join("again");
+    let (code, stdout, stderr) = actuate_in(
+        &dir,
+        &[
+            "train",
+            "--config",
+            cfg_s,
+            "--init-from",
+            "run/step-0000000000",
+            "--out",
+            again.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let first = json(stdout.lines().next().unwrap());
+    assert!(first.get("demonstrations").is_none(), "no cloning: {first}");
+    assert_eq!(first["step"], 64, "a run of its own from step 0: {first}");
+    assert_last_checkpoint(&stdout, "step-0000000064");
+    let manifest = json(
+        &std::fs::read_to_string(again.join("step-0000000064").join("manifest.json")).unwrap(),
+    );
+    let from = manifest["config"]["init_from"].as_str().unwrap();
+    assert_eq!(
+        std::fs::canonicalize(from).unwrap(),
+        std::fs::canonicalize(&zero).unwrap()
+    );
+    assert!(manifest["config"]["demonstrations"].is_null(), "{manifest}");
+    // A checkpoint of other networks, or none, is refused by the key.
+    for (bad, set) in [
+        (zero.to_str().unwrap(), "ppo.pi_hidden=[8]"),
+        ("nowhere", "seed=1"),
+    ] {
+        let (code, _, stderr) = actuate_in(
+            &dir,
+            &["train", "--config", cfg_s, "--init-from", bad, "--set", set],
+        );
+        assert_eq!(code, 2, "{stderr}");
+        assert!(stderr.contains("init_from"), "{stderr}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

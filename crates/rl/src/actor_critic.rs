@@ -42,6 +42,20 @@ pub struct PolicyOutput {
     pub value: Tensor,
 }
 
+/// The name of the state-independent log σ vector.
+const LOG_STD: &str = "log_std";
+/// The prefix of the state-dependent log σ_φ(s) network's variables.
+const LOG_STD_NET: &str = "log_std_net";
+
+/// Whether the variable `name` of [`ActorCritic::new`] is the exploration noise (`log_std`
+/// or `log_std_net.*`) rather than the policy's mean or the critic.
+pub fn is_exploration_noise(name: &str) -> bool {
+    name == LOG_STD
+        || name
+            .strip_prefix(LOG_STD_NET)
+            .is_some_and(|rest| rest.starts_with('.'))
+}
+
 impl ActorCritic {
     /// The networks under `vb` (`features.*`, `pi.*`, `vf.*`, and `log_std` or
     /// `log_std_net.*`) for envs of `scenario` with `spec`.
@@ -68,12 +82,9 @@ impl ActorCritic {
         )?;
         let vf = Mlp::new(&mlp(&cfg.vf_hidden, 1), vb.pp("vf"))?;
         let log_std = if cfg.state_dependent_std {
-            LogStd::Net(Mlp::new(
-                &mlp(&cfg.pi_hidden, act_dim),
-                vb.pp("log_std_net"),
-            )?)
+            LogStd::Net(Mlp::new(&mlp(&cfg.pi_hidden, act_dim), vb.pp(LOG_STD_NET))?)
         } else {
-            LogStd::Vector(vb.get_with_hints(act_dim, "log_std", candle_nn::Init::Const(0.0))?)
+            LogStd::Vector(vb.get_with_hints(act_dim, LOG_STD, candle_nn::Init::Const(0.0))?)
         };
         let log_std_min = match &cfg.log_std_min {
             None => None,

@@ -129,6 +129,18 @@ pub struct TrainConfig {
     /// Behaviour cloning from a controller before learning (PPO only; none by default).
     #[serde(default)]
     pub demonstrations: Option<DemoConfig>,
+    /// A checkpoint directory this run starts from (none: the networks' initialisation).
+    /// Every network's weights and the observation statistics are the checkpoint's, but for
+    /// PPO's exploration noise σ, which starts at this run's `ppo.log_std_init` (cloning
+    /// fits the mean only); the optimiser, the counters and the envs start fresh, as in a
+    /// new run (`actuate train --resume` continues one). The checkpoint
+    /// must come from the same algorithm and policy structure, on the same spaces, and it
+    /// replaces `[demonstrations]` (a cloned policy saved as `step-0000000000` is started from
+    /// without cloning again). Ours: seed 002 trains from scratch. `actuate train` reads a
+    /// relative path from the config file's directory, as `env.scenario`; its `--init-from`
+    /// sets the key from the command line.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<PathBuf>,
 }
 
 fn flat() -> StateConfig {
@@ -216,6 +228,12 @@ impl TrainConfig {
                 ));
             }
             d.validate()?;
+            if self.init_from.is_some() {
+                return Err(RlError::config(
+                    "init_from",
+                    "a run starts from a checkpoint or from demonstrations, not both",
+                ));
+            }
         }
         // Both sections, whichever runs: a bad value is bad wherever it is.
         self.ppo.validate(self.env.num_envs)?;

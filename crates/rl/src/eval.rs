@@ -144,16 +144,18 @@ pub fn evaluate_watched(
     watch: impl FnMut(Moment<'_>) -> Result<()>,
 ) -> Result<EvalReport> {
     let env = scenario.build(seed)?;
-    evaluate_env_watched(learner, env, episodes, seed, watch)
+    evaluate_env_watched(learner, env, episodes, seed, true, watch)
 }
 
 /// [`evaluate_watched`] in an env already built from the scenario (with `seed`), for callers
-/// that inspect it first (a checkpoint's contract against its spec).
+/// that inspect it first (a checkpoint's contract against its spec); `deterministic` false
+/// acts with samples of the policy's distribution instead of its mean.
 pub fn evaluate_env_watched(
     learner: &mut dyn Learner,
     mut env: Box<dyn Env>,
     episodes: u64,
     seed: u64,
+    deterministic: bool,
     mut watch: impl FnMut(Moment<'_>) -> Result<()>,
 ) -> Result<EvalReport> {
     let spec = env.spec().clone();
@@ -178,7 +180,7 @@ pub fn evaluate_env_watched(
             let row = learner
                 .observer()
                 .observe_one(&obs, env.as_ref(), &mut rng)?;
-            let action = learner.act_observed(std::slice::from_ref(&obs), &row, true)?;
+            let action = learner.act_observed(std::slice::from_ref(&obs), &row, deterministic)?;
             env.step_into(&action, &mut step)?;
             t += 1;
             watch(Moment {

@@ -49,6 +49,10 @@ pub trait Learner: Send {
     ) -> Result<Vec<f32>> {
         self.act(rows, deterministic)
     }
+    /// Restarts the generator the non-deterministic actions are drawn from at `seed`, so a
+    /// loaded policy's sampled evaluation repeats for its seed. Not for a learner in
+    /// training: its stream would no longer be the one a resumed run continues.
+    fn reseed(&mut self, seed: u64);
     /// The observation encoder and normaliser.
     fn observer(&self) -> &Observer;
     /// The same, to restore its statistics.

@@ -12,6 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::actor_critic::is_exploration_noise;
 use crate::checkpoint::{self, BestEval, Manifest};
 use crate::config::{Algorithm, TrainConfig};
 use crate::demonstrations::{collect, collect_dagger};
@@ -176,6 +177,76 @@ fn new_algo(cfg: &TrainConfig, scenario: &Scenario, spec: &EnvSpec) -> Result<Al
     })
 }
 
+/// Sets `learner`'s networks (PPO's σ excepted) and observation statistics from the
+/// checkpoint `dir` (`init_from`); refused by that key when the checkpoint was trained with another
+/// algorithm, policy structure or state encoding, or on other spaces.
+fn start_from(
+    dir: &Path,
+    cfg: &TrainConfig,
+    spec: &EnvSpec,
+    learner: &mut dyn Learner,
+) -> Result<()> {
+    let refuse = |m: String| RlError::config("init_from", format!("{}: {m}", dir.display()));
+    let loaded = checkpoint::load(dir).map_err(|e| refuse(e.to_string()))?;
+    let m = &loaded.manifest;
+    checkpoint::check_contract(dir, m, spec).map_err(|e| refuse(e.to_string()))?;
+    let was = &m.config;
+    if was.algorithm != cfg.algorithm {
+        return Err(refuse(format!(
+            "trained with {}, this run is {}",
+            m.algorithm,
+            learner.algorithm()
+        )));
+    }
+    let structure = |c: &TrainConfig| match c.algorithm {
+        Algorithm::Ppo => c.ppo.structure.clone(),
+        Algorithm::Sac => c.sac.structure.clone(),
+    };
+    if structure(was) != structure(cfg) {
+        return Err(refuse(format!(
+            "its policy structure is {:?}, this run's {:?}",
+            structure(was),
+            structure(cfg)
+        )));
+    }
+    if m.state != cfg.state {
+        return Err(refuse(format!(
+            "its state encoding is {:?}, this run's {:?}",
+            m.state, cfg.state
+        )));
+    }
+    let normalizes = learner.observer().statistics().is_some();
+    if m.normalization.is_some() != normalizes {
+        return Err(refuse(format!(
+            "it {} observations, this run {}",
+            if normalizes {
+                "does not normalise"
+            } else {
+                "normalises"
+            },
+            if normalizes { "does" } else { "does not" }
+        )));
+    }
+    let stats = m.normalization.clone();
+    let mut model = loaded.model;
+    if cfg.algorithm == Algorithm::Ppo {
+        // PPO's exploration noise is this run's own (`ppo.log_std_init`): behaviour cloning
+        // fits the mean only, and a run tuning a policy sets how much it explores.
+        for (name, t) in learner.save()?.model {
+            if is_exploration_noise(&name) {
+                model.insert(name, t.copy()?);
+            }
+        }
+    }
+    learner
+        .load(&model, None)
+        .map_err(|e| refuse(e.to_string()))?;
+    if let Some(stats) = stats {
+        learner.observer_mut().set_statistics(stats);
+    }
+    Ok(())
+}
+
 fn build_envs(cfg: &TrainConfig, scenario: &Scenario) -> Result<VecEnv> {
     if let Some(starts) = &cfg.env.controller_starts {
         starts.validate(scenario, "env.controller_starts")?;
@@ -207,6 +278,9 @@ impl Trainer {
         let envs = build_envs(&cfg, &scenario)?;
         let spec = envs.spec().clone();
         let mut algo = new_algo(&cfg, &scenario, &spec)?;
+        if let Some(dir) = &cfg.init_from {
+            start_from(dir, &cfg, &spec, algo.learner())?;
+        }
         let demonstrations = match (&cfg.demonstrations, &mut algo) {
             (Some(d), Algo::Ppo(ppo)) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xDE30);
@@ -516,6 +590,8 @@ pub struct Policy {
     pub manifest: Manifest,
     /// The learner with the checkpoint's weights and normalisation statistics.
     pub learner: Box<dyn Learner>,
+    /// Whether evaluations act with samples of the policy's distribution, not its mean.
+    sampled: bool,
 }
 
 impl Policy {
@@ -536,7 +612,23 @@ impl Policy {
         Ok(Self {
             manifest: m,
             learner,
+            sampled: false,
         })
+    }
+
+    /// Makes the evaluations act with samples of the policy's distribution, drawn from
+    /// `seed`, instead of its mean (the deterministic policy, the default). Seed 002's runs
+    /// used MushroomRL, whose `Core.evaluate` acts through `draw_action`, which samples its
+    /// Gaussian policies (`GaussianTorchPolicy.draw_action_t`); the paper does not say
+    /// otherwise.
+    pub fn sample_actions(&mut self, seed: u64) {
+        self.learner.reseed(seed);
+        self.sampled = true;
+    }
+
+    /// Whether evaluations sample actions ([`Self::sample_actions`]).
+    pub fn samples_actions(&self) -> bool {
+        self.sampled
     }
 
     /// The scenario the policy was trained on.
@@ -564,6 +656,14 @@ impl Policy {
     ) -> Result<EvalReport> {
         let env = scenario.build(seed)?;
         checkpoint::check_contract(Path::new("(policy)"), &self.manifest, env.spec())?;
-        evaluate_env_watched(self.learner.as_mut(), env, episodes, seed, watch)
+        let deterministic = !self.sampled;
+        evaluate_env_watched(
+            self.learner.as_mut(),
+            env,
+            episodes,
+            seed,
+            deterministic,
+            watch,
+        )
     }
 }

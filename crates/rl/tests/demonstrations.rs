@@ -115,6 +115,64 @@ fn the_cloned_policy_saved_at_step_zero_resumes_the_same_run() {
 }
 
 #[test]
+fn a_run_started_from_the_saved_clone_has_its_networks_and_checks_they_fit() {
+    let root = std::env::temp_dir().join(format!("actuate-demos-init-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let text = config(
+        "mlp",
+        "controller = \"scripted\"\nepisodes = 2\nepochs = 5\nbatch_size = 64",
+    );
+    let zero = trainer(&text, &root.join("clone"))
+        .unwrap()
+        .save(0.0)
+        .unwrap();
+    let from = |text: &str, dir: &Path| {
+        let mut cfg = TrainConfig::from_toml(text).unwrap();
+        cfg.init_from = Some(dir.to_path_buf());
+        let (scenario, toml) = load_scenario(&cfg, Path::new(".")).unwrap();
+        Trainer::new(cfg, scenario, toml, root.join("from"))
+    };
+    let plain = RUN.replace("STRUCTURE", "mlp");
+    let mut started = from(&plain, &zero).unwrap();
+    assert!(started.demonstrations().is_none(), "no cloning");
+    assert_eq!(started.step(), 0);
+    // Its networks are the clone's (not a fresh initialisation), and it trains on.
+    let saved = started.save(0.0).unwrap();
+    assert!(tensors(&saved) == tensors(&zero), "the clone's weights");
+    let end = started.run(None, |_| {}).unwrap();
+    assert!(tensors(&end) != tensors(&zero), "PPO moved them");
+    // PPO's σ is the new run's: the mean and the critic are the clone's.
+    let quiet = plain.replace("[ppo]\n", "[ppo]\nlog_std_init = -3.0\n");
+    let quiet = from(&quiet, &zero).unwrap().save(0.0).unwrap();
+    for ((name, a), (_, b)) in tensors(&quiet).iter().zip(&tensors(&zero)) {
+        if name == "log_std" {
+            assert!(a.iter().all(|&v| v == -3.0), "{a:?}");
+        } else {
+            assert_eq!(a, b, "{name}");
+        }
+    }
+    // Other networks, another structure or algorithm, or no checkpoint: refused by the key.
+    let wider = plain.replace("pi_hidden = [32, 32]", "pi_hidden = [32, 16]");
+    let residual = RUN.replace("STRUCTURE", "residual");
+    let sac = plain.replace("algorithm = \"ppo\"", "algorithm = \"sac\"");
+    let nowhere = root.join("nowhere");
+    for (text, dir) in [
+        (&wider, &zero),
+        (&residual, &zero),
+        (&sac, &zero),
+        (&plain, &nowhere),
+    ] {
+        let e = from(text, dir).err().expect("refused");
+        assert_eq!(e.field(), "init_from", "{e}");
+    }
+    // A config with both starts is refused before any work.
+    let both = format!("init_from = {:?}\n{text}", zero.display().to_string());
+    let e = TrainConfig::from_toml(&both).unwrap_err();
+    assert_eq!(e.field(), "init_from", "{e}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
 fn dagger_rounds_grow_the_set_and_repeat_bit_for_bit() {
     let root = std::env::temp_dir().join(format!("actuate-demos-dagger-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);

@@ -147,6 +147,14 @@ fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError
         ));
     }
     cfg.validate().map_err(|e| rl_error(e, TOML))?;
+    if cfg.init_from.is_some() {
+        // A path on the server's disk, outside what the service records: not for clients.
+        return Err(ServiceError::bad_request(
+            format!("{TOML}.init_from"),
+            "the service starts runs from scratch or from demonstrations; a checkpoint \
+             path is for `actuate train --init-from`",
+        ));
+    }
     if let Some(p) = &cfg.env.scenario {
         let bare = p.components().count() == 1 && p.file_name().is_some_and(|n| n == p.as_os_str());
         if !bare {

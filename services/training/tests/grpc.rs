@@ -261,6 +261,10 @@ async fn refused_specs_name_the_field_and_leave_no_row() {
             PPO.replace("task = \"sorting\"", "task = \"juggling\""),
             "spec.config_toml.env.task",
         ),
+        (
+            format!("init_from = \"/var/lib/actuate/runs/1/step-0000000000\"\n{PPO}"),
+            "spec.config_toml.init_from",
+        ),
     ];
     for (config, expected) in cases {
         let error = client.submit_job(submit(&config)).await.unwrap_err();

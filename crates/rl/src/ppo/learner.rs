@@ -3,6 +3,8 @@
 //! the reward statistics, the adaptive α), so a resumed run continues bit for bit.
 
 use candle_core::{Device, Tensor};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 use super::Ppo;
 use crate::error::{Result, RlError};
@@ -21,6 +23,10 @@ impl Learner for Ppo {
 
     fn act(&mut self, rows: &[f32], deterministic: bool) -> Result<Vec<f32>> {
         Ppo::act(self, rows, deterministic)
+    }
+
+    fn reseed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
     fn observer(&self) -> &Observer {

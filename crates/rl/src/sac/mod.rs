@@ -716,6 +716,10 @@ impl Learner for Sac {
         Sac::act_observed(self, obs, rows, deterministic)
     }
 
+    fn reseed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
     fn observer(&self) -> &Observer {
         &self.observer
     }
