@@ -9,6 +9,8 @@
 //! force and torque decouple). Everything returned is in the goal frame of
 //! [`super::pose`]: the peg's pose at the bottom of the hole is the origin.
 
+use std::collections::HashMap;
+
 use nalgebra::Vector3;
 
 use super::config::{InsertionKind, PhysicsConfig};
@@ -122,33 +124,30 @@ impl Grid {
 }
 
 /// The solid of `outer` minus the union of `cavities`, as boxes: the grid of every face
-/// coordinate, cells outside all cavities kept, runs along x merged, and runs of the same x
-/// extent in consecutive rows along y merged into one box. So each wall beside a cavity is
-/// one box and its face has no seam: a peg sliding down the shaft of the 2D L caught its
-/// corner on the seam of a wall cut at the pocket's top, the lower box's top face taking the
-/// contact (rapier and PyBullet alike: 20 mm above the goal with μ = 0,
-/// `bench/experiments/pybullet-lshape-lock.py`). The 3D tasks collide with
-/// [`surface_around`]'s mesh instead.
-pub fn solid_around(outer: &Block, cavities: &[Block]) -> Vec<Block> {
+/// coordinate, cells outside all cavities kept, runs along x merged; with `merge_rows`, runs
+/// of the same x extent in consecutive rows along y also become one box, so that each wall
+/// beside a planar cavity is one box with no seam a sliding peg can catch on (BENCHMARKS.md,
+/// "PyBullet, the paper's engine, locks the same way"). The 3D tasks keep the rows apart:
+/// their hulls and every 3D result were measured that way.
+pub fn solid_around(outer: &Block, cavities: &[Block], merge_rows: bool) -> Vec<Block> {
     let grid = Grid::new(outer, cavities);
     let [nx, ny, nz] = grid.cells();
     let [xs, ys, zs] = &grid.cuts;
     let mut out: Vec<Block> = Vec::new();
     for k in 0..nz {
         // The previous row's runs by their x cells, as indices into `out`.
-        let mut below = std::collections::HashMap::new();
+        let mut below: HashMap<(usize, usize), usize> = HashMap::new();
         for j in 0..ny {
-            let mut row = std::collections::HashMap::new();
+            let mut row = HashMap::new();
             let mut run: Option<usize> = None;
             for i in 0..=nx {
                 let solid = i < nx && grid.is_solid([i as i64, j as i64, k as i64]);
                 match (solid, run) {
                     (true, None) => run = Some(i),
                     (false, Some(start)) => {
-                        let index = match below.get(&(start, i)) {
+                        let index = match below.get(&(start, i)).filter(|_| merge_rows) {
                             Some(&b) => {
-                                let grown: &mut Block = &mut out[b];
-                                grown.max.y = ys[j + 1];
+                                out[b].max.y = ys[j + 1];
                                 b
                             }
                             None => {
@@ -189,7 +188,7 @@ pub struct Mesh {
 pub fn surface_around(outer: &Block, cavities: &[Block]) -> Mesh {
     let grid = Grid::new(outer, cavities);
     let n = grid.cells();
-    let mut ids = std::collections::HashMap::new();
+    let mut ids = HashMap::new();
     let mut mesh = Mesh::default();
     let mut vertex = |p: [usize; 3], mesh: &mut Mesh| -> u32 {
         *ids.entry(p).or_insert_with(|| {
@@ -549,7 +548,7 @@ fn square(planar: bool, size: [f64; 3], depth: f64, c: f64) -> Geometry {
         min: cav_min,
         max: cav_max,
     };
-    let (hole, hole_mesh) = hole_in_goal_frame(&outer, &[cavity], &goal);
+    let (hole, hole_mesh) = hole_in_goal_frame(planar, &outer, &[cavity], &goal);
     Geometry {
         planar,
         peg: vec![Block {
@@ -566,11 +565,12 @@ fn square(planar: bool, size: [f64; 3], depth: f64, c: f64) -> Geometry {
 
 /// The hole's boxes and surface, moved from the hole frame into the goal frame.
 fn hole_in_goal_frame(
+    planar: bool,
     outer: &Block,
     cavities: &[Block],
     goal: &Vector3<f64>,
 ) -> (Vec<Block>, Mesh) {
-    let hole = solid_around(outer, cavities)
+    let hole = solid_around(outer, cavities, planar)
         .iter()
         .map(|b| b.shifted(&-goal))
         .collect();
@@ -645,7 +645,7 @@ fn lshape(planar: bool, l: LShape, c: f64) -> Geometry {
     goal[up] += -0.5 * h;
     let mut entry = Vector3::zeros();
     entry.x = stem_entry_x - stem_goal_x;
-    let (hole, hole_mesh) = hole_in_goal_frame(&outer, &[shaft, pocket], &goal);
+    let (hole, hole_mesh) = hole_in_goal_frame(planar, &outer, &[shaft, pocket], &goal);
     Geometry {
         planar,
         peg,
@@ -793,13 +793,22 @@ mod tests {
             .unwrap();
         assert_eq!(left.min.y, floor.max.y, "the left wall starts at the floor");
         assert_eq!(left.max.y, g.top, "and ends at the opening");
+        // The 3D holes keep their rows apart: their hulls are the ones every 3D result used.
+        for (kind, boxes) in [
+            (InsertionKind::Box3d, 7),
+            (InsertionKind::PandaStick, 7),
+            (InsertionKind::PandaLshape, 11),
+        ] {
+            let g = Geometry::new(kind, kind.paper_clearance_m());
+            assert_eq!(g.hole.len(), boxes, "{kind:?}");
+        }
     }
 
     #[test]
     fn solid_around_a_slot_is_its_complement() {
         let outer = Block::new([-1.0, -1.0, 0.0], [1.0, 0.0, 1.0]);
         let slot = Block::new([-0.2, -0.5, -1.0], [0.2, 2.0, 2.0]);
-        let solid = solid_around(&outer, &[slot]);
+        let solid = solid_around(&outer, &[slot], false);
         let vol: f64 = solid.iter().map(Block::volume).sum();
         assert!((vol - (2.0 - 0.4 * 0.5)).abs() < 1e-12, "{vol}");
         assert!(solid.iter().all(|b| !overlaps(b, &slot, 1e-12)));
