@@ -115,12 +115,13 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
             if let Some(s) = args.seed {
                 cfg.seed = s;
             }
+            let whole = |p: PathBuf| std::path::absolute(&p).unwrap_or(p);
             if let Some(dir) = &args.init_from {
                 cfg.demonstrations = None;
-                cfg.init_from = Some(std::path::absolute(dir).unwrap_or_else(|_| dir.clone()));
+                cfg.init_from = Some(whole(dir.clone()));
             } else if let Some(dir) = cfg.init_from.take() {
                 // A path in the config file is read from the file's directory, as its scenario.
-                cfg.init_from = Some(path.parent().unwrap_or(Path::new(".")).join(dir));
+                cfg.init_from = Some(whole(path.parent().unwrap_or(Path::new(".")).join(dir)));
             }
             if let Some(n) = args.steps {
                 anyhow::ensure!(n >= 1, "--steps: need at least 1");
@@ -150,6 +151,20 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                 .out
                 .clone()
                 .unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-seed{}", cfg.seed)));
+            if let Some(from) = &cfg.init_from {
+                // A run writes its checkpoints over any of the same names in its directory.
+                let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+                    (Ok(a), Ok(b)) => a == b,
+                    _ => false,
+                };
+                anyhow::ensure!(
+                    !from.parent().is_some_and(|run| same(run, &out)),
+                    "--out: {} holds the checkpoint the run starts from ({}); give the new run \
+                     its own directory",
+                    out.display(),
+                    from.display()
+                );
+            }
             Trainer::new(cfg, scenario, text, out)?
         }
     };
@@ -289,7 +304,9 @@ pub struct EvalArgs {
     trained_actor: bool,
     /// Act with samples of the policy's distribution (drawn from --seed) instead of its
     /// mean: the stochastic policy, as MushroomRL's `Core.evaluate` acts (seed 002's
-    /// library). The JSON says which (`"actions": "sampled"` or `"mean"`).
+    /// library), independent at every step even where training correlated its noise
+    /// (`ppo.noise_correlation`); SAC samples its trained actor. The JSON says which
+    /// (`"actions": "sampled"` or `"mean"`).
     #[arg(long, conflicts_with = "stability")]
     sampled: bool,
     /// Check seed 002's stability claims on an MSVF policy instead (the goal a fixed point,
@@ -317,6 +334,12 @@ fn about_checkpoint(mut v: serde_json::Value, dir: &Path, policy: &Policy) -> se
         o.insert("algorithm".into(), json!(policy.manifest.algorithm));
         o.insert("step".into(), json!(policy.manifest.step));
         if let Some(actor) = policy.learner.deterministic_actor() {
+            // Sampling draws from the trained actor's distribution, never the average's.
+            let actor = if policy.samples_actions() {
+                "trained"
+            } else {
+                actor
+            };
             o.insert("actor".into(), json!(actor));
         }
         let actions = if policy.samples_actions() {

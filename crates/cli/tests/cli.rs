@@ -904,6 +904,49 @@ fn train_init_from_starts_from_the_saved_clone_without_cloning_again() {
         std::fs::canonicalize(&zero).unwrap()
     );
     assert!(manifest["config"]["demonstrations"].is_null(), "{manifest}");
+    // The run it starts from is not written over: --out must be another directory.
+    let (code, _, stderr) = actuate(&[
+        "train",
+        "--config",
+        cfg_s,
+        "--init-from",
+        zero.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("--out"), "{stderr}");
+    assert!(zero.join("manifest.json").exists());
+    // In a config file the path is the file's own: relative to its directory.
+    let from_file = dir.join("sub").join("from.toml");
+    std::fs::create_dir_all(from_file.parent().unwrap()).unwrap();
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    let text = text[..text.find("[demonstrations]").unwrap()].to_string();
+    std::fs::write(
+        &from_file,
+        format!("init_from = \"../run/step-0000000000\"\n{text}"),
+    )
+    .unwrap();
+    let third = dir.join("third");
+    let (code, stdout, stderr) = actuate(&[
+        "train",
+        "--config",
+        from_file.to_str().unwrap(),
+        "--out",
+        third.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_last_checkpoint(&stdout, "step-0000000064");
+    let manifest = json(
+        &std::fs::read_to_string(third.join("step-0000000064").join("manifest.json")).unwrap(),
+    );
+    let from = std::path::Path::new(manifest["config"]["init_from"].as_str().unwrap());
+    assert!(from.is_absolute(), "{from:?}");
+    assert_eq!(
+        std::fs::canonicalize(from).unwrap(),
+        std::fs::canonicalize(&zero).unwrap()
+    );
     // A checkpoint of other networks, or none, is refused by the key.
     for (bad, set) in [
         (zero.to_str().unwrap(), "ppo.pi_hidden=[8]"),

@@ -177,8 +177,8 @@ fn new_algo(cfg: &TrainConfig, scenario: &Scenario, spec: &EnvSpec) -> Result<Al
     })
 }
 
-/// Sets `learner`'s networks (PPO's σ excepted) and observation statistics from the
-/// checkpoint `dir` (`init_from`); refused by that key when the checkpoint was trained with another
+/// Sets `learner`'s networks (PPO's σ and SAC's α excepted) and observation statistics from
+/// the checkpoint `dir` (`init_from`); refused by that key when the checkpoint was trained with another
 /// algorithm, policy structure or state encoding, or on other spaces.
 fn start_from(
     dir: &Path,
@@ -187,9 +187,11 @@ fn start_from(
     learner: &mut dyn Learner,
 ) -> Result<()> {
     let refuse = |m: String| RlError::config("init_from", format!("{}: {m}", dir.display()));
-    let loaded = checkpoint::load(dir).map_err(|e| refuse(e.to_string()))?;
+    // Checkpoint errors name the directory already.
+    let refused = |e: RlError| RlError::config("init_from", e.to_string());
+    let loaded = checkpoint::load(dir).map_err(refused)?;
     let m = &loaded.manifest;
-    checkpoint::check_contract(dir, m, spec).map_err(|e| refuse(e.to_string()))?;
+    checkpoint::check_contract(dir, m, spec).map_err(refused)?;
     let was = &m.config;
     if was.algorithm != cfg.algorithm {
         return Err(refuse(format!(
@@ -198,15 +200,24 @@ fn start_from(
             learner.algorithm()
         )));
     }
-    let structure = |c: &TrainConfig| match c.algorithm {
-        Algorithm::Ppo => c.ppo.structure.clone(),
-        Algorithm::Sac => c.sac.structure.clone(),
+    // What the networks compute beyond their shapes (which loading checks): the structure,
+    // the activation, and for PPO where its actions land (clipped or mapped onto the box)
+    // and how far observations are clipped.
+    let forward = |c: &TrainConfig| match c.algorithm {
+        Algorithm::Ppo => format!(
+            "structure {:?}, activation {:?}, normalize_actions {}, clip_obs {}",
+            c.ppo.structure, c.ppo.activation, c.ppo.normalize_actions, c.ppo.clip_obs
+        ),
+        Algorithm::Sac => format!(
+            "structure {:?}, activation {:?}",
+            c.sac.structure, c.sac.activation
+        ),
     };
-    if structure(was) != structure(cfg) {
+    if forward(was) != forward(cfg) {
         return Err(refuse(format!(
-            "its policy structure is {:?}, this run's {:?}",
-            structure(was),
-            structure(cfg)
+            "its policy computes with {}, this run's with {}",
+            forward(was),
+            forward(cfg)
         )));
     }
     if m.state != cfg.state {
@@ -228,14 +239,16 @@ fn start_from(
         )));
     }
     let stats = m.normalization.clone();
+    // How much the run explores is its own: PPO's σ (`ppo.log_std_init`; behaviour cloning
+    // fits the mean only) and SAC's entropy coefficient α (`sac.ent_coef_init`).
+    let own = |name: &str| match cfg.algorithm {
+        Algorithm::Ppo => is_exploration_noise(name),
+        Algorithm::Sac => name == "log_alpha",
+    };
     let mut model = loaded.model;
-    if cfg.algorithm == Algorithm::Ppo {
-        // PPO's exploration noise is this run's own (`ppo.log_std_init`): behaviour cloning
-        // fits the mean only, and a run tuning a policy sets how much it explores.
-        for (name, t) in learner.save()?.model {
-            if is_exploration_noise(&name) {
-                model.insert(name, t.copy()?);
-            }
+    for (name, t) in learner.save()?.model {
+        if own(&name) {
+            model.insert(name, t.copy()?);
         }
     }
     learner
@@ -617,7 +630,8 @@ impl Policy {
     }
 
     /// Makes the evaluations act with samples of the policy's distribution, drawn from
-    /// `seed`, instead of its mean (the deterministic policy, the default). Seed 002's runs
+    /// `seed`, instead of its mean (the deterministic policy, the default): independent
+    /// samples at every step, whatever noise process training explored with. Seed 002's runs
     /// used MushroomRL, whose `Core.evaluate` acts through `draw_action`, which samples its
     /// Gaussian policies (`GaussianTorchPolicy.draw_action_t`); the paper does not say
     /// otherwise.

@@ -155,15 +155,33 @@ fn a_run_started_from_the_saved_clone_has_its_networks_and_checks_they_fit() {
     let wider = plain.replace("pi_hidden = [32, 32]", "pi_hidden = [32, 16]");
     let residual = RUN.replace("STRUCTURE", "residual");
     let sac = plain.replace("algorithm = \"ppo\"", "algorithm = \"sac\"");
+    let relu = plain.replace("[ppo]\n", "[ppo]\nactivation = \"relu\"\n");
     let nowhere = root.join("nowhere");
     for (text, dir) in [
         (&wider, &zero),
         (&residual, &zero),
         (&sac, &zero),
+        (&relu, &zero),
         (&plain, &nowhere),
     ] {
         let e = from(text, dir).err().expect("refused");
         assert_eq!(e.field(), "init_from", "{e}");
+    }
+    // SAC from a SAC checkpoint: its networks, the new run's α.
+    let first = {
+        let cfg = TrainConfig::from_toml(&sac).unwrap();
+        let (scenario, toml) = load_scenario(&cfg, Path::new(".")).unwrap();
+        let t = Trainer::new(cfg, scenario, toml, root.join("sac")).unwrap();
+        t.save(0.0).unwrap()
+    };
+    let fixed = format!("{sac}[sac]\nent_coef_init = 0.5\nauto_ent_coef = false\n");
+    let second = from(&fixed, &first).unwrap().save(0.0).unwrap();
+    for ((name, a), (_, b)) in tensors(&second).iter().zip(&tensors(&first)) {
+        if name == "log_alpha" {
+            assert!((a[0] - 0.5f32.ln()).abs() < 1e-6, "{a:?}");
+        } else {
+            assert_eq!(a, b, "{name}");
+        }
     }
     // A config with both starts is refused before any work.
     let both = format!("init_from = {:?}\n{text}", zero.display().to_string());

@@ -462,6 +462,11 @@ mod tests {
         c.dynamic.ccd = true;
         c.validate().unwrap();
         c.dynamic.ccd = false;
+        // The feed as the fastest surface: 2.5 m/s × 0.35 s / 4 = 0.22 m (the cells' 0.175).
+        c.dt_s = 0.35;
+        c.validate().unwrap();
+        c.module.feed_speed_mps = 2.5;
+        assert_eq!(c.validate().unwrap_err().field(), "dynamic.ccd");
         c.fidelity = SortingFidelity::Kinematic;
         c.validate().unwrap();
     }
