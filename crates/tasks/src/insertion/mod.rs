@@ -46,6 +46,7 @@ pub mod physics;
 pub mod planar;
 pub mod pose;
 pub mod reference;
+pub mod solid;
 pub mod spatial;
 
 pub use config::{
