@@ -34,11 +34,11 @@ pub struct TrainArgs {
     /// Continue the run saved in this checkpoint directory.
     #[arg(long, conflicts_with_all = ["config", "seed", "steps"])]
     resume: Option<PathBuf>,
-    /// Start from the networks of this checkpoint directory (its weights, PPO's σ excepted,
-    /// and observation statistics; a fresh optimiser, counters and envs) instead of their
-    /// initialisation;
-    /// replaces the config's `[demonstrations]`, so a cloned policy (`step-0000000000`) is
-    /// trained on without cloning again. Sets the config's `init_from`.
+    /// Start from the networks of this checkpoint directory (its weights, but PPO's σ and
+    /// SAC's α from the config, and its observation statistics; a fresh optimiser, counters
+    /// and envs) instead of their initialisation; replaces the config's `[demonstrations]`,
+    /// so a cloned policy (`step-0000000000`) is trained on without cloning again. Sets the
+    /// config's `init_from`.
     #[arg(long, conflicts_with = "resume")]
     init_from: Option<PathBuf>,
     /// Stop (with a checkpoint) after this many progress points.
@@ -327,6 +327,15 @@ pub struct EvalArgs {
     trace: Option<PathBuf>,
 }
 
+/// How the evaluated policy acts: `sampled` or with its `mean`.
+fn actions(policy: &Policy) -> &'static str {
+    if policy.samples_actions() {
+        "sampled"
+    } else {
+        "mean"
+    }
+}
+
 /// `v` (a JSON object) with the checkpoint it is about: its directory, algorithm and step.
 fn about_checkpoint(mut v: serde_json::Value, dir: &Path, policy: &Policy) -> serde_json::Value {
     if let Some(o) = v.as_object_mut() {
@@ -342,12 +351,7 @@ fn about_checkpoint(mut v: serde_json::Value, dir: &Path, policy: &Policy) -> se
             };
             o.insert("actor".into(), json!(actor));
         }
-        let actions = if policy.samples_actions() {
-            "sampled"
-        } else {
-            "mean"
-        };
-        o.insert("actions".into(), json!(actions));
+        o.insert("actions".into(), json!(actions(policy)));
     }
     v
 }
@@ -481,11 +485,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
             report.task,
             policy.manifest.algorithm,
             policy.manifest.step,
-            if policy.samples_actions() {
-                "sampled"
-            } else {
-                "mean"
-            }
+            actions(&policy)
         );
         println!(
             "return  {:.2} ± {:.2}",

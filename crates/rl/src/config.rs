@@ -131,10 +131,11 @@ pub struct TrainConfig {
     pub demonstrations: Option<DemoConfig>,
     /// A checkpoint directory this run starts from (none: the networks' initialisation).
     /// Every network's weights and the observation statistics are the checkpoint's, but for
-    /// PPO's exploration noise σ, which starts at this run's `ppo.log_std_init` (cloning
-    /// fits the mean only); the optimiser, the counters and the envs start fresh, as in a
-    /// new run (`actuate train --resume` continues one). The checkpoint
-    /// must come from the same algorithm and policy structure, on the same spaces, and it
+    /// how much the run explores: PPO's σ starts at this run's `ppo.log_std_init` (cloning
+    /// fits the mean only), SAC's α at `sac.ent_coef_init`. The optimiser, the counters and
+    /// the envs start fresh, as in a new run (`actuate train --resume` continues one). The
+    /// checkpoint must come from the same algorithm, on the same spaces, with networks that
+    /// compute the same way (structure, activation, action mapping, encoding), and it
     /// replaces `[demonstrations]` (a cloned policy saved as `step-0000000000` is started from
     /// without cloning again). Ours: seed 002 trains from scratch. `actuate train` reads a
     /// relative path from the config file's directory, as `env.scenario`; its `--init-from`

@@ -18,7 +18,8 @@ use crate::config::{Algorithm, TrainConfig};
 use crate::demonstrations::{collect, collect_dagger};
 use crate::error::{Result, RlError};
 use crate::eval::{EvalReport, Moment, evaluate, evaluate_env_watched};
-use crate::learner::Learner;
+use crate::learner::{Learner, TensorMap};
+use crate::normalize::RunningMeanStd;
 use crate::ppo::Ppo;
 use crate::rollout::EpisodeTracker;
 use crate::sac::Sac;
@@ -177,9 +178,24 @@ fn new_algo(cfg: &TrainConfig, scenario: &Scenario, spec: &EnvSpec) -> Result<Al
     })
 }
 
+/// Loads a checkpoint's `model` (and `train`ing state) into `learner` and gives it the
+/// checkpoint's observation statistics; a failure comes back as its message.
+fn restore(
+    learner: &mut dyn Learner,
+    model: &TensorMap,
+    train: Option<(&TensorMap, &serde_json::Value)>,
+    stats: Option<RunningMeanStd>,
+) -> std::result::Result<(), String> {
+    learner.load(model, train).map_err(|e| e.to_string())?;
+    if let Some(stats) = stats {
+        learner.observer_mut().set_statistics(stats);
+    }
+    Ok(())
+}
+
 /// Sets `learner`'s networks (PPO's σ and SAC's α excepted) and observation statistics from
-/// the checkpoint `dir` (`init_from`); refused by that key when the checkpoint was trained with another
-/// algorithm, policy structure or state encoding, or on other spaces.
+/// the checkpoint `dir` (`init_from`); refused by that key when the checkpoint was trained
+/// with another algorithm, on other spaces, or with networks that compute otherwise.
 fn start_from(
     dir: &Path,
     cfg: &TrainConfig,
@@ -251,13 +267,7 @@ fn start_from(
             model.insert(name, t.copy()?);
         }
     }
-    learner
-        .load(&model, None)
-        .map_err(|e| refuse(e.to_string()))?;
-    if let Some(stats) = stats {
-        learner.observer_mut().set_statistics(stats);
-    }
-    Ok(())
+    restore(learner, &model, None, stats).map_err(refuse)
 }
 
 fn build_envs(cfg: &TrainConfig, scenario: &Scenario) -> Result<VecEnv> {
@@ -360,13 +370,14 @@ impl Trainer {
         checkpoint::check_contract(dir, &m, &spec)?;
         let mut algo = new_algo(&cfg, &scenario, &spec)?;
         let train = checkpoint::load_train(dir)?;
-        let learner = algo.learner();
-        learner
-            .load(&loaded.model, Some((&train, &m.learner)))
-            .map_err(|e| RlError::checkpoint(dir, e.to_string()))?;
-        if let Some(stats) = m.normalization.clone() {
-            learner.observer_mut().set_statistics(stats);
-        }
+        let stats = m.normalization.clone();
+        restore(
+            algo.learner(),
+            &loaded.model,
+            Some((&train, &m.learner)),
+            stats,
+        )
+        .map_err(|e| RlError::checkpoint(dir, e))?;
         let out = dir
             .parent()
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
@@ -616,12 +627,13 @@ impl Policy {
         let spec = scenario.build(0)?.spec().clone();
         checkpoint::check_contract(dir, &m, &spec)?;
         let mut learner = new_learner(&m.config, &scenario, &spec)?;
-        learner
-            .load(&loaded.model, None)
-            .map_err(|e| RlError::checkpoint(dir, e.to_string()))?;
-        if let Some(stats) = m.normalization.clone() {
-            learner.observer_mut().set_statistics(stats);
-        }
+        restore(
+            learner.as_mut(),
+            &loaded.model,
+            None,
+            m.normalization.clone(),
+        )
+        .map_err(|e| RlError::checkpoint(dir, e))?;
         Ok(Self {
             manifest: m,
             learner,
