@@ -245,7 +245,7 @@ impl PhysicsConfig {
     }
 }
 
-/// The 3D hole's collision shape. Both are the solid of `geometry::solid_around`.
+/// The 3D hole's collision shape. Both are the solid of `solid::solid_around`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HoleCollision {
