@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Reruns the conveyor learning checks of BENCHMARKS.md ("Conveyor tasks, 30 minutes of
-# training"): trains the two configs side by side for 30 minutes each (one core each), then
-# evaluates each final checkpoint and its task's baseline controller on the same episodes.
+# Reruns the conveyor learning checks of bench/notes/conveyor-learning.md ("Conveyor tasks,
+# 30 minutes of training"; headline rows in BENCHMARKS.md): trains the two configs side by
+# side for 30 minutes each (one core each), then evaluates each final checkpoint and its
+# task's baseline controller on the same episodes.
 # Prints one JSON line per evaluation.
 # Usage: bench/conveyor.sh [residual|plain]   (default residual)
 #   residual: configs/sorting-residual-ppo.toml, configs/singulation-s3-residual-sac.toml

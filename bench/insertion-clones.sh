@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reruns the cloned-policy rows of BENCHMARKS.md ("Insertion → Learning", the 3D and Panda
+# Reruns the cloned-policy rows of bench/notes/insertion.md ("Insertion → Learning", the 3D and Panda
 # clones): for each config of bench/insertion-variants/ whose name matches ONLY (a regex),
 # `actuate train` (the [demonstrations] fit, DAgger rounds where the config has them, then one
 # PPO update at 1e-12, so step-0000000000 is the cloned policy), then 100 episodes of that

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reruns the insertion learning diagnostics of BENCHMARKS.md ("Learning"): PPO variants on
+# Reruns the insertion learning diagnostics of bench/notes/insertion.md ("Learning"): PPO variants on
 # Box2D (LShape2D or Box3D where the name says), each one config in bench/insertion-variants/
 # (a committed config with the values its name gives changed, its steps and evaluations as
 # recorded: 10 episodes from 𝒯, deterministic); and π_BASE under compliant impedance gains.
@@ -19,7 +19,7 @@ mkdir -p "$OUT"
 what=${1:-all}
 
 # Each variant is a config file of its own in bench/insertion-variants/ (NAME.toml, the row
-# NAME of BENCHMARKS.md), frozen as it was run, so changes to the committed configs in
+# NAME of bench/notes/insertion.md), frozen as it was run, so changes to the committed configs in
 # configs/ leave the rows as they were recorded.
 if [[ $what == all || $what == ppo ]]; then
   for cfg in bench/insertion-variants/*.toml; do

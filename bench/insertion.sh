@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reruns the insertion learning numbers of BENCHMARKS.md: PPO with each policy structure on
+# Reruns the insertion learning numbers of bench/notes/insertion.md: PPO with each policy structure on
 # each simulated insertion env, the curve of in-training evaluations (10 episodes from 𝒯,
 # deterministic policy, every 10k steps) and a final evaluation from 𝒯 and from 𝒢.
 # Prints one JSON line per run. Usage: bench/insertion.sh [ENV ...] (default box2d lshape2d)

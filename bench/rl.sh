@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Reruns the RL numbers of BENCHMARKS.md: Pendulum learning checks (3 seeds each) with the
-# final deterministic evaluation, and training throughput. Prints one JSON line per run.
+# Reruns the RL numbers of BENCHMARKS.md (details: bench/notes/learning.md): Pendulum
+# learning checks (3 seeds each) with the final deterministic evaluation, and training
+# throughput. Prints one JSON line per run.
 # Usage: bench/rl.sh [ppo|sac|all]   (default all)
 set -euo pipefail
 cd "$(dirname "$0")/.."

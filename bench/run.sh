@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Reruns every number in BENCHMARKS.md: simulator throughput (Rust and the Python peer, side by
-# side), VecEnv scaling, and the baselines' task metrics per scenario. Prints JSON lines.
+# Reruns the tables of bench/notes/simulators.md and bench/notes/baselines.md (headline rows
+# in BENCHMARKS.md): simulator throughput (Rust and the Python peer, side by side), VecEnv
+# scaling, and the baselines' task metrics per scenario. Prints JSON lines.
 # Usage: bench/run.sh [quick]   (quick: fewer steps and episodes)
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Side-by-side simulator timing of two `actuate` binaries (BENCHMARKS.md, "Simulator
-# throughput"): alternates them ROUNDS times on the crowded kinematic-sorting command and
-# prints each run's env steps/s and reward_sum (the trajectories' fingerprint: a change meant
-# only to be faster must leave it unchanged), then the median and best per binary. On a
+# Side-by-side simulator timing of two `actuate` binaries (bench/notes/simulators.md,
+# "Simulator throughput"): alternates them ROUNDS times on the crowded kinematic-sorting
+# command and prints each run's env steps/s and reward_sum (the trajectories' fingerprint: a
+# change meant only to be faster must leave it unchanged), then the median and best per binary. On a
 # machine whose speed drifts between minutes, only alternation compares two builds.
 #
 #   bench/sim-ab.sh OLD_BINARY NEW_BINARY [ROUNDS=4] [STEPS=2000000]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reruns BENCHMARKS.md "An averaged actor" and the 100-episode picks of "The best checkpoint
+# Reruns bench/notes/conveyor-learning.md "An averaged actor" and the 100-episode picks of "The best checkpoint
 # picked by 100 evaluation episodes": trains residual S3-SAC with sac.actor_ema_tau (the
 # decayed recipe, 10 in-training episodes) on SEEDS, two at a time; evaluates every
 # checkpoint's averaged and trained actor (--trained-actor) on 100 episodes from seed
@@ -36,7 +36,7 @@ done; done
 OUT="$OUT" SEEDS="$SEEDS" python3 - <<'PY'
 import glob, json, os
 out, seeds = os.environ["OUT"], os.environ["SEEDS"].split()
-greedy = (0.9865, 0.9870)  # greedy's default on the 20-episode sets (BENCHMARKS.md)
+greedy = (0.9865, 0.9870)  # greedy's default on the 20-episode sets (bench/notes/conveyor-learning.md)
 def eps(f): return [e["metrics"] for e in json.load(open(f))["per_episode"]]
 def rate(ms, n): return sum(m["pass_rate"] for m in ms[:n]) / n
 def pooled(ms): return sum(m["passed"] for m in ms) / sum(m["parcels_out"] for m in ms)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reruns BENCHMARKS.md "S3-SAC against greedy's frontier" (issue 3's singulation check): trains
+# Reruns bench/notes/conveyor-learning.md "S3-SAC against greedy's frontier" (issue 3's singulation check): trains
 # residual S3-SAC over greedy with λ 0.2 and a miss penalty of 10 on seed 000's 9-parcel
 # scenario for 30 minutes, PAR seeds side by side (one core each); then evaluates every
 # checkpoint of each run (the one best.json names, the highest in-training evaluation return

@@ -7,14 +7,19 @@
 //! - Mutating routes (POST, DELETE) need `Authorization: Bearer <token>` when a token is set.
 //! - Bodies over [`Limits::max_body_bytes`] are refused with 413.
 //! - Job progress streams as Server-Sent Events.
+//! - Every request has a span and an id (`x-request-id`, taken or made, sent back and on to
+//!   the services), and is counted and timed in the process's Prometheus registry, served at
+//!   `/metrics`; `/readyz` is 200 only while the four services answer their health checks.
 
 mod auth;
 mod error;
 mod extract;
+mod observe;
 mod routes;
 
 use actuate_proto::policy::v1::policy_client::PolicyClient;
 use actuate_proto::sim::v1::simulation_client::SimulationClient;
+use actuate_proto::telemetry::{PeerChannel, peer_channel};
 use actuate_proto::tonic::transport::{Channel, Endpoint};
 use actuate_proto::training::v1::training_client::TrainingClient;
 use actuate_proto::vision::v1::vision_client::VisionClient;
@@ -22,18 +27,22 @@ use axum::Router;
 use tokio::net::TcpListener;
 
 pub use error::AppError;
+pub use observe::serve_metrics;
 
-/// gRPC clients of the services behind the gateway.
+/// gRPC clients of the services behind the gateway; every call carries the request id of
+/// the HTTP request it serves.
 #[derive(Clone)]
 pub struct Peers {
     /// Simulation.
-    pub simulation: SimulationClient<Channel>,
+    pub simulation: SimulationClient<PeerChannel>,
     /// Policy.
-    pub policy: PolicyClient<Channel>,
+    pub policy: PolicyClient<PeerChannel>,
     /// Training.
-    pub training: TrainingClient<Channel>,
+    pub training: TrainingClient<PeerChannel>,
     /// Vision.
-    pub vision: VisionClient<Channel>,
+    pub vision: VisionClient<PeerChannel>,
+    /// The four channels by service name, for `/readyz`'s health checks.
+    pub channels: Vec<(&'static str, Channel)>,
 }
 
 /// Where the services are (`http://host:port` each).
@@ -59,12 +68,25 @@ impl Peers {
                 .map_err(|e| format!("{addr}: {e}"))
         };
         let big = 64 << 20;
+        let (simulation, policy, training, vision) = (
+            channel(&addrs.simulation)?,
+            channel(&addrs.policy)?,
+            channel(&addrs.training)?,
+            channel(&addrs.vision)?,
+        );
         Ok(Self {
-            simulation: SimulationClient::new(channel(&addrs.simulation)?)
+            simulation: SimulationClient::new(peer_channel(simulation.clone()))
                 .max_decoding_message_size(big),
-            policy: PolicyClient::new(channel(&addrs.policy)?).max_decoding_message_size(big),
-            training: TrainingClient::new(channel(&addrs.training)?).max_decoding_message_size(big),
-            vision: VisionClient::new(channel(&addrs.vision)?).max_decoding_message_size(big),
+            policy: PolicyClient::new(peer_channel(policy.clone())).max_decoding_message_size(big),
+            training: TrainingClient::new(peer_channel(training.clone()))
+                .max_decoding_message_size(big),
+            vision: VisionClient::new(peer_channel(vision.clone())).max_decoding_message_size(big),
+            channels: vec![
+                ("simulation", simulation),
+                ("policy", policy),
+                ("training", training),
+                ("vision", vision),
+            ],
         })
     }
 }
@@ -101,7 +123,7 @@ pub struct AppState {
     pub limits: Limits,
 }
 
-/// The gateway's router: `/`, `/healthz` and the API under `/api/v1`.
+/// The gateway's router: `/`, `/healthz`, `/readyz`, `/metrics` and the API under `/api/v1`.
 pub fn app(state: AppState) -> Router {
     routes::router(state)
 }

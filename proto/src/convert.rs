@@ -4,7 +4,10 @@
 //! `convert.rs`. Input from the wire is checked here (lengths, finiteness, item counts) and
 //! refused with the field named.
 
-use actuate_tasks::{BoxSpace, EnvSpec, Observation, ObservationSpace, StepInfo, TaskError};
+use actuate_tasks::{
+    Aggregate, BoxSpace, EnvSpec, MetricDef, Observation, ObservationSpace, StepInfo, TaskError,
+    TaskInfo, TaskKind,
+};
 
 use crate::ServiceError;
 use crate::common::v1 as pb;
@@ -12,6 +15,56 @@ use crate::common::v1 as pb;
 /// A task error (every one names its field) as INVALID_ARGUMENT / 400.
 pub fn task_error(error: TaskError) -> ServiceError {
     ServiceError::bad_request(error.field(), error.to_string())
+}
+
+/// The task a request names in `field`; an unknown one is refused naming the field and the
+/// registry's tasks.
+pub fn task_kind(name: &str, field: &str) -> Result<TaskKind, ServiceError> {
+    TaskKind::from_name(name).map_err(|e| ServiceError::bad_request(field, e.to_string()))
+}
+
+/// Most overrides one request may carry, and the longest one, in bytes.
+pub const MAX_OVERRIDES: (usize, usize) = (64, 1024);
+
+/// Checks the size of a request's `KEY=VALUE` overrides in `field` (their keys are checked
+/// where they are applied).
+pub fn check_overrides(overrides: &[String], field: &str) -> Result<(), ServiceError> {
+    let (count, len) = MAX_OVERRIDES;
+    if overrides.len() > count {
+        return Err(ServiceError::bad_request(
+            field,
+            format!("{} overrides is more than {count}", overrides.len()),
+        ));
+    }
+    if let Some(i) = overrides.iter().position(|o| o.len() > len) {
+        return Err(ServiceError::bad_request(
+            format!("{field}[{i}]"),
+            format!("longer than {len} bytes"),
+        ));
+    }
+    if let Some(i) = overrides.iter().position(|o| !o.contains('=')) {
+        return Err(ServiceError::bad_request(
+            format!("{field}[{i}]"),
+            "an override is KEY=VALUE, e.g. region=G",
+        ));
+    }
+    Ok(())
+}
+
+/// A metric of the registry on the wire.
+pub fn metric_info(m: &MetricDef) -> pb::MetricInfo {
+    pb::MetricInfo {
+        name: m.name.into(),
+        display: m.display.into(),
+        unit: m.unit.into(),
+        description: m.description.into(),
+        selectable: m.selectable,
+        aggregate: match m.aggregate {
+            Aggregate::Mean => "mean",
+            Aggregate::Pooled { .. } => "pooled",
+        }
+        .into(),
+    }
 }
 
 /// A box space on the wire.
@@ -42,7 +95,7 @@ pub fn observation_space(space: &ObservationSpace) -> pb::ObservationSpace {
 /// An env spec on the wire.
 pub fn env_spec(spec: &EnvSpec) -> pb::EnvSpec {
     pb::EnvSpec {
-        task: spec.task.clone(),
+        task: spec.task.name().to_string(),
         fidelity: spec.fidelity.clone(),
         observation: Some(observation_space(&spec.observation)),
         action: Some(box_space(&spec.action)),
@@ -139,43 +192,51 @@ pub fn action_values<'a>(
 
 /// A step's side information on the wire.
 pub fn step_info(info: &StepInfo) -> pb::StepInfo {
+    use pb::step_info::Task;
+    let task = match &info.task {
+        TaskInfo::None => None,
+        TaskInfo::Conveyor(c) => Some(Task::Conveyor(pb::ConveyorInfo {
+            parcels_in: c.parcels_in,
+            parcels_removed: c.parcels_removed,
+            parcels_present: c.parcels_present,
+            crossings: c
+                .crossings
+                .iter()
+                .map(|c| pb::Crossing {
+                    parcel_id: c.parcel_id,
+                    gap_m: c.gap_m,
+                    passed: c.passed,
+                })
+                .collect(),
+            jammed: c.jammed,
+        })),
+        TaskInfo::Insertion(i) => Some(Task::Insertion(pb::InsertionInfo {
+            goal_reached: i.goal_reached,
+            out_of_bounds: i.out_of_bounds,
+        })),
+    };
     pb::StepInfo {
         step: info.step,
-        parcels_in: info.parcels_in,
-        parcels_removed: info.parcels_removed,
-        parcels_present: info.parcels_present,
-        crossings: info
-            .crossings
-            .iter()
-            .map(|c| pb::Crossing {
-                parcel_id: c.parcel_id,
-                gap_m: c.gap_m,
-                passed: c.passed,
-            })
-            .collect(),
-        jammed: info.jammed,
-        goal_reached: info.goal_reached,
-        out_of_bounds: info.out_of_bounds,
+        task,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use actuate_tasks::Scenario;
 
     #[test]
     fn observations_round_trip_and_bad_ones_name_the_field() {
-        for task in actuate_tasks::TASKS {
-            let mut env = Scenario::default_for(task).unwrap().build(3).unwrap();
+        for &task in TaskKind::ALL {
+            let mut env = task.default_scenario().build(3).unwrap();
             let obs = env.reset(3);
             let space = env.spec().observation.clone();
             let back = observation_from(observation(&obs), &space, "obs").unwrap();
             assert_eq!(back, obs, "{task}");
-            assert_eq!(env_spec(env.spec()).task, task);
+            assert_eq!(env_spec(env.spec()).task, task.name());
         }
-        let space = Scenario::default_for("sorting")
-            .unwrap()
+        let space = TaskKind::Sorting
+            .default_scenario()
             .build(0)
             .unwrap()
             .spec()
@@ -197,8 +258,8 @@ mod tests {
 
     #[test]
     fn actions_are_checked_for_length_and_finiteness() {
-        let spec = Scenario::default_for("pendulum")
-            .unwrap()
+        let spec = TaskKind::Pendulum
+            .default_scenario()
             .build(0)
             .unwrap()
             .spec()

@@ -167,6 +167,16 @@ impl ServiceError {
         )
     }
 
+    /// A fault on our side caused by `cause`, which is logged here (the client sees only
+    /// "internal error while `what_failed`").
+    pub fn internal_because(
+        what_failed: impl std::fmt::Display,
+        cause: impl std::fmt::Display,
+    ) -> Self {
+        tracing::error!(error = %cause, "internal error while {what_failed}");
+        Self::internal(what_failed)
+    }
+
     /// The same error naming `field`.
     pub fn with_field(mut self, field: impl Into<String>) -> Self {
         self.field = Some(field.into());
@@ -226,7 +236,8 @@ impl From<tonic::Status> for ServiceError {
 }
 
 /// A store error as the services answer it; `field` names what the caller sent that led to
-/// it (an id, a page) where the store's error names none of its own.
+/// it (an id, a page) where the store's error names none of its own. Server paths and
+/// database details stay in the log (an internal error is logged here, with its cause).
 #[cfg(feature = "store")]
 pub fn store_error(error: actuate_store::StoreError, field: &str) -> ServiceError {
     use actuate_store::StoreError;
@@ -237,11 +248,83 @@ pub fn store_error(error: actuate_store::StoreError, field: &str) -> ServiceErro
             format!("the run is {from}; it cannot become {to}"),
         )
         .with_field(field),
-        e @ StoreError::HashMismatch { .. } => {
-            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string()).with_field(field)
+        StoreError::HashMismatch { id, .. } => {
+            tracing::warn!(error = %error, "a checkpoint's files changed");
+            ServiceError::new(
+                ServiceErrorCode::FailedPrecondition,
+                format!("checkpoint {id}: its files no longer hash to what the store recorded"),
+            )
+            .with_field(field)
+        }
+        StoreError::FilesMissing { id, .. } => {
+            tracing::warn!(error = %error, "a checkpoint's files are gone");
+            ServiceError::new(
+                ServiceErrorCode::FailedPrecondition,
+                format!("checkpoint {id}: its files are no longer in the data directory"),
+            )
+            .with_field(field)
         }
         StoreError::Invalid { field, message } => ServiceError::bad_request(field, message),
-        _ => ServiceError::internal("using the records"),
+        other => {
+            tracing::error!(error = %other, "the records failed");
+            ServiceError::internal("using the records")
+        }
+    }
+}
+
+/// An RL error as the services answer it. `config_field` is where the caller's training
+/// config is (`spec.config_toml`): a bad key is refused as `<config_field>.<key>`. The
+/// message never holds a server path (a file is named by its name only); faults on our side
+/// are logged here with their cause and answered as internal errors.
+///
+/// | RlError | code | field |
+/// | --- | --- | --- |
+/// | `Config` | bad request | `<config_field>.<key>` |
+/// | `Task` | bad request | the task error's |
+/// | `Io` of a missing file | bad request | `<config_field>` (the caller may name the key) |
+/// | `Io`, other | internal (logged) | |
+/// | `Checkpoint` | failed precondition | `checkpoint` |
+/// | `Diverged` | failed precondition | `<config_field>` (the message names the key to change) |
+/// | `Candle` | internal (logged) | |
+#[cfg(feature = "rl")]
+pub fn rl_error(error: actuate_rl::RlError, config_field: &str) -> ServiceError {
+    use actuate_rl::RlError;
+    let file_name = |path: &str| {
+        std::path::Path::new(path).file_name().map_or_else(
+            || "a file".to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    };
+    match error {
+        RlError::Config { key, message } => {
+            ServiceError::bad_request(format!("{config_field}.{key}"), message)
+        }
+        RlError::Task(e) => crate::convert::task_error(e),
+        RlError::Io {
+            ref path,
+            ref cause,
+        } if cause.kind() == std::io::ErrorKind::NotFound => ServiceError::bad_request(
+            config_field,
+            format!("no file {} on the server", file_name(path)),
+        ),
+        e @ RlError::Io { .. } => {
+            tracing::error!(error = %e, "reading or writing a file failed");
+            ServiceError::internal("reading or writing a file")
+        }
+        RlError::Checkpoint { path, message } => ServiceError::new(
+            ServiceErrorCode::FailedPrecondition,
+            format!("checkpoint {}: {message}", file_name(&path)),
+        )
+        .with_field("checkpoint"),
+        RlError::Diverged(reason) => ServiceError::new(
+            ServiceErrorCode::FailedPrecondition,
+            format!("training diverged: {reason}"),
+        )
+        .with_field(config_field),
+        e @ RlError::Candle(_) => {
+            tracing::error!(error = %e, "a tensor operation failed");
+            ServiceError::internal("computing with the networks")
+        }
     }
 }
 
@@ -273,6 +356,69 @@ mod tests {
             (ServiceErrorCode::Internal, None)
         );
         assert!(!hidden.message.contains("/data"), "{}", hidden.message);
+        for e in [
+            StoreError::FilesMissing {
+                id: 3,
+                path: "/data/runs/1/step-0000000256".into(),
+            },
+            StoreError::HashMismatch {
+                id: 3,
+                path: "/data/runs/1/step-0000000256".into(),
+                expected: "0".repeat(64),
+                actual: "1".repeat(64),
+            },
+        ] {
+            let shown = store_error(e, "checkpoint_id");
+            assert_eq!(shown.code, ServiceErrorCode::FailedPrecondition);
+            assert!(!shown.message.contains("/data"), "{}", shown.message);
+        }
+    }
+
+    #[cfg(feature = "rl")]
+    #[test]
+    fn rl_errors_have_one_mapping_and_show_no_server_path() {
+        use actuate_rl::RlError;
+        let config = rl_error(
+            RlError::config("ppo.batch_size", "too big"),
+            "spec.config_toml",
+        );
+        assert_eq!(
+            (config.code, config.field.as_deref()),
+            (
+                ServiceErrorCode::BadRequest,
+                Some("spec.config_toml.ppo.batch_size")
+            )
+        );
+        let missing = rl_error(
+            RlError::io(
+                "/srv/actuate/configs/no-such.toml",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            ),
+            "spec.config_toml",
+        );
+        assert_eq!(missing.code, ServiceErrorCode::BadRequest);
+        assert_eq!(missing.message, "no file no-such.toml on the server");
+        let denied = rl_error(
+            RlError::io("/srv/actuate/data", std::io::Error::other("disk full")),
+            "x",
+        );
+        assert_eq!(denied.code, ServiceErrorCode::Internal);
+        let checkpoint = rl_error(
+            RlError::checkpoint(
+                "/srv/actuate/data/runs/3/step-1",
+                "manifest.json is missing",
+            ),
+            "x",
+        );
+        assert_eq!(checkpoint.code, ServiceErrorCode::FailedPrecondition);
+        let diverged = rl_error(
+            RlError::Diverged("PPO gradient norm is NaN; try a smaller ppo.learning_rate".into()),
+            "spec.config_toml",
+        );
+        assert!(diverged.message.contains("try a smaller ppo.learning_rate"));
+        for e in [&missing, &denied, &checkpoint, &diverged] {
+            assert!(!e.message.contains("/srv"), "{}", e.message);
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! What every Actuate gRPC server carries besides its own service: the standard health
 //! service (`grpc.health.v1.Health`) and server reflection over [`FILE_DESCRIPTOR_SET`], so
-//! `grpcurl` and health probes work against any of them.
+//! `grpcurl` and health probes work against any of them, and a span, a log line and metrics
+//! per call ([`crate::telemetry::GrpcTelemetryLayer`]).
 
 use std::convert::Infallible;
 use std::future::Future;
@@ -39,6 +40,7 @@ where
     let (reporter, health) = health();
     reporter.set_serving::<S>().await;
     Server::builder()
+        .layer(crate::telemetry::GrpcTelemetryLayer)
         .add_service(health)
         .add_service(reflection())
         .add_service(service)
@@ -49,15 +51,19 @@ where
         .await
 }
 
-/// `f` on tokio's blocking pool (simulation, detection: work that would stall the reactor);
-/// a panic in it becomes an internal error "while `what`".
+/// `f` on tokio's blocking pool (simulation, detection: work that would stall the reactor),
+/// in the caller's span; a panic in it becomes an internal error "while `what`", logged.
 pub async fn blocking<T: Send + 'static>(
     what: &'static str,
     f: impl FnOnce() -> Result<T, crate::ServiceError> + Send + 'static,
 ) -> Result<T, crate::ServiceError> {
-    tokio::task::spawn_blocking(f)
+    let span = tracing::Span::current();
+    tokio::task::spawn_blocking(move || span.in_scope(f))
         .await
-        .map_err(|_| crate::ServiceError::internal(what))?
+        .map_err(|e| {
+            tracing::error!(error = %e, "{what} panicked");
+            crate::ServiceError::internal(what)
+        })?
 }
 
 /// The reflection service for every Actuate proto (and the health proto).

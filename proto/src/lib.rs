@@ -1,6 +1,8 @@
 //! Actuate's wire: the gRPC messages and services of `proto/actuate/<service>/v1/*.proto`,
 //! compiled here and nowhere else (build.rs: protox + tonic-prost-build, no system protoc),
-//! and the one mapping of service errors to gRPC codes and HTTP statuses ([`error`]).
+//! the one mapping of service errors to gRPC codes and HTTP statuses ([`error`]), and what
+//! every process shares to be operated: logs, spans, the request id and metrics
+//! ([`telemetry`]).
 //!
 //! Proto types are wire types only; the domain types live in the crates that own them and
 //! each service converts at its edge, in its `convert.rs`.
@@ -9,13 +11,15 @@
 pub mod convert;
 pub mod error;
 pub mod grpc;
+pub mod telemetry;
 
 pub use error::{ServiceError, ServiceErrorCode};
 pub use {prost, tonic, tonic_health, tonic_reflection};
 
 /// Types shared by every service.
 pub mod common {
-    /// Version 1.
+    /// Version 1 (generated from the .proto files, whose comments document it).
+    #[allow(missing_docs)]
     pub mod v1 {
         tonic::include_proto!("actuate.common.v1");
     }
@@ -23,7 +27,8 @@ pub mod common {
 
 /// The simulation service: environments for outside clients.
 pub mod sim {
-    /// Version 1.
+    /// Version 1 (generated from the .proto files, whose comments document it).
+    #[allow(missing_docs)]
     pub mod v1 {
         tonic::include_proto!("actuate.sim.v1");
     }
@@ -31,7 +36,8 @@ pub mod sim {
 
 /// The policy service: loaded checkpoints answering observations with actions.
 pub mod policy {
-    /// Version 1.
+    /// Version 1 (generated from the .proto files, whose comments document it).
+    #[allow(missing_docs)]
     pub mod v1 {
         tonic::include_proto!("actuate.policy.v1");
     }
@@ -39,7 +45,8 @@ pub mod policy {
 
 /// The training service: jobs, progress, checkpoints, evaluations.
 pub mod training {
-    /// Version 1.
+    /// Version 1 (generated from the .proto files, whose comments document it).
+    #[allow(missing_docs)]
     pub mod v1 {
         tonic::include_proto!("actuate.training.v1");
     }
@@ -47,7 +54,8 @@ pub mod training {
 
 /// The vision service: frames to detections and observations.
 pub mod vision {
-    /// Version 1.
+    /// Version 1 (generated from the .proto files, whose comments document it).
+    #[allow(missing_docs)]
     pub mod v1 {
         tonic::include_proto!("actuate.vision.v1");
     }

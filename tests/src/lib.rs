@@ -22,6 +22,12 @@ impl Deref for Platform {
     }
 }
 
+impl std::ops::DerefMut for Platform {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.running
+    }
+}
+
 /// Starts everything; the gateway's body limit is `max_body_bytes`.
 pub async fn start(max_body_bytes: usize) -> Platform {
     let data = tempfile::tempdir().expect("a temporary directory");

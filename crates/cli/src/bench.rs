@@ -204,9 +204,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
                 c.initial_parcels = Some((k as usize).saturating_sub(1).max(1));
             }
             Scenario::Sorting(c) => c.arrivals = ArrivalConfig::KeepPresent { parcels: k },
-            Scenario::Pendulum(_) | Scenario::Insertion(_) => {
-                anyhow::bail!("--parcels: {} has no parcels", args.scenario.task)
-            }
+            _ => anyhow::bail!("--parcels: {} has no parcels", args.scenario.task),
         }
     }
     let envs: Vec<Box<dyn Env>> = (0..args.envs)
@@ -255,7 +253,7 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
     for r in 0..rounds {
         vec.step(&pool[r as usize % pool.len()])?;
         for s in vec.steps() {
-            parcel_steps += s.info.parcels_present as u64;
+            parcel_steps += s.info.task.conveyor().map_or(0, |c| c.parcels_present) as u64;
             reward_sum += s.reward as f64;
         }
         if sorting && r % 16 == 0 {
@@ -263,7 +261,8 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
             for i in 0..vec.len() {
                 on_module += vec
                     .env(i)
-                    .parcels()
+                    .parcel_world()
+                    .map_or(&[][..], |w| w.parcels())
                     .iter()
                     .filter(|p| p.y_m >= 0.0 && p.y_m < exit)
                     .count() as u64;
@@ -312,6 +311,6 @@ fn sim(args: SimArgs) -> anyhow::Result<()> {
 fn module_exit(s: &Scenario) -> f32 {
     match s {
         Scenario::Sorting(c) => (c.module.rows * c.module.modules) as f32 * c.module.cell_m,
-        Scenario::Singulation(_) | Scenario::Pendulum(_) | Scenario::Insertion(_) => f32::MAX,
+        _ => f32::MAX,
     }
 }

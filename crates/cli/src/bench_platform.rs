@@ -24,6 +24,7 @@ use serde_json::json;
 
 use crate::common::machine;
 use actuate_platform::{PlatformOptions, start};
+use actuate_tasks::TaskKind;
 
 /// Flags of `actuate bench platform`.
 #[derive(Args)]
@@ -173,7 +174,7 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
     let mut sim = SimulationClient::new(channel(&platform.addrs.simulation)?);
     let env = sim
         .create_env(CreateEnvRequest {
-            task: "sorting".into(),
+            task: TaskKind::Sorting.name().into(),
             scenario: "sorting-table1".into(),
             num_envs: 1,
             ..Default::default()
@@ -251,7 +252,7 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
     // Batched Step throughput: one call steps `step_envs` copies.
     let batch = sim
         .create_env(CreateEnvRequest {
-            task: "sorting".into(),
+            task: TaskKind::Sorting.name().into(),
             scenario: "sorting-table1".into(),
             num_envs: args.step_envs,
             ..Default::default()
@@ -287,7 +288,13 @@ async fn bench(args: PlatformArgs) -> anyhow::Result<()> {
             .store
             .create_run(&actuate_store::NewRun {
                 name: format!("bench-{i}"),
-                task: if i % 2 == 0 { "sorting" } else { "singulation" }.into(),
+                task: if i % 2 == 0 {
+                    TaskKind::Sorting
+                } else {
+                    TaskKind::Singulation
+                }
+                .name()
+                .into(),
                 algorithm: "ppo".into(),
                 spec_json: "{}".into(),
                 seed: i as u64,

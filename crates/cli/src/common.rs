@@ -5,7 +5,7 @@ use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use actuate_tasks::render::Renderer;
-use actuate_tasks::{Env, Observation, Scenario};
+use actuate_tasks::{Env, Observation, Scenario, TaskKind};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -14,14 +14,18 @@ use serde_json::json;
 /// The scenario for `task`: the file's, or the paper default, with `--set` overrides of its
 /// keys applied.
 pub fn load_scenario(
-    task: &str,
+    task: TaskKind,
     file: Option<&Path>,
     overrides: &[String],
 ) -> anyhow::Result<Scenario> {
     let text = match file {
         None => String::new(),
-        Some(path) => std::fs::read_to_string(path)
-            .with_context(|| format!("reading scenario {}", path.display()))?,
+        Some(path) => {
+            std::fs::metadata(path)
+                .with_context(|| format!("reading scenario {}", path.display()))?;
+            actuate_tasks::scenario::read_extended(path, &[])
+                .with_context(|| format!("reading scenario {}", path.display()))?
+        }
     };
     let what = file.map_or("the default scenario".into(), |p| {
         format!("scenario {}", p.display())
@@ -36,15 +40,16 @@ pub fn load_scenario(
 pub struct ScenarioArgs {
     /// Task: singulation, sorting, insertion or pendulum.
     #[arg(long)]
-    pub task: String,
+    pub task: TaskKind,
     /// Scenario TOML (default: the paper's setting).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Insertion environment: box2d, lshape2d, box3d, panda_stick, panda_lshape (overrides
-    /// the scenario's).
+    /// Insertion environment: box2d, lshape2d, box3d, panda_stick, panda_lshape (the same as
+    /// `--set env=E`, after the other `--set`s).
     #[arg(long)]
     pub env: Option<String>,
-    /// Insertion start region: T (training) or G (generalisation; overrides the scenario's).
+    /// Insertion start region: T (training) or G (generalisation; the same as
+    /// `--set region=R`, after the other `--set`s).
     #[arg(long)]
     pub region: Option<String>,
     /// Override one value of the scenario, `KEY=VALUE` with a dotted key
@@ -56,10 +61,22 @@ pub struct ScenarioArgs {
 impl ScenarioArgs {
     /// The scenario these flags name.
     pub fn load(&self) -> anyhow::Result<Scenario> {
-        let mut s = load_scenario(&self.task, self.scenario.as_deref(), &self.overrides)?;
-        s.set_insertion(self.env.as_deref(), self.region.as_deref())?;
-        Ok(s)
+        let overrides = scenario_overrides(&self.overrides, &self.env, &self.region);
+        load_scenario(self.task, self.scenario.as_deref(), &overrides)
     }
+}
+
+/// `--set` overrides of a scenario's keys, then `--env E` and `--region R` as `env=E` and
+/// `region=R` (scenario keys of insertion; refused by name on the other tasks).
+pub fn scenario_overrides(
+    overrides: &[String],
+    env: &Option<String>,
+    region: &Option<String>,
+) -> Vec<String> {
+    let mut all = overrides.to_vec();
+    all.extend(env.iter().map(|e| format!("env={e}")));
+    all.extend(region.iter().map(|r| format!("region={r}")));
+    all
 }
 
 /// A progress bar on stderr when stdout is a terminal; hidden otherwise.
@@ -131,8 +148,9 @@ pub fn create_trace(path: &Path) -> anyhow::Result<BufWriter<File>> {
 }
 
 /// One `--trace` line: `{"episode", "step", "parcels": [{"id", "x", "y", "w", "l", "angle",
-/// "vx", "vy"}], "actions", "reward"}` in metres, radians and m/s; for insertion also `"obs"`,
-/// the peg's observation (position, then the rotation matrix row by row), its parcels empty.
+/// "vx", "vy"}], "actions", "reward"}` in metres, radians and m/s; for the tasks without
+/// parcels (insertion, pendulum) also `"obs"`, the observation (insertion: the peg's position,
+/// then the rotation matrix row by row), their parcels empty.
 pub fn write_trace(
     out: &mut impl Write,
     env: &dyn Env,
@@ -141,16 +159,17 @@ pub fn write_trace(
     action: &[f32],
     reward: f32,
 ) -> anyhow::Result<()> {
-    let parcels: Vec<_> = env
-        .parcels()
+    let world = env.parcel_world();
+    let parcels: Vec<_> = world
         .iter()
+        .flat_map(|w| w.parcels())
         .map(|p| {
             json!({"id": p.id, "x": p.x_m, "y": p.y_m, "w": p.size_x_m, "l": p.size_y_m,
                    "angle": p.angle_rad, "vx": p.vx_mps, "vy": p.vy_mps})
         })
         .collect();
     let mut line = json!({"episode": episode, "step": step, "parcels": parcels, "actions": action, "reward": reward});
-    if env.spec().task == "insertion" {
+    if world.is_none() {
         let mut obs = Observation::Vector(Vec::new());
         env.observe_into(&mut obs);
         line["obs"] = json!(obs.values());

@@ -14,7 +14,7 @@ use clap::{Parser, Subcommand};
 
 /// mimalloc instead of the system allocator: candle allocates a fresh buffer for every tensor,
 /// and glibc returns the large ones to the kernel on free, so each SAC gradient step paid
-/// ~14 % of its time in page faults (BENCHMARKS.md).
+/// ~14 % of its time in page faults (bench/notes/learning.md, "Throughput against SB3").
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -22,6 +22,11 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 #[derive(Parser)]
 #[command(name = "actuate", version, about)]
 struct Cli {
+    /// How the services (`up`, `serve`) write their log lines on stderr: `text` or `json`
+    /// (one object per line, with the span's fields: request_id, run_id, …). Levels come
+    /// from `RUST_LOG` (default `info`, e.g. `RUST_LOG=actuate_training=debug`).
+    #[arg(long, global = true, default_value = "text")]
+    log_format: actuate_proto::telemetry::LogFormat,
     #[command(subcommand)]
     command: Command,
 }
@@ -49,6 +54,9 @@ enum Command {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Serve(_) | Command::Up(_)) {
+        actuate_proto::telemetry::init_logging(cli.log_format);
+    }
     let result = match cli.command {
         Command::Tasks(a) => tasks::run(a),
         Command::Rollout(a) => rollout::run(a),

@@ -4,12 +4,10 @@
 use std::io::Write;
 use std::path::PathBuf;
 
+use actuate_tasks::Step;
 use actuate_tasks::controllers::make_controller;
-use actuate_tasks::conveyor::EpisodeMetrics;
-use actuate_tasks::insertion::{InsertionConfig, InsertionMetrics, InsertionSummary};
 use actuate_tasks::render::{Appearance, Renderer};
 use actuate_tasks::vec_env::episode_seed;
-use actuate_tasks::{Scenario, Step};
 use anyhow::Context;
 use clap::Args;
 use serde_json::json;
@@ -61,9 +59,9 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     }
     let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
 
-    let mut metrics = EpisodeMetrics::new(spec.dt_s);
-    let mut insertion = InsertionMetrics::new();
-    let is_insertion = matches!(scenario, Scenario::Insertion(_));
+    let task = scenario.kind();
+    let mut metrics = task.recorder(&spec);
+    let main = task.main_metric().map(|m| m.name);
     let mut action = vec![0.0f32; spec.action.dim()];
     let mut step = Step::empty();
     let bar = progress(args.episodes, "rollout");
@@ -80,8 +78,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
             controller.act(&obs, &mut action);
             env.step_into(&action, &mut step)?;
             t += 1;
-            metrics.record(step.reward, step.done(), &step.info);
-            insertion.record(&step);
+            metrics.record(&step);
             if let Some(out) = &mut trace {
                 write_trace(out, env.as_ref(), episode, t, &action, step.reward)?;
             }
@@ -94,10 +91,10 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
             std::mem::swap(&mut obs, &mut step.obs);
         }
         bar.inc(1);
-        if is_insertion {
-            bar.set_message(format!("success {:.3}", insertion.summary().success_rate));
-        } else {
-            bar.set_message(format!("pass {:.3}", metrics.pass_rate()));
+        if let Some((name, value)) =
+            main.and_then(|m| metrics.values().into_iter().find(|v| v.0 == m))
+        {
+            bar.set_message(format!("{name} {value:.3}"));
         }
     }
     bar.finish_and_clear();
@@ -105,88 +102,39 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         out.flush()?;
     }
 
-    if let Scenario::Insertion(cfg) = &scenario {
-        report_insertion(&args, cfg, &insertion.summary());
-        return Ok(());
+    let mut report = serde_json::Map::new();
+    report.insert("task".into(), json!(task.name()));
+    for (key, value) in scenario.labels() {
+        report.insert(key.into(), json!(value));
     }
-    let s = metrics.summary();
-    let rate_key = if args.scenario.task == "sorting" {
-        "accuracy"
-    } else {
-        "pass_rate"
-    };
+    report.insert("fidelity".into(), json!(spec.fidelity));
+    report.insert(
+        "scenario".into(),
+        json!(
+            args.scenario
+                .scenario
+                .as_ref()
+                .map(|p| p.display().to_string())
+        ),
+    );
+    report.insert("controller".into(), json!(args.controller));
+    report.insert("seed".into(), json!(args.seed));
+    report.extend(metrics.summary());
     if args.json {
-        let mut v = json!({
-            "task": args.scenario.task,
-            "fidelity": spec.fidelity,
-            "scenario": args.scenario.scenario.as_ref().map(|p| p.display().to_string()),
-            "controller": args.controller,
-            "seed": args.seed,
-            "episodes": s.episodes,
-            "steps": s.steps,
-            "parcels_out": s.parcels_out,
-            "passed": s.passed,
-            "pph": s.pph,
-            "efficiency_pph": s.efficiency_pph,
-            "mean_gap_m": s.mean_gap_m,
-            "jams": s.jams,
-            "mean_return": s.mean_return,
-            "gap_histogram": s.gap_histogram,
-        });
-        v[rate_key] = json!(s.pass_rate);
-        println!("{v}");
+        println!("{}", serde_json::Value::Object(report));
     } else {
-        println!("task         {} ({})", args.scenario.task, spec.fidelity);
-        println!("controller   {}", args.controller);
-        println!(
-            "episodes     {} ({} steps, {} jams)",
-            s.episodes, s.steps, s.jams
-        );
-        println!("parcels out  {} ({} passed)", s.parcels_out, s.passed);
-        println!("{rate_key:<12} {:.4}", s.pass_rate);
-        println!(
-            "pph          {:.0} (efficiency {:.0} pph)",
-            s.pph, s.efficiency_pph
-        );
-        match s.mean_gap_m {
-            Some(g) => println!("mean gap     {g:.3} m"),
-            None => println!("mean gap     -"),
+        // One line per value, the histogram left to --json.
+        for (key, value) in &report {
+            match value {
+                serde_json::Value::Object(_) => {}
+                serde_json::Value::Number(n) if n.is_f64() => {
+                    println!("{key:<20} {:.4}", n.as_f64().unwrap_or(f64::NAN))
+                }
+                serde_json::Value::Null => println!("{key:<20} -"),
+                serde_json::Value::String(text) => println!("{key:<20} {text}"),
+                other => println!("{key:<20} {other}"),
+            }
         }
-        println!("mean return  {:.2}", s.mean_return);
     }
     Ok(())
-}
-
-/// Insertion metrics (seed 002 Figure 3: success rate and steps to goal).
-fn report_insertion(args: &RolloutArgs, cfg: &InsertionConfig, s: &InsertionSummary) {
-    let env = cfg.env.name();
-    let region = cfg.region;
-    if args.json {
-        let v = json!({
-            "task": "insertion",
-            "env": env,
-            "region": region,
-            "scenario": args.scenario.scenario.as_ref().map(|p| p.display().to_string()),
-            "controller": args.controller,
-            "seed": args.seed,
-            "episodes": s.episodes,
-            "steps": s.steps,
-            "success_rate": s.success_rate,
-            "mean_steps_to_goal": s.mean_steps_to_goal,
-            "out_of_bounds": s.out_of_bounds,
-            "mean_return": s.mean_return,
-        });
-        println!("{v}");
-    } else {
-        println!("task                insertion ({env})");
-        println!("controller          {}", args.controller);
-        println!("episodes            {} ({} steps)", s.episodes, s.steps);
-        println!("success_rate        {:.4}", s.success_rate);
-        match s.mean_steps_to_goal {
-            Some(m) => println!("mean_steps_to_goal  {m:.1}"),
-            None => println!("mean_steps_to_goal  -"),
-        }
-        println!("out_of_bounds       {}", s.out_of_bounds);
-        println!("mean return         {:.2}", s.mean_return);
-    }
 }

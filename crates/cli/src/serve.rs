@@ -54,6 +54,11 @@ pub struct ServeArgs {
     /// The gateway's bearer token for mutating routes (none: open).
     #[arg(long, env = "ACTUATE_TOKEN", value_parser = NonEmptyStringValueParser::new())]
     token: Option<String>,
+    /// Serve this process's Prometheus metrics at `GET /metrics` (plain HTTP) on this
+    /// address: the scrape endpoint of a service run alone (the gateway serves `/metrics` on
+    /// its own port anyway).
+    #[arg(long)]
+    metrics_listen: Option<String>,
 }
 
 /// Flags of `actuate health`.
@@ -64,6 +69,10 @@ pub struct HealthArgs {
     /// Probe the gateway's `/healthz` over HTTP instead of gRPC health.
     #[arg(long)]
     http: bool,
+    /// With `--http`: probe `/readyz` (the gateway and the four services behind it answer)
+    /// instead of `/healthz` (the gateway answers).
+    #[arg(long, requires = "http")]
+    ready: bool,
 }
 
 /// Exits 0 when the service at `addr` reports serving (for container health checks).
@@ -74,7 +83,8 @@ pub fn health(args: HealthArgs) -> anyhow::Result<()> {
         .block_on(async {
             let probe = async {
                 if args.http {
-                    let url = format!("{}/healthz", args.addr.trim_end_matches('/'));
+                    let path = if args.ready { "readyz" } else { "healthz" };
+                    let url = format!("{}/{path}", args.addr.trim_end_matches('/'));
                     let status = reqwest::get(&url).await?.status();
                     anyhow::ensure!(status.is_success(), "{url}: {status}");
                 } else {
@@ -122,6 +132,20 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let shutdown = async {
         let _ = tokio::signal::ctrl_c().await;
     };
+    if let Some(addr) = &args.metrics_listen {
+        let metrics = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("--metrics-listen {addr}"))?;
+        tracing::info!(addr = %metrics.local_addr()?, "metrics at /metrics");
+        tokio::spawn(async move {
+            let stop = async {
+                let _ = tokio::signal::ctrl_c().await;
+            };
+            if let Err(e) = actuate_gateway::serve_metrics(metrics, stop).await {
+                tracing::error!(error = %e, "the metrics endpoint stopped");
+            }
+        });
+    }
     let announce = |what: &str| -> anyhow::Result<()> {
         use std::io::Write;
         let mut out = std::io::stdout().lock();

@@ -1,7 +1,6 @@
-//! `actuate tasks`: the tasks with their spaces.
+//! `actuate tasks`: the registry's tasks with their spaces, controllers and metrics.
 
-use actuate_tasks::controllers::controller_names;
-use actuate_tasks::{ObservationSpace, Scenario, TASKS};
+use actuate_tasks::{ObservationSpace, TaskKind};
 use clap::Args;
 use serde_json::json;
 
@@ -15,15 +14,17 @@ pub struct TasksArgs {
 
 pub fn run(args: TasksArgs) -> anyhow::Result<()> {
     let mut list = Vec::new();
-    for task in TASKS {
-        let scenario = Scenario::default_for(task)?;
-        let env = scenario.build(0)?;
-        list.push((task, env.spec().clone(), controller_names(task)));
+    for &task in TaskKind::ALL {
+        let env = task.default_scenario().build(0)?;
+        list.push((task, env.spec().clone(), task.controllers()));
     }
     if args.json {
         let v: Vec<_> = list
             .iter()
-            .map(|(task, spec, ctl)| json!({"task": task, "controllers": ctl, "spec": spec}))
+            .map(|(task, spec, ctl)| {
+                json!({"task": task, "summary": task.summary(), "fidelities": task.fidelities(),
+                       "controllers": ctl, "metrics": task.metrics(), "spec": spec})
+            })
             .collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -42,8 +43,15 @@ pub fn run(args: TasksArgs) -> anyhow::Result<()> {
                 )
             }
         };
-        println!("{task}");
-        println!("  fidelity     {} (default; see configs/)", spec.fidelity);
+        println!("{task}: {}", task.summary());
+        match &task.fidelities()[1..] {
+            [] => println!("  fidelity     {}", spec.fidelity),
+            more => println!(
+                "  fidelity     {} (default; also {})",
+                spec.fidelity,
+                more.join(", ")
+            ),
+        }
         println!("  observation  {obs}");
         println!(
             "  action       {} values in [{}, {}] {}",
@@ -64,6 +72,14 @@ pub fn run(args: TasksArgs) -> anyhow::Result<()> {
             spec.dt_s, spec.max_episode_steps
         );
         println!("  controllers  {}", ctl.join(", "));
+        let metrics: Vec<String> = task
+            .metrics()
+            .iter()
+            .map(|m| format!("{} ({})", m.name, m.unit))
+            .collect();
+        if !metrics.is_empty() {
+            println!("  metrics      {}", metrics.join(", "));
+        }
     }
     Ok(())
 }

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use actuate_rl::train::load_scenario as scenario_of_config;
+use actuate_rl::train::{load_scenario_with_overrides, split_overrides};
 use actuate_rl::{Policy, Progress, RlError, TrainConfig, Trainer};
 use actuate_tasks::Scenario;
 use actuate_tasks::render::Renderer;
@@ -63,6 +63,11 @@ pub struct TrainArgs {
     /// manifest keeps the config and scenario trained on, overrides included.
     #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
     overrides: Vec<String>,
+    /// Print the config as it would be trained (its `extends` chain and every override
+    /// applied) and the scenario's TOML, then stop without training; with `--json` one object
+    /// `{"config", "scenario_toml"}`.
+    #[arg(long, conflicts_with = "resume")]
+    print_config: bool,
 }
 
 /// Sets candle's CPU thread count for this process (candle reads `RAYON_NUM_THREADS` at each
@@ -77,15 +82,6 @@ pub fn set_candle_threads(n: usize) {
 }
 
 /// A scenario error from a `--set scenario.…` override, its key written as on the command line.
-fn prefix_scenario_key(e: RlError) -> RlError {
-    match e {
-        RlError::Task(actuate_tasks::TaskError::Scenario { key, message }) => {
-            RlError::config(format!("scenario.{key}"), message)
-        }
-        other => other,
-    }
-}
-
 /// Prints a progress line; a closed stdout (a reader that went away, `| head`) does not stop
 /// the training, the lines are dropped.
 fn emit(line: &str) {
@@ -105,11 +101,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         }
         None => {
             let path = args.config.as_ref().expect("clap requires --config");
-            let (scenario_overrides, config_overrides): (Vec<String>, Vec<String>) = args
-                .overrides
-                .iter()
-                .cloned()
-                .partition(|o| o.trim_start().starts_with("scenario."));
+            let (config_overrides, scenario_overrides) = split_overrides(&args.overrides);
             let mut cfg = TrainConfig::from_file_with_overrides(path, &config_overrides)
                 .with_context(|| format!("config {}", path.display()))?;
             if let Some(s) = args.seed {
@@ -129,19 +121,20 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
             }
             set_candle_threads(cfg.candle_threads);
             let dir = path.parent().unwrap_or(Path::new("."));
-            let (mut scenario, mut text) = scenario_of_config(&cfg, dir)?;
-            if !scenario_overrides.is_empty() {
-                let keys: Vec<String> = scenario_overrides
-                    .iter()
-                    .map(|o| o.trim_start()["scenario.".len()..].to_string())
-                    .collect();
-                (scenario, text) = Scenario::from_toml_with_overrides(&cfg.env.task, &text, &keys)
-                    .map_err(|e| prefix_scenario_key(e.into()))?;
-            }
-            if args.env.is_some() || args.region.is_some() {
-                scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
-                // The manifest keeps the scenario trained on, overrides included.
-                text = scenario.to_toml()?;
+            let keys =
+                crate::common::scenario_overrides(&scenario_overrides, &args.env, &args.region);
+            let (scenario, text) = load_scenario_with_overrides(&cfg, dir, &keys)?;
+            if args.print_config {
+                if args.json {
+                    emit(&json!({ "config": cfg, "scenario_toml": text }).to_string());
+                } else {
+                    let config = toml::to_string(&cfg).context("the config as TOML")?;
+                    emit(&format!(
+                        "{config}\n# scenario ({}):\n{text}",
+                        scenario.task()
+                    ));
+                }
+                return Ok(());
             }
             let stem = cfg.name.clone().unwrap_or_else(|| {
                 path.file_stem()
@@ -413,16 +406,16 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         // Not the episodes' seed itself, so the noise is not the envs' starts.
         policy.sample_actions(args.seed ^ 0x5A3D_1E00);
     }
-    let mut scenario = match &args.scenario {
-        Some(p) => load_scenario(&policy.manifest.task, Some(p), &args.overrides)?,
+    let overrides = crate::common::scenario_overrides(&args.overrides, &args.env, &args.region);
+    let scenario = match &args.scenario {
+        Some(p) => load_scenario(policy.manifest.task, Some(p), &overrides)?,
         None => {
             let m = &policy.manifest;
-            Scenario::from_toml_with_overrides(&m.task, &m.scenario_toml, &args.overrides)
+            Scenario::from_toml_with_overrides(m.task, &m.scenario_toml, &overrides)
                 .context("the scenario trained on")?
                 .0
         }
     };
-    scenario.set_insertion(args.env.as_deref(), args.region.as_deref())?;
     if args.stability {
         anyhow::ensure!(args.frames.is_none(), "--frames: not with --stability");
         anyhow::ensure!(args.trace.is_none(), "--trace: not with --stability");

@@ -33,9 +33,21 @@ pub struct Platform {
     /// Jobs resumed from an earlier run.
     pub resumed: usize,
     tasks: tokio::task::JoinSet<anyhow::Result<()>>,
+    /// Each service's stop signal (dropped with the platform, which stops them all).
+    stops: Vec<(&'static str, tokio::sync::oneshot::Sender<()>)>,
 }
 
 impl Platform {
+    /// Stops service `name` (`simulation`, `policy`, `training`, `vision` or `gateway`)
+    /// gracefully: it takes no new connection, finishes the calls in flight and closes.
+    /// Returns whether there was such a running service.
+    pub fn stop(&mut self, name: &str) -> bool {
+        match self.stops.iter().position(|(n, _)| *n == name) {
+            Some(i) => self.stops.remove(i).1.send(()).is_ok(),
+            None => false,
+        }
+    }
+
     /// Waits until a service stops (an error) or ctrl-c.
     pub async fn run_until_stopped(mut self) -> anyhow::Result<()> {
         tokio::select! {
@@ -65,7 +77,15 @@ pub async fn start(o: &PlatformOptions) -> anyhow::Result<Platform> {
         training: url(&training)?,
         vision: url(&vision)?,
     };
-    let never = std::future::pending::<()>;
+    // Each service stops when its sender sends or is dropped.
+    let mut stops = Vec::new();
+    let mut stop_signal = |name: &'static str| {
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        stops.push((name, tx));
+        async move {
+            let _ = rx.await;
+        }
+    };
     let sim_config = actuate_simulation::Config {
         scenarios: Some(o.scenarios.clone()),
         policy_addr: Some(addrs.policy.clone()),
@@ -99,18 +119,24 @@ pub async fn start(o: &PlatformOptions) -> anyhow::Result<Platform> {
         limits: o.limits.clone(),
     };
     let mut tasks = tokio::task::JoinSet::new();
-    tasks.spawn(async move { Ok(actuate_simulation::serve(sim, sim_config, never()).await?) });
-    tasks.spawn(async move { Ok(actuate_policy::serve(policy, policy_config, never()).await?) });
-    tasks.spawn(async move { Ok(actuate_training::serve(training, jobs, never()).await?) });
+    let stop = stop_signal("simulation");
+    tasks.spawn(async move { Ok(actuate_simulation::serve(sim, sim_config, stop).await?) });
+    let stop = stop_signal("policy");
+    tasks.spawn(async move { Ok(actuate_policy::serve(policy, policy_config, stop).await?) });
+    let stop = stop_signal("training");
+    tasks.spawn(async move { Ok(actuate_training::serve(training, jobs, stop).await?) });
+    let stop = stop_signal("vision");
     tasks.spawn(
-        async move { Ok(actuate_vision_service::serve(vision, vision_config, never()).await?) },
+        async move { Ok(actuate_vision_service::serve(vision, vision_config, stop).await?) },
     );
-    tasks.spawn(async move { Ok(actuate_gateway::serve(gateway, state, never()).await?) });
+    let stop = stop_signal("gateway");
+    tasks.spawn(async move { Ok(actuate_gateway::serve(gateway, state, stop).await?) });
     Ok(Platform {
         url: gateway_url,
         addrs,
         store,
         resumed,
         tasks,
+        stops,
     })
 }

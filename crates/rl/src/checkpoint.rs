@@ -29,7 +29,7 @@ pub struct Manifest {
     /// Run name.
     pub name: Option<String>,
     /// Task.
-    pub task: String,
+    pub task: actuate_tasks::TaskKind,
     /// Env fidelity (`kinematic`, `rigid`, …).
     pub fidelity: String,
     /// The scenario file's text ("" for the task's default).

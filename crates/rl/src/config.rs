@@ -27,8 +27,8 @@ pub enum Algorithm {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvConfig {
-    /// Task name (`pendulum`, `singulation`, `sorting`).
-    pub task: String,
+    /// The task (a name of the registry: `pendulum`, `singulation`, `sorting`, `insertion`).
+    pub task: actuate_tasks::TaskKind,
     /// Scenario file, relative to this config file; the task's default when absent.
     #[serde(default)]
     pub scenario: Option<PathBuf>,
@@ -68,7 +68,7 @@ pub struct EvalConfig {
     pub every_steps: u64,
     /// What makes an evaluation the run's best (`best.json`): `mean_return` (Stable-Baselines3
     /// `EvalCallback`'s rule, the default) or one of the task's metrics where more is better
-    /// ([`crate::eval::selectable_metrics`]: singulation `pass_rate`, `pooled_pass_rate`,
+    /// (the registry's `selectable` metrics: singulation `pass_rate`, `pooled_pass_rate`,
     /// `efficiency_pph`, `pph`; sorting `accuracy`, `pooled_accuracy`, `pph`; insertion
     /// `success_rate`), ties going to the higher mean return. `pass_rate` is the mean of the
     /// episodes' rates, `pooled_pass_rate` parcels passed over parcels out across all the
@@ -144,6 +144,9 @@ pub struct TrainConfig {
     pub init_from: Option<PathBuf>,
 }
 
+/// The keys of a config that hold paths relative to its file.
+pub const PATH_KEYS: &[&str] = &["env.scenario", "init_from"];
+
 fn flat() -> StateConfig {
     StateConfig::Flat
 }
@@ -173,26 +176,26 @@ impl TrainConfig {
     }
 
     /// [`from_file`](Self::from_file) with `overrides` applied, as
-    /// [`from_toml_with_overrides`](Self::from_toml_with_overrides).
+    /// [`from_toml_with_overrides`](Self::from_toml_with_overrides). The file may extend
+    /// another ([`actuate_tasks::scenario::read_extended`]; its relative paths, `env.scenario`
+    /// and `init_from`, keep naming what they named from the base's directory).
     pub fn from_file_with_overrides(path: &Path, overrides: &[String]) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
-        Self::from_toml_with_overrides(&text, overrides)
+        Self::from_toml_with_overrides(&Self::read_file(path)?, overrides)
+    }
+
+    /// The text of the config file at `path`, its `extends` chain resolved.
+    pub fn read_file(path: &Path) -> Result<String> {
+        std::fs::metadata(path).map_err(|e| RlError::io(path, e))?;
+        actuate_tasks::scenario::read_extended(path, PATH_KEYS).map_err(|e| match e {
+            actuate_tasks::TaskError::Scenario { key, message } => RlError::config(key, message),
+            other => RlError::Task(other),
+        })
     }
 
     /// Checks every value, naming the key of the first bad one.
     pub fn validate(&self) -> Result<()> {
         if self.total_steps == 0 {
             return Err(RlError::config("total_steps", "need at least 1"));
-        }
-        if !actuate_tasks::TASKS.contains(&self.env.task.as_str()) {
-            return Err(RlError::config(
-                "env.task",
-                format!(
-                    "unknown task {:?}; expected one of {}",
-                    self.env.task,
-                    actuate_tasks::TASKS.join(", ")
-                ),
-            ));
         }
         if self.env.num_envs == 0 || self.env.num_envs > 4096 {
             return Err(RlError::config("env.num_envs", "must be in 1..=4096"));
@@ -206,7 +209,7 @@ impl TrainConfig {
         if self.report_every_steps == 0 {
             return Err(RlError::config("report_every_steps", "need at least 1"));
         }
-        let selectable = crate::eval::selectable_metrics(&self.env.task);
+        let selectable = crate::eval::selectable_metrics(self.env.task);
         if self.eval.best_by != MEAN_RETURN && !selectable.contains(&self.eval.best_by.as_str()) {
             return Err(RlError::config(
                 "eval.best_by",

@@ -120,7 +120,7 @@ pub struct Demonstrations {
     pub act_dim: usize,
     /// Episodes rolled out.
     pub episodes: u32,
-    /// Of them, those that reached the goal (`info.goal_reached`; insertion).
+    /// Of them, those that reached the goal (`info.task.goal_reached()`; insertion).
     pub reached_goal: u32,
     /// Mean undiscounted return.
     pub mean_return: f64,
@@ -231,7 +231,7 @@ fn label(
             };
             total += step.reward as f64;
             if step.terminated || step.truncated {
-                d.reached_goal += step.info.goal_reached as u32;
+                d.reached_goal += step.info.task.goal_reached() as u32;
                 break;
             }
             obs = step.obs;

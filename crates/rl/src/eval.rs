@@ -3,9 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use actuate_tasks::conveyor::EpisodeMetrics;
 use actuate_tasks::vec_env::episode_seed;
-use actuate_tasks::{Env, Scenario, Step};
+use actuate_tasks::{Aggregate, Env, Scenario, Step, TaskKind};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -58,11 +57,11 @@ pub struct EpisodeResult {
     pub return_: f64,
     /// Steps.
     pub steps: u64,
-    /// Task metrics (singulation: pass_rate, pph; sorting: accuracy, pph; insertion:
-    /// success_rate, out_of_bounds, steps_to_goal).
+    /// The task's metrics of the episode (its registry entry's list, `TaskKind::metrics`).
     pub metrics: BTreeMap<String, f64>,
-    /// Insertion: the start pose, the episode's first observation (position, then the
-    /// rotation matrix row by row, goal frame), so failures can be placed; absent otherwise.
+    /// Where the episode started: its first observation, for the tasks whose observation is
+    /// the start pose (insertion: position, then the rotation matrix row by row, goal frame),
+    /// so failures can be placed; absent otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub start: Option<Vec<f32>>,
 }
@@ -71,7 +70,7 @@ pub struct EpisodeResult {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvalReport {
     /// Task.
-    pub task: String,
+    pub task: TaskKind,
     /// Episodes.
     pub episodes: u64,
     /// Seed the episode seeds derive from.
@@ -80,8 +79,9 @@ pub struct EvalReport {
     pub mean_return: Estimate,
     /// Task metrics over episodes.
     pub metrics: BTreeMap<String, Estimate>,
-    /// Conveyor tasks: the rate over all parcels of all episodes (passed summed over parcels
-    /// out summed; `pass_rate` for singulation, `accuracy` for sorting), what `actuate
+    /// The task's pooled metrics ([`Aggregate::Pooled`]) under the name of the rate they pool:
+    /// for the conveyor tasks the rate over all parcels of all episodes (passed summed over
+    /// parcels out summed; `pass_rate` for singulation, `accuracy` for sorting), what `actuate
     /// rollout` reports. The mean in `metrics` weights every episode alike; this weights
     /// every parcel alike. Empty for the other tasks.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
@@ -92,17 +92,19 @@ pub struct EvalReport {
 
 impl EvalReport {
     /// What [`crate::config::EvalConfig::best_by`] can name: each metric's mean over the
-    /// episodes, and for the conveyor tasks the pooled rate as `pooled_pass_rate` /
-    /// `pooled_accuracy` (0 when no parcel came out).
+    /// episodes, and each pooled metric under its own name (`pooled_pass_rate`,
+    /// `pooled_accuracy`; 0 when no parcel came out).
     pub fn selection_metrics(&self) -> BTreeMap<String, f64> {
         let mut m: BTreeMap<String, f64> = self
             .metrics
             .iter()
             .map(|(k, v)| (k.clone(), v.mean))
             .collect();
-        if let Some(key) = pooled_metric(&self.task) {
-            let rate = self.pooled.get(key).copied().unwrap_or(0.0);
-            m.insert(format!("pooled_{key}"), rate);
+        for def in self.task.metrics() {
+            if let Aggregate::Pooled { of, .. } = def.aggregate {
+                let rate = self.pooled.get(of).copied().unwrap_or(0.0);
+                m.insert(def.name.to_string(), rate);
+            }
         }
         m
     }
@@ -159,15 +161,18 @@ pub fn evaluate_env_watched(
     mut watch: impl FnMut(Moment<'_>) -> Result<()>,
 ) -> Result<EvalReport> {
     let spec = env.spec().clone();
-    let task = spec.task.as_str();
+    let task = spec.task;
+    // Where the observation is the pose, each episode reports where it started.
+    let pose_start = task.reports_start();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut step = Step::empty();
     let mut per_episode = Vec::with_capacity(episodes as usize);
     for e in 0..episodes {
         let ep_seed = episode_seed(seed, 0, e);
         let mut obs = env.reset(ep_seed);
-        let start = (task == "insertion").then(|| obs.values().to_vec());
-        let mut m = EpisodeMetrics::new(spec.dt_s);
+        let start = pose_start.then(|| obs.values().to_vec());
+        let mut m = task.recorder(&spec);
+        let mut return_ = 0.0f64;
         let mut t = 0;
         watch(Moment {
             env: env.as_mut(),
@@ -190,44 +195,22 @@ pub fn evaluate_env_watched(
                 action: &action,
                 reward: step.reward,
             })?;
-            m.record(step.reward, step.done(), &step.info);
+            m.record(&step);
+            return_ += step.reward as f64;
             if step.done() {
                 break;
             }
             std::mem::swap(&mut obs, &mut step.obs);
         }
-        let s = m.summary();
-        let mut metrics = BTreeMap::new();
-        match task {
-            // The counts too, so the pooled rate (mean passed / mean out, what `actuate
-            // rollout` reports) can be set beside the mean of the episodes' rates.
-            "singulation" => {
-                metrics.insert("pass_rate".into(), s.pass_rate);
-                metrics.insert("pph".into(), s.pph);
-                metrics.insert("efficiency_pph".into(), s.efficiency_pph);
-                metrics.insert("passed".into(), s.passed as f64);
-                metrics.insert("parcels_out".into(), s.parcels_out as f64);
-            }
-            "sorting" => {
-                metrics.insert("accuracy".into(), s.pass_rate);
-                metrics.insert("pph".into(), s.pph);
-                metrics.insert("passed".into(), s.passed as f64);
-                metrics.insert("parcels_out".into(), s.parcels_out as f64);
-            }
-            // Seed 002 Figure 3: success rate and steps to the goal (the episode's length
-            // when it succeeds, the time limit otherwise).
-            "insertion" => {
-                let success = step.info.goal_reached;
-                metrics.insert("success_rate".into(), success as u8 as f64);
-                metrics.insert("out_of_bounds".into(), step.info.out_of_bounds as u8 as f64);
-                metrics.insert("steps_to_goal".into(), s.steps as f64);
-            }
-            _ => {}
-        }
+        let metrics = m
+            .values()
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
         per_episode.push(EpisodeResult {
             seed: ep_seed,
-            return_: m.return_sum,
-            steps: s.steps,
+            return_,
+            steps: t as u64,
             metrics,
             start,
         });
@@ -241,7 +224,7 @@ pub fn evaluate_env_watched(
         }
     }
     Ok(EvalReport {
-        task: task.into(),
+        task,
         episodes,
         seed,
         mean_return: Estimate::of(&returns),
@@ -252,36 +235,29 @@ pub fn evaluate_env_watched(
 }
 
 /// The metrics of `task`'s evaluations where more is better, which can pick a run's best
-/// checkpoint ([`crate::config::EvalConfig::best_by`]).
-pub fn selectable_metrics(task: &str) -> &'static [&'static str] {
-    match task {
-        "singulation" => &["pass_rate", "pooled_pass_rate", "efficiency_pph", "pph"],
-        "sorting" => &["accuracy", "pooled_accuracy", "pph"],
-        "insertion" => &["success_rate"],
-        _ => &[],
-    }
+/// checkpoint ([`crate::config::EvalConfig::best_by`]): the registry's list.
+pub fn selectable_metrics(task: TaskKind) -> Vec<&'static str> {
+    task.selectable_metrics()
 }
 
-/// The metric of `task` that [`EvalReport::pooled`] pools, if any.
-fn pooled_metric(task: &str) -> Option<&'static str> {
-    match task {
-        "singulation" => Some("pass_rate"),
-        "sorting" => Some("accuracy"),
-        _ => None,
-    }
-}
-
-/// [`EvalReport::pooled`] of `episodes` of `task`.
-fn pooled(task: &str, episodes: &[EpisodeResult]) -> BTreeMap<String, f64> {
-    let Some(key) = pooled_metric(task) else {
-        return BTreeMap::new();
-    };
+/// [`EvalReport::pooled`] of `episodes` of `task`: each pooled metric's numerator summed over
+/// its denominator summed, under the name of the rate it pools (none when nothing came out).
+fn pooled(task: TaskKind, episodes: &[EpisodeResult]) -> BTreeMap<String, f64> {
     let sum = |k: &str| episodes.iter().map(|e| e.metrics[k]).sum::<f64>();
-    let out = sum("parcels_out");
-    if out == 0.0 {
-        return BTreeMap::new();
-    }
-    BTreeMap::from([(key.to_string(), sum("passed") / out)])
+    task.metrics()
+        .iter()
+        .filter_map(|def| match def.aggregate {
+            Aggregate::Pooled {
+                of,
+                numerator,
+                denominator,
+            } => {
+                let below = sum(denominator);
+                (below != 0.0).then(|| (of.to_string(), sum(numerator) / below))
+            }
+            Aggregate::Mean => None,
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -312,14 +288,14 @@ mod tests {
         };
         // 9 of 10 and 1 of 2: the episodes' mean is 0.7, the parcels' rate 10/12.
         let eps = [episode(9.0, 10.0), episode(1.0, 2.0)];
-        let p = pooled("sorting", &eps);
+        let p = pooled(TaskKind::Sorting, &eps);
         assert!((p["accuracy"] - 10.0 / 12.0).abs() < 1e-12, "{p:?}");
-        assert!(pooled("insertion", &[]).is_empty());
-        assert!(pooled("sorting", &[episode(0.0, 0.0)]).is_empty());
+        assert!(pooled(TaskKind::Insertion, &[]).is_empty());
+        assert!(pooled(TaskKind::Sorting, &[episode(0.0, 0.0)]).is_empty());
         // `best_by` sees both: the mean as `accuracy`, the pooled rate as `pooled_accuracy`,
         // and 0 for the pooled rate of an evaluation in which no parcel came out.
-        let report = |task: &str, eps: &[EpisodeResult]| EvalReport {
-            task: task.into(),
+        let report = |task: TaskKind, eps: &[EpisodeResult]| EvalReport {
+            task,
             episodes: eps.len() as u64,
             seed: 0,
             mean_return: Estimate::of(&[0.0]),
@@ -334,7 +310,7 @@ mod tests {
             pooled: pooled(task, eps),
             per_episode: eps.to_vec(),
         };
-        let s = report("sorting", &eps).selection_metrics();
+        let s = report(TaskKind::Sorting, &eps).selection_metrics();
         assert!((s["accuracy"] - 0.7).abs() < 1e-12, "{s:?}");
         assert!((s["pooled_accuracy"] - 10.0 / 12.0).abs() < 1e-12, "{s:?}");
         let none_out = [EpisodeResult {
@@ -346,11 +322,11 @@ mod tests {
             ..eps[0].clone()
         }];
         assert_eq!(
-            report("sorting", &none_out).selection_metrics()["pooled_accuracy"],
+            report(TaskKind::Sorting, &none_out).selection_metrics()["pooled_accuracy"],
             0.0
         );
         assert!(
-            !report("insertion", &[])
+            !report(TaskKind::Insertion, &[])
                 .selection_metrics()
                 .contains_key("pooled_accuracy")
         );

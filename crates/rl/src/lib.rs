@@ -13,10 +13,10 @@
 //!   [`optim`]: Adam with exposed state, gradient clipping; [`ops`]: a fused tanh kernel;
 //! - [`state`]: set observations → fixed-size rows; [`rollout`]: observation rows and
 //!   episode bookkeeping; [`normalize`]: running statistics;
-//! - [`config`]: training files; [`train`]: runs, resuming, loaded policies;
+//! - [`config`]: training files; [`train`]: runs and resuming; [`policy`]: a trained
+//!   policy loaded from its checkpoint;
 //!   [`checkpoint`]: safetensors + manifest; [`eval`]: the evaluation runner;
 //!   [`stability`]: seed 002's stability claims checked on an MSVF policy.
-#![warn(missing_docs)]
 
 pub mod actor_critic;
 pub mod checkpoint;
@@ -33,6 +33,7 @@ pub mod nets;
 pub mod normalize;
 pub mod ops;
 pub mod optim;
+pub mod policy;
 pub mod ppo;
 pub mod replay;
 pub mod rollout;
@@ -44,4 +45,5 @@ pub mod train;
 
 pub use config::TrainConfig;
 pub use error::{Result, RlError};
-pub use train::{Policy, Progress, Trainer};
+pub use policy::Policy;
+pub use train::{Progress, Trainer};

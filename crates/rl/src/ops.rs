@@ -2,7 +2,7 @@
 //!
 //! - tanh: candle evaluates it with libm's `tanhf` per element and its derivative as four
 //!   separate tensor operations; with SB3's 64-wide tanh MLPs that was ~40 % of a PPO
-//!   iteration (`perf`, BENCHMARKS.md). Here it is a rational approximation ([`tanh_f32`]).
+//!   iteration (`perf`, bench/notes/learning.md). Here it is a rational approximation ([`tanh_f32`]).
 //! - bias + activation of a linear layer ([`bias_act`]): y = act(z + b) in one pass, and in
 //!   the backward pass ∂z = g·act′ and ∂b = Σ_rows ∂z in one more — where candle broadcasts
 //!   the bias, adds, activates, and backward compares, casts, multiplies and reduces over the

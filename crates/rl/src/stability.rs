@@ -201,7 +201,7 @@ pub fn check_msvf(
             }
             last = now;
             if step.done() {
-                roll.successes += step.info.goal_reached as u64;
+                roll.successes += step.info.task.goal_reached() as u64;
                 break;
             }
             obs = step.obs;

@@ -150,7 +150,16 @@ impl StateEncoder {
                 let kept = self.kept(items, *slots);
                 out.extend_from_slice(kept);
                 let missing = slots - kept.len() / self.item_dim;
-                env.sample_set_items(rng, missing, out)?;
+                let world = env.parcel_world().ok_or_else(|| {
+                    actuate_tasks::TaskError::invalid(
+                        "state",
+                        format!(
+                            "S3 padding needs a task made of parcels, not {}",
+                            env.spec().task
+                        ),
+                    )
+                })?;
+                world.sample_set_items(rng, missing, out)?;
             }
             (StateConfig::DeepSet { slots, .. }, Observation::Set { items, .. }) => {
                 let kept = self.kept(items, *slots);

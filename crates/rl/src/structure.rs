@@ -17,7 +17,7 @@ use actuate_tasks::controllers::{Controller, controller_names, make_controller};
 use actuate_tasks::insertion::ControlConfig;
 use actuate_tasks::insertion::Pose;
 use actuate_tasks::insertion::pose::toward;
-use actuate_tasks::{EnvSpec, Observation, ObservationSpace, Scenario};
+use actuate_tasks::{EnvSpec, Observation, ObservationSpace, Scenario, TaskKind};
 use candle_core::{Device, Module, Tensor};
 use candle_nn::VarBuilder;
 use serde::{Deserialize, Serialize};
@@ -99,7 +99,7 @@ impl InsertionLayout {
     pub fn of(spec: &EnvSpec, key: &str) -> Result<Self> {
         let obs_ok = matches!(&spec.observation, ObservationSpace::Box(b) if b.dim() == 12);
         let a = spec.action.dim();
-        if spec.task != "insertion" || !obs_ok || !(a == 3 || a == 6) {
+        if spec.task != TaskKind::Insertion || !obs_ok || !(a == 3 || a == 6) {
             return Err(RlError::config(
                 key,
                 format!(
@@ -165,8 +165,8 @@ impl BasePolicy {
             return Ok(Self::Attractor(InsertionLayout::of(spec, key)?));
         };
         let controller = make_controller(name, scenario, spec, 0).map_err(|_| {
-            let names = controller_names(scenario.task()).iter();
-            let deterministic: Vec<&str> = names.copied().filter(|n| *n != "random").collect();
+            let names = controller_names(scenario.kind());
+            let deterministic: Vec<&str> = names.into_iter().filter(|n| *n != "random").collect();
             RlError::config(
                 format!("{key}.base"),
                 format!(

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use actuate_tasks::starts::ControllerStarts;
-use actuate_tasks::{Env, EnvSpec, Scenario, VecEnv};
+use actuate_tasks::{Env, EnvSpec, Scenario, TaskKind, VecEnv};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -17,7 +17,7 @@ use crate::checkpoint::{self, BestEval, Manifest};
 use crate::config::{Algorithm, TrainConfig};
 use crate::demonstrations::{collect, collect_dagger};
 use crate::error::{Result, RlError};
-use crate::eval::{EvalReport, Moment, evaluate, evaluate_env_watched};
+use crate::eval::{EvalReport, evaluate};
 use crate::learner::{Learner, TensorMap};
 use crate::normalize::RunningMeanStd;
 use crate::ppo::Ppo;
@@ -128,21 +128,55 @@ pub struct DaggerRound {
 /// The scenario of a config: its file (relative to the config's directory) or the default.
 pub fn load_scenario(cfg: &TrainConfig, config_dir: &Path) -> Result<(Scenario, String)> {
     match &cfg.env.scenario {
-        None => Ok((Scenario::default_for(&cfg.env.task)?, String::new())),
+        None => Ok((Scenario::default_for(cfg.env.task), String::new())),
         Some(p) => {
             let path = if p.is_absolute() {
                 p.clone()
             } else {
                 config_dir.join(p)
             };
-            let text = std::fs::read_to_string(&path).map_err(|e| RlError::io(&path, e))?;
-            Ok((Scenario::from_toml(&cfg.env.task, &text)?, text))
+            std::fs::metadata(&path).map_err(|e| RlError::io(&path, e))?;
+            let text = actuate_tasks::scenario::read_extended(&path, &[])?;
+            Ok((Scenario::from_toml(cfg.env.task, &text)?, text))
         }
     }
 }
 
 /// The scenario a manifest keeps (its TOML; empty: the task's default).
-fn scenario_from_text(task: &str, text: &str) -> Result<Scenario> {
+/// `--set` overrides split into the config's keys and the scenario's (`scenario.KEY=V`, the
+/// prefix taken off).
+pub fn split_overrides(overrides: &[String]) -> (Vec<String>, Vec<String>) {
+    let (scenario, config): (Vec<String>, Vec<String>) = overrides
+        .iter()
+        .cloned()
+        .partition(|o| o.trim_start().starts_with("scenario."));
+    let scenario = scenario
+        .iter()
+        .map(|o| o.trim_start()["scenario.".len()..].to_string())
+        .collect();
+    (config, scenario)
+}
+
+/// [`load_scenario`] with `overrides` of the scenario's keys applied (the manifest keeps the
+/// scenario trained on, overrides included); a bad one is refused as `scenario.KEY`.
+pub fn load_scenario_with_overrides(
+    cfg: &TrainConfig,
+    config_dir: &Path,
+    overrides: &[String],
+) -> Result<(Scenario, String)> {
+    let (scenario, text) = load_scenario(cfg, config_dir)?;
+    if overrides.is_empty() {
+        return Ok((scenario, text));
+    }
+    Scenario::from_toml_with_overrides(cfg.env.task, &text, overrides).map_err(|e| match e {
+        actuate_tasks::TaskError::Scenario { key, message } => {
+            RlError::config(format!("scenario.{key}"), message)
+        }
+        other => other.into(),
+    })
+}
+
+pub(crate) fn scenario_from_text(task: TaskKind, text: &str) -> Result<Scenario> {
     Ok(Scenario::from_toml_with_overrides(task, text, &[])?.0)
 }
 
@@ -180,7 +214,7 @@ fn new_algo(cfg: &TrainConfig, scenario: &Scenario, spec: &EnvSpec) -> Result<Al
 
 /// Loads a checkpoint's `model` (and `train`ing state) into `learner` and gives it the
 /// checkpoint's observation statistics; a failure comes back as its message.
-fn restore(
+pub(crate) fn restore(
     learner: &mut dyn Learner,
     model: &TensorMap,
     train: Option<(&TensorMap, &serde_json::Value)>,
@@ -362,7 +396,7 @@ impl Trainer {
         let loaded = checkpoint::load(dir)?;
         let m = loaded.manifest;
         let cfg = m.config.clone();
-        let scenario = scenario_from_text(&m.task, &m.scenario_toml)?;
+        let scenario = scenario_from_text(m.task, &m.scenario_toml)?;
         let mut envs = build_envs(&cfg, &scenario)?;
         envs.restore(&m.envs)
             .map_err(|e| RlError::checkpoint(dir, format!("envs: {e}")))?;
@@ -573,7 +607,7 @@ impl Trainer {
         let manifest = Manifest {
             format: checkpoint::FORMAT.into(),
             name: self.cfg.name.clone(),
-            task: self.spec.task.clone(),
+            task: self.spec.task,
             fidelity: self.spec.fidelity.clone(),
             scenario_toml: self.scenario_toml.clone(),
             algorithm: learner.algorithm().into(),
@@ -606,90 +640,4 @@ impl Trainer {
 /// The directory name of the checkpoint at `step` in a run directory.
 fn checkpoint_name(step: u64) -> String {
     format!("step-{step:010}")
-}
-
-/// A trained policy read from a checkpoint, for acting and evaluation.
-pub struct Policy {
-    /// The manifest.
-    pub manifest: Manifest,
-    /// The learner with the checkpoint's weights and normalisation statistics.
-    pub learner: Box<dyn Learner>,
-    /// Whether evaluations act with samples of the policy's distribution, not its mean.
-    sampled: bool,
-}
-
-impl Policy {
-    /// Loads checkpoint `dir` (model only).
-    pub fn load(dir: &Path) -> Result<Self> {
-        let loaded = checkpoint::load(dir)?;
-        let m = loaded.manifest;
-        let scenario = scenario_from_text(&m.task, &m.scenario_toml)?;
-        let spec = scenario.build(0)?.spec().clone();
-        checkpoint::check_contract(dir, &m, &spec)?;
-        let mut learner = new_learner(&m.config, &scenario, &spec)?;
-        restore(
-            learner.as_mut(),
-            &loaded.model,
-            None,
-            m.normalization.clone(),
-        )
-        .map_err(|e| RlError::checkpoint(dir, e))?;
-        Ok(Self {
-            manifest: m,
-            learner,
-            sampled: false,
-        })
-    }
-
-    /// Makes the evaluations act with samples of the policy's distribution, drawn from
-    /// `seed`, instead of its mean (the deterministic policy, the default): independent
-    /// samples at every step, whatever noise process training explored with. Seed 002's runs
-    /// used MushroomRL, whose `Core.evaluate` acts through `draw_action`, which samples its
-    /// Gaussian policies (`GaussianTorchPolicy.draw_action_t`); the paper does not say
-    /// otherwise.
-    pub fn sample_actions(&mut self, seed: u64) {
-        self.learner.reseed(seed);
-        self.sampled = true;
-    }
-
-    /// Whether evaluations sample actions ([`Self::sample_actions`]).
-    pub fn samples_actions(&self) -> bool {
-        self.sampled
-    }
-
-    /// The scenario the policy was trained on.
-    pub fn scenario(&self) -> Result<Scenario> {
-        scenario_from_text(&self.manifest.task, &self.manifest.scenario_toml)
-    }
-
-    /// Evaluates on `scenario` (refused when its spaces differ from the policy's).
-    pub fn evaluate(
-        &mut self,
-        scenario: &Scenario,
-        episodes: u64,
-        seed: u64,
-    ) -> Result<EvalReport> {
-        self.evaluate_watched(scenario, episodes, seed, |_| Ok(()))
-    }
-
-    /// [`Self::evaluate`] with a hook after every reset and step ([`evaluate_watched`]).
-    pub fn evaluate_watched(
-        &mut self,
-        scenario: &Scenario,
-        episodes: u64,
-        seed: u64,
-        watch: impl FnMut(Moment<'_>) -> Result<()>,
-    ) -> Result<EvalReport> {
-        let env = scenario.build(seed)?;
-        checkpoint::check_contract(Path::new("(policy)"), &self.manifest, env.spec())?;
-        let deterministic = !self.sampled;
-        evaluate_env_watched(
-            self.learner.as_mut(),
-            env,
-            episodes,
-            seed,
-            deterministic,
-            watch,
-        )
-    }
 }

@@ -13,14 +13,16 @@ fn build_every_config_in(dir: &str) -> Vec<String> {
     let mut seen = Vec::new();
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
-        let text = std::fs::read_to_string(&path).unwrap_or_default();
-        if path.extension().is_none_or(|e| e != "toml")
-            || !text.lines().any(|l| l.starts_with("algorithm = "))
-        {
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        // Its `extends` chain resolved: a training config is one with an algorithm.
+        let text = TrainConfig::read_file(&path).unwrap_or_default();
+        if !text.lines().any(|l| l.starts_with("algorithm = ")) {
             continue;
         }
         let cfg =
-            TrainConfig::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let (scenario, _) =
             load_scenario(&cfg, &dir).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let spec = scenario.build(0).unwrap().spec().clone();
@@ -52,14 +54,20 @@ fn every_training_config_builds() {
 fn every_frozen_insertion_variant_builds() {
     let seen = build_every_config_in("bench/insertion-variants");
     assert!(seen.len() >= 40, "{seen:?}");
-    // Each row's file carries its own name, the key BENCHMARKS.md and ONLY= use.
+    // Each row's file carries its own name, the key bench/notes/insertion.md and ONLY= use.
     for name in &seen {
         let path = format!(
             "{}/../../bench/insertion-variants/{name}.toml",
             env!("CARGO_MANIFEST_DIR")
         );
-        let cfg = TrainConfig::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let cfg = TrainConfig::from_file(std::path::Path::new(&path)).unwrap();
         assert_eq!(cfg.name.as_deref(), Some(name.as_str()));
+        // A short delta over one of the frozen bases (bench/insertion-variants/bases/).
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text.lines().any(|l| l.starts_with("extends = \"bases/")),
+            "{name} extends no base"
+        );
     }
 }
 

@@ -2,6 +2,7 @@
 //! and SAC, envs and RNG included; a seeded run repeats bit for bit; a loaded policy acts as
 //! the one that was saved.
 
+use actuate_tasks::TaskKind;
 use std::path::Path;
 
 use actuate_rl::checkpoint;
@@ -373,7 +374,8 @@ best_by = "pass_rate"
     let file = include_str!("../../../configs/singulation-s09-paper-code.toml");
     let short = ["max_episode_steps=150".to_string()];
     let (scenario, toml) =
-        actuate_tasks::Scenario::from_toml_with_overrides("singulation", file, &short).unwrap();
+        actuate_tasks::Scenario::from_toml_with_overrides(TaskKind::Singulation, file, &short)
+            .unwrap();
     let mut evals = Vec::new();
     let mut t = Trainer::new(cfg, scenario, toml, tmp.path().join("run")).unwrap();
     t.run(None, |p| {

@@ -1,6 +1,7 @@
 //! A short training run really learns: PPO with the rl-baselines3-zoo Pendulum settings
 //! improves the deterministic evaluation return well beyond the untrained policy's within
-//! 40,960 steps. (The full learning checks are benchmarks: bench/rl.sh, BENCHMARKS.md.)
+//! 40,960 steps. (The full learning checks are benchmarks: bench/rl.sh, BENCHMARKS.md and
+//! bench/notes/learning.md.)
 
 use std::path::Path;
 

@@ -2,7 +2,8 @@
 //! env's generator, and DeepSet's permutation invariance.
 
 use actuate_rl::state::{StateConfig, StateEncoder};
-use actuate_tasks::{Env, Observation, Scenario};
+use actuate_tasks::TaskKind;
+use actuate_tasks::{Env, Observation};
 use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 use rand::SeedableRng;
@@ -10,10 +11,7 @@ use rand_chacha::ChaCha8Rng;
 
 /// A singulation env a few steps in, with parcels on the array.
 fn env_with_parcels() -> (Box<dyn Env>, Observation) {
-    let mut env = Scenario::default_for("singulation")
-        .unwrap()
-        .build(5)
-        .unwrap();
+    let mut env = TaskKind::Singulation.default_scenario().build(5).unwrap();
     let dim = env.spec().action.dim();
     let mut obs = env.reset(5);
     for _ in 0..15 {
@@ -89,7 +87,9 @@ fn s3_pads_with_the_generator_and_redraws_every_step() {
                 .for_each(|(j, &v)| padded[j].push(v as f64));
         }
         sample.clear();
-        env.sample_set_items(&mut other, n - k, &mut sample)
+        env.parcel_world()
+            .unwrap()
+            .sample_set_items(&mut other, n - k, &mut sample)
             .unwrap();
         for slot in sample.chunks(*item_dim) {
             slot.iter()
@@ -117,7 +117,7 @@ fn s3_pads_with_the_generator_and_redraws_every_step() {
         );
     }
     // Vector observations are refused with the key named.
-    let pendulum = Scenario::default_for("pendulum").unwrap().build(0).unwrap();
+    let pendulum = TaskKind::Pendulum.default_scenario().build(0).unwrap();
     let e = StateEncoder::new(&StateConfig::S3 { slots: 4 }, pendulum.spec()).unwrap_err();
     assert_eq!(e.field(), "state.kind");
 }

@@ -5,6 +5,7 @@ use actuate_rl::ppo::{Ppo, PpoConfig};
 use actuate_rl::sac::{Sac, SacConfig};
 use actuate_rl::state::{StateConfig, StateEncoder};
 use actuate_rl::structure::StructureConfig;
+use actuate_tasks::TaskKind;
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::insertion::pose::linear_attractor;
 use actuate_tasks::insertion::{
@@ -182,7 +183,7 @@ fn sac_with_msvf_acts_with_the_fields_step_squashed_into_the_box() {
         }
     }
     // On a task without a pose it is refused by name.
-    let pendulum = Scenario::default_for("pendulum").unwrap();
+    let pendulum = TaskKind::Pendulum.default_scenario();
     let spec = pendulum.build(0).unwrap().spec().clone();
     let cfg = SacConfig {
         structure: StructureConfig::Msvf(MsvfConfig::default()),
@@ -255,7 +256,7 @@ fn a_zero_policy_head_starts_the_residual_at_the_linear_attractor_with_per_dimen
 #[test]
 fn a_residual_over_a_task_controller_starts_at_that_controller_and_bad_bases_are_named() {
     use actuate_rl::structure::BasePolicy;
-    let scenario = Scenario::default_for("sorting").unwrap();
+    let scenario = TaskKind::Sorting.default_scenario();
     let spec = scenario.build(0).unwrap().spec().clone();
     let encoder = || StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
     let residual = |lambda| StructureConfig::Residual {
@@ -324,7 +325,7 @@ fn a_residual_over_a_task_controller_starts_at_that_controller_and_bad_bases_are
 #[test]
 fn sac_residual_over_a_set_reading_controller_takes_the_observations_ppo_refuses_it() {
     use actuate_rl::learner::Learner;
-    let scenario = Scenario::default_for("singulation").unwrap();
+    let scenario = TaskKind::Singulation.default_scenario();
     let spec = scenario.build(0).unwrap().spec().clone();
     let s3 = StateConfig::S3 { slots: 10 };
     let encoder = || StateEncoder::new(&s3, &spec).unwrap();
@@ -388,7 +389,7 @@ fn sac_can_start_its_residual_at_zero_and_hold_the_actor_through_a_burn_in() {
     use actuate_rl::learner::Learner;
     use actuate_rl::rollout::EpisodeTracker;
     use actuate_tasks::VecEnv;
-    let scenario = Scenario::default_for("sorting").unwrap();
+    let scenario = TaskKind::Sorting.default_scenario();
     let spec = scenario.build(0).unwrap().spec().clone();
     let cfg = SacConfig {
         hidden: vec![16],

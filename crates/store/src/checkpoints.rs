@@ -51,6 +51,9 @@ impl Checkpoint {
     /// recorded; a file changed, added or removed since is refused.
     pub fn verify(&self, data_dir: &Path) -> Result<PathBuf, StoreError> {
         let path = self.resolve(data_dir);
+        if !path.is_dir() {
+            return Err(StoreError::FilesMissing { id: self.id, path });
+        }
         let (actual, _) = checkpoint_digest(&path)?;
         if actual == self.sha256 {
             Ok(path)

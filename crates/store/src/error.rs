@@ -43,6 +43,14 @@ pub enum StoreError {
         /// The sha256 of the files now.
         actual: String,
     },
+    /// A checkpoint's files are no longer where the store recorded them.
+    #[error("checkpoint {id}: no files at {path}")]
+    FilesMissing {
+        /// The checkpoint.
+        id: i64,
+        /// Where they were.
+        path: PathBuf,
+    },
     /// Reading files failed.
     #[error("{path}: {source}")]
     Io {

@@ -1,5 +1,6 @@
-//! Evaluations: a checkpoint run for N episodes from fixed seeds on a scenario; the task's
-//! main metrics are columns (to sort and filter by), every metric is in the JSON.
+//! Evaluations: a checkpoint run for N episodes from fixed seeds on a scenario. Every metric
+//! is a row of `evaluation_metrics` (to sort and filter by; which metrics a task reports is
+//! the task registry's business, not the schema's) and the whole in the JSON.
 
 use std::collections::BTreeMap;
 
@@ -18,9 +19,6 @@ pub struct MetricSummary {
     /// Samples.
     pub n: u32,
 }
-
-/// The metrics stored as columns when the task reports them.
-const COLUMNS: [&str; 4] = ["pass_rate", "accuracy", "success_rate", "pph"];
 
 /// An evaluation to record.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,25 +52,6 @@ pub struct Evaluation {
     pub metrics: BTreeMap<String, MetricSummary>,
     /// When recorded, Unix ms.
     pub created_ms: i64,
-}
-
-impl Evaluation {
-    /// The task's main metric: `pass_rate` (singulation), `accuracy` (sorting),
-    /// `success_rate` (insertion), else `mean_return`.
-    pub fn main_metric(&self) -> (&str, MetricSummary) {
-        COLUMNS[..3]
-            .iter()
-            .chain(&["mean_return"])
-            .find_map(|&name| self.metrics.get(name).map(|m| (name, *m)))
-            .unwrap_or((
-                "mean_return",
-                MetricSummary {
-                    mean: 0.0,
-                    ci95: 0.0,
-                    n: 0,
-                },
-            ))
-    }
 }
 
 struct EvaluationRow {
@@ -131,17 +110,14 @@ pub(crate) async fn insert_evaluation(
     new: &NewEvaluation,
 ) -> Result<Evaluation, StoreError> {
     let ret = new.metrics["mean_return"];
-    let column = |name: &str| new.metrics.get(name).map(|m| m.mean);
-    let [pass_rate, accuracy, success_rate, pph] = COLUMNS.map(column);
     let metrics_json = serde_json::to_string(&new.metrics)
         .map_err(|e| StoreError::invalid("metrics", e.to_string()))?;
     let (episodes, seed, now) = (i64::from(new.episodes), to_db(new.seed), now_ms());
     let row = sqlx::query_as!(
         EvaluationRow,
         r#"INSERT INTO evaluations (checkpoint_id, scenario, episodes, seed, mean_return,
-               mean_return_ci95, pass_rate, accuracy, success_rate, pph, metrics_json,
-               created_ms)
-           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)
+               mean_return_ci95, metrics_json, created_ms)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?)
            RETURNING id AS "id!", checkpoint_id, scenario, episodes, seed, metrics_json,
                      created_ms"#,
         new.checkpoint_id,
@@ -150,25 +126,67 @@ pub(crate) async fn insert_evaluation(
         seed,
         ret.mean,
         ret.ci95,
-        pass_rate,
-        accuracy,
-        success_rate,
-        pph,
         metrics_json,
         now
     )
     .fetch_one(&mut *conn)
     .await
     .map_err(|e| StoreError::or_missing(e, "checkpoint", new.checkpoint_id))?;
+    for (name, m) in &new.metrics {
+        let n = i64::from(m.n);
+        sqlx::query!(
+            "INSERT INTO evaluation_metrics (evaluation_id, name, mean, ci95, n)
+             VALUES (?, ?, ?, ?, ?)",
+            row.id,
+            name,
+            m.mean,
+            m.ci95,
+            n
+        )
+        .execute(&mut *conn)
+        .await?;
+    }
     row.try_into()
 }
 
 impl Store {
-    /// Records an evaluation.
+    /// Records an evaluation, whole or not at all.
     pub async fn record_evaluation(&self, new: &NewEvaluation) -> Result<Evaluation, StoreError> {
         check_evaluation(new)?;
-        let mut conn = self.pool.acquire().await?;
-        insert_evaluation(&mut conn, new).await
+        let mut tx = self.pool.begin().await?;
+        let evaluation = insert_evaluation(&mut tx, new).await?;
+        tx.commit().await?;
+        Ok(evaluation)
+    }
+
+    /// The evaluations of the runs of `task` that report `metric`, best first (highest mean;
+    /// ties to the newest), at most `limit`: e.g. the checkpoints with the highest pass rate.
+    pub async fn best_evaluations(
+        &self,
+        task: &str,
+        metric: &str,
+        limit: u32,
+    ) -> Result<Vec<Evaluation>, StoreError> {
+        let limit = i64::from(limit.clamp(1, 1000));
+        sqlx::query_as!(
+            EvaluationRow,
+            r#"SELECT e.id, e.checkpoint_id, e.scenario, e.episodes, e.seed, e.metrics_json,
+                      e.created_ms
+               FROM evaluation_metrics m
+               JOIN evaluations e ON e.id = m.evaluation_id
+               JOIN checkpoints c ON c.id = e.checkpoint_id
+               JOIN runs r ON r.id = c.run_id
+               WHERE m.name = ? AND r.task = ?
+               ORDER BY m.mean DESC, e.id DESC LIMIT ?"#,
+            metric,
+            task,
+            limit
+        )
+        .fetch_all(&self.pool)
+        .await?
+        .into_iter()
+        .map(Evaluation::try_from)
+        .collect()
     }
 
     /// The evaluations of checkpoint `checkpoint_id`, oldest first.

@@ -330,7 +330,7 @@ async fn checkpoint_hashes_are_checked_and_a_re_recorded_step_keeps_its_id() {
 }
 
 #[tokio::test]
-async fn evaluations_keep_every_metric_and_the_main_one_as_a_column() {
+async fn evaluations_keep_every_metric_as_a_row_to_sort_by() {
     let store = Store::open_in_memory().await.unwrap();
     let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
     let checkpoint = store
@@ -362,7 +362,7 @@ async fn evaluations_keep_every_metric_and_the_main_one_as_a_column() {
         metrics,
     };
     let evaluation = store.record_evaluation(&new).await.unwrap();
-    assert_eq!(evaluation.main_metric(), ("accuracy", summary(0.9)));
+    assert_eq!(evaluation.metrics["accuracy"], summary(0.9));
     assert_eq!(
         store
             .evaluations_of_checkpoint(checkpoint.id)
@@ -370,12 +370,42 @@ async fn evaluations_keep_every_metric_and_the_main_one_as_a_column() {
             .unwrap(),
         std::slice::from_ref(&evaluation)
     );
-    assert_eq!(store.evaluations_of_run(run).await.unwrap(), [evaluation]);
-    let accuracy: Option<f64> = sqlx::query_scalar("SELECT accuracy FROM evaluations")
-        .fetch_one(store.pool())
+    assert_eq!(
+        store.evaluations_of_run(run).await.unwrap(),
+        std::slice::from_ref(&evaluation)
+    );
+    let rows: Vec<(String, f64)> =
+        sqlx::query_as("SELECT name, mean FROM evaluation_metrics ORDER BY name")
+            .fetch_all(store.pool())
+            .await
+            .unwrap();
+    assert_eq!(
+        rows,
+        [
+            ("accuracy".to_string(), 0.9),
+            ("mean_return".to_string(), -3.0),
+            ("pph".to_string(), 5900.0)
+        ]
+    );
+    // The rows sort a task's evaluations by any of its metrics.
+    let mut better = new.clone();
+    better.metrics.insert("accuracy".into(), summary(0.95));
+    let better = store.record_evaluation(&better).await.unwrap();
+    let best = store
+        .best_evaluations("sorting", "accuracy", 5)
         .await
         .unwrap();
-    assert_eq!(accuracy, Some(0.9));
+    assert_eq!(
+        best.iter().map(|e| e.id).collect::<Vec<_>>(),
+        [better.id, evaluation.id]
+    );
+    assert!(
+        store
+            .best_evaluations("insertion", "accuracy", 5)
+            .await
+            .unwrap()
+            .is_empty()
+    );
 
     let mut missing = new.clone();
     missing.metrics.remove("mean_return");
@@ -404,7 +434,13 @@ async fn evaluations_keep_every_metric_and_the_main_one_as_a_column() {
         ),
         "{error:?}"
     );
-    assert_eq!(store.evaluations_of_run(run).await.unwrap().len(), 1);
+    // Nothing of a refused evaluation is left: no evaluation, no metric rows.
+    assert_eq!(store.evaluations_of_run(run).await.unwrap().len(), 2);
+    let rows: i64 = sqlx::query_scalar("SELECT count(*) FROM evaluation_metrics")
+        .fetch_one(store.pool())
+        .await
+        .unwrap();
+    assert_eq!(rows, 6);
 }
 
 #[tokio::test]

@@ -10,14 +10,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::error::TaskError;
-use crate::insertion::InsertionKind;
-use crate::task::{Scenario, TASKS};
+use crate::task::{Scenario, TaskKind};
 
 /// The scenario files of one directory, read once.
 #[derive(Debug, Clone, Default)]
 pub struct ScenarioCatalog {
     /// task → file stem → TOML text.
-    files: BTreeMap<&'static str, BTreeMap<String, String>>,
+    files: BTreeMap<TaskKind, BTreeMap<String, String>>,
 }
 
 /// Longest scenario text accepted inline (TOML scenarios are a few kB).
@@ -27,7 +26,7 @@ impl ScenarioCatalog {
     /// Reads every `*.toml` of `dir` that parses as a scenario of one of the tasks (training
     /// configs and other files are skipped). A missing directory gives an empty catalog.
     pub fn load(dir: &Path) -> Self {
-        let mut files: BTreeMap<&'static str, BTreeMap<String, String>> = BTreeMap::new();
+        let mut files: BTreeMap<TaskKind, BTreeMap<String, String>> = BTreeMap::new();
         let Ok(entries) = std::fs::read_dir(dir) else {
             return Self::default();
         };
@@ -38,12 +37,12 @@ impl ScenarioCatalog {
             ) else {
                 continue;
             };
-            let Ok(text) = std::fs::read_to_string(&path) else {
+            let Ok(text) = crate::scenario::read_extended(&path, &[]) else {
                 continue;
             };
-            if let Some(task) = TASKS
-                .into_iter()
-                .find(|t| Scenario::from_toml(t, &text).is_ok())
+            if let Some(&task) = TaskKind::ALL
+                .iter()
+                .find(|t| t.scenario_from_toml(&text).is_ok())
             {
                 files
                     .entry(task)
@@ -54,22 +53,21 @@ impl ScenarioCatalog {
         Self { files }
     }
 
-    /// The names [`resolve`](Self::resolve) accepts for `task`, sorted.
-    pub fn names(&self, task: &str) -> Vec<String> {
+    /// The names [`resolve`](Self::resolve) accepts for `task`, sorted: its files, then its
+    /// built-in variants (insertion's environments).
+    pub fn names(&self, task: TaskKind) -> Vec<String> {
         let mut names: Vec<String> = self
             .files
-            .get(task)
+            .get(&task)
             .map(|f| f.keys().cloned().collect())
             .unwrap_or_default();
-        if task == "insertion" {
-            names.extend(InsertionKind::ALL.map(|k| k.name().to_string()));
-        }
+        names.extend(task.variants().iter().map(|v| v.to_string()));
         names
     }
 
     /// The scenario `spec` names for `task` and its TOML (empty for the default), errors
-    /// naming `field`.
-    pub fn resolve(&self, task: &str, spec: &str) -> Result<(Scenario, String), TaskError> {
+    /// naming `scenario`.
+    pub fn resolve(&self, task: TaskKind, spec: &str) -> Result<(Scenario, String), TaskError> {
         let field = "scenario";
         if spec.len() > MAX_SCENARIO_BYTES {
             return Err(TaskError::invalid(
@@ -79,20 +77,17 @@ impl ScenarioCatalog {
         }
         let spec = spec.trim();
         if spec.is_empty() {
-            return Ok((Scenario::default_for(task)?, String::new()));
+            return Ok((task.default_scenario(), String::new()));
         }
         if spec.contains('\n') || spec.contains('=') {
-            return Ok((Scenario::from_toml(task, spec)?, spec.to_string()));
+            return Ok((task.scenario_from_toml(spec)?, spec.to_string()));
         }
-        // Unknown tasks are reported as such before the name.
-        let mut scenario = Scenario::default_for(task)?;
-        let files = self.files.get(task);
+        let files = self.files.get(&task);
         let prefixed = format!("{task}-{spec}");
         if let Some(text) = files.and_then(|f| f.get(spec).or_else(|| f.get(&prefixed))) {
-            return Ok((Scenario::from_toml(task, text)?, text.clone()));
+            return Ok((task.scenario_from_toml(text)?, text.clone()));
         }
-        if task == "insertion" && InsertionKind::from_name(spec).is_ok() {
-            scenario.set_insertion(Some(spec), None)?;
+        if let Some(scenario) = task.variant(spec) {
             let text = scenario.to_toml()?;
             return Ok((scenario, text));
         }
@@ -107,6 +102,7 @@ impl ScenarioCatalog {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::insertion::InsertionKind;
 
     fn catalog() -> ScenarioCatalog {
         ScenarioCatalog::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs"))
@@ -115,43 +111,48 @@ mod tests {
     #[test]
     fn the_configs_directory_names_the_papers_scenarios_and_skips_training_configs() {
         let c = catalog();
-        let sorting = c.names("sorting");
+        let sorting = c.names(TaskKind::Sorting);
         assert!(
             sorting.contains(&"sorting-table1".to_string()),
             "{sorting:?}"
         );
         assert!(!sorting.iter().any(|n| n.ends_with("-ppo")), "{sorting:?}");
         assert!(
-            c.names("singulation")
+            c.names(TaskKind::Singulation)
                 .contains(&"singulation-s12-rigid".to_string())
         );
-        assert!(c.names("insertion").contains(&"box3d".to_string()));
+        assert!(c.names(TaskKind::Insertion).contains(&"box3d".to_string()));
     }
 
     #[test]
     fn names_toml_and_the_default_resolve_and_the_rest_is_refused_naming_the_field() {
         let c = catalog();
-        let (by_name, text) = c.resolve("sorting", "sorting-two-modules").unwrap();
-        let (short, _) = c.resolve("sorting", "two-modules").unwrap();
+        let (by_name, text) = c.resolve(TaskKind::Sorting, "sorting-two-modules").unwrap();
+        let (short, _) = c.resolve(TaskKind::Sorting, "two-modules").unwrap();
         assert_eq!(by_name, short);
-        assert_eq!(c.resolve("sorting", &text).unwrap().0, by_name);
+        assert_eq!(c.resolve(TaskKind::Sorting, &text).unwrap().0, by_name);
         assert_eq!(
-            c.resolve("sorting", "").unwrap().0,
-            Scenario::default_for("sorting").unwrap()
+            c.resolve(TaskKind::Sorting, "").unwrap().0,
+            TaskKind::Sorting.default_scenario()
         );
-        let (panda, text) = c.resolve("insertion", "panda_stick").unwrap();
+        let (panda, text) = c.resolve(TaskKind::Insertion, "panda_stick").unwrap();
         let Scenario::Insertion(cfg) = &panda else {
             panic!("{panda:?}")
         };
         assert_eq!(cfg.env, InsertionKind::PandaStick);
-        assert_eq!(Scenario::from_toml("insertion", &text).unwrap(), panda);
+        assert_eq!(
+            Scenario::from_toml(TaskKind::Insertion, &text).unwrap(),
+            panda
+        );
 
-        let error = c.resolve("sorting", "no-such").unwrap_err();
+        let error = c.resolve(TaskKind::Sorting, "no-such").unwrap_err();
         assert_eq!(error.field(), "scenario");
         assert!(error.to_string().contains("sorting-table1"), "{error}");
-        assert_eq!(c.resolve("juggling", "x").unwrap_err().field(), "task");
-        assert!(c.resolve("sorting", "speed = \"fast\"").is_err());
+        assert!(c.resolve(TaskKind::Sorting, "speed = \"fast\"").is_err());
         let huge = "#".repeat(MAX_SCENARIO_BYTES + 1);
-        assert_eq!(c.resolve("sorting", &huge).unwrap_err().field(), "scenario");
+        assert_eq!(
+            c.resolve(TaskKind::Sorting, &huge).unwrap_err().field(),
+            "scenario"
+        );
     }
 }

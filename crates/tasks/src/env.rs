@@ -2,15 +2,18 @@
 //!
 //! Observations that are sets of parcels are first-class ([`Observation::Set`]): the env
 //! emits the parcels present now, in a documented order, and fixed-size encodings are left to
-//! the learner. For those encodings (S3 padding of seed 000) every set env also exposes
-//! [`Env::sample_set_items`]: items as the env's own parcel generator would produce them.
+//! the learner. What only the tasks made of parcels have (the parcels, observations of
+//! detected parcels, and for the S3 padding of seed 000 set items as the env's own parcel
+//! generator would produce them) is a capability, [`Env::parcel_world`] → [`ParcelWorld`].
 
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
-use crate::conveyor::Parcel;
+use crate::conveyor::{ConveyorInfo, Parcel};
 use crate::error::TaskError;
+use crate::insertion::InsertionInfo;
 use crate::render::Scene;
+use crate::task::TaskKind;
 
 /// A box in ℝⁿ with named, unit-carrying dimensions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -103,8 +106,8 @@ pub enum ObservationSpace {
 /// What an env promises about its inputs and outputs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EnvSpec {
-    /// Task family (`singulation`, `sorting`).
-    pub task: String,
+    /// The task.
+    pub task: TaskKind,
     /// Model fidelity (`paper-code`, `rigid`, `kinematic`, `dynamic`).
     pub fidelity: String,
     /// Observation space.
@@ -180,74 +183,63 @@ impl Observation {
     }
 }
 
-/// A parcel crossing the goal line this step, with the gap measured there.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Crossing {
-    /// Parcel id.
-    pub parcel_id: u64,
-    /// Gap to the neighbour the task measures against, metres; `None` when there is none.
-    pub gap_m: Option<f32>,
-    /// Whether the gap meets the task's requirement.
-    pub passed: bool,
-}
-
-/// Side information of a step (metrics inputs; not for the policy).
+/// Side information of a step (metrics inputs; not for the policy): the step count every
+/// task keeps, and what the task's family adds ([`TaskInfo`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct StepInfo {
     /// Steps taken in this episode, including this one.
     pub step: u32,
-    /// Parcels generated so far in this episode.
-    pub parcels_in: u32,
-    /// Parcels that left the simulated area so far.
-    pub parcels_removed: u32,
-    /// Parcels present now.
-    pub parcels_present: u32,
-    /// Goal-line crossings during this step.
-    pub crossings: Vec<Crossing>,
-    /// The episode ended because the parcels stopped moving.
-    pub jammed: bool,
-    /// Insertion: the peg reached the goal this step (the episode terminates).
-    pub goal_reached: bool,
-    /// Insertion: the peg left the workspace this step (the episode terminates).
-    pub out_of_bounds: bool,
+    /// The task family's side information.
+    pub task: TaskInfo,
 }
 
-/// The counters of [`StepInfo`], for [`Step::fill`].
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepCounts {
-    /// Steps taken in the episode.
-    pub step: u32,
-    /// Parcels generated so far.
-    pub parcels_in: u32,
-    /// Parcels that left so far.
-    pub parcels_removed: u32,
-    /// Parcels present now.
-    pub parcels_present: u32,
-    /// The episode ended in a jam.
-    pub jammed: bool,
+/// The side information of a task family. A task without any (Pendulum) leaves it `None`;
+/// a new family adds a variant here and its message to the wire's `oneof`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[serde(tag = "family", rename_all = "snake_case")]
+pub enum TaskInfo {
+    /// Nothing beyond the step count.
+    #[default]
+    None,
+    /// The conveyor tasks (singulation, sorting): parcel counts and goal-line crossings.
+    Conveyor(ConveyorInfo),
+    /// Insertion: how the episode ended.
+    Insertion(InsertionInfo),
 }
 
-/// The episode counters every task keeps, turned into a step's [`StepCounts`].
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct EpisodeCounters {
-    /// Steps taken in the episode.
-    pub steps: u32,
-    /// Parcels generated so far.
-    pub parcels_in: u32,
-    /// Parcels that left so far.
-    pub removed: u32,
-}
-
-impl EpisodeCounters {
-    /// The counts of a step that leaves `present` parcels and did or did not jam.
-    pub fn step_counts(&self, present: usize, jammed: bool) -> StepCounts {
-        StepCounts {
-            step: self.steps,
-            parcels_in: self.parcels_in,
-            parcels_removed: self.removed,
-            parcels_present: present as u32,
-            jammed,
+impl TaskInfo {
+    /// The conveyor counters, if this is a conveyor step.
+    pub fn conveyor(&self) -> Option<&ConveyorInfo> {
+        match self {
+            Self::Conveyor(c) => Some(c),
+            _ => None,
         }
+    }
+
+    /// The conveyor counters to write, made so when the info was of another family (a
+    /// reused [`Step`]; its crossings buffer is kept across steps).
+    pub fn conveyor_mut(&mut self) -> &mut ConveyorInfo {
+        if !matches!(self, Self::Conveyor(_)) {
+            *self = Self::Conveyor(ConveyorInfo::default());
+        }
+        match self {
+            Self::Conveyor(c) => c,
+            _ => unreachable!("set just above"),
+        }
+    }
+
+    /// The insertion outcome, if this is an insertion step.
+    pub fn insertion(&self) -> Option<&InsertionInfo> {
+        match self {
+            Self::Insertion(i) => Some(i),
+            _ => None,
+        }
+    }
+
+    /// Whether the step reached the task's goal (insertion: the peg is in; false for tasks
+    /// without one).
+    pub fn goal_reached(&self) -> bool {
+        self.insertion().is_some_and(|i| i.goal_reached)
     }
 }
 
@@ -278,24 +270,21 @@ impl Step {
         }
     }
 
-    /// Writes a finished step's results (every task fills its steps this way).
+    /// Writes a finished step's results (every task fills its steps this way; the family's
+    /// [`TaskInfo`] is the task's to write).
     pub fn fill(
         &mut self,
         obs: &Observation,
         reward: f32,
         terminated: bool,
         truncated: bool,
-        counts: StepCounts,
+        step: u32,
     ) {
         self.obs.clone_from(obs);
         self.reward = reward;
         self.terminated = terminated;
         self.truncated = truncated;
-        self.info.step = counts.step;
-        self.info.parcels_in = counts.parcels_in;
-        self.info.parcels_removed = counts.parcels_removed;
-        self.info.parcels_present = counts.parcels_present;
-        self.info.jammed = counts.jammed;
+        self.info.step = step;
     }
 
     /// Terminated or truncated.
@@ -326,27 +315,31 @@ pub trait Env: Send {
     /// The current observation (as the last `reset`/`step` returned it).
     fn observe_into(&self, out: &mut Observation);
 
-    /// The parcels present, in world coordinates.
-    fn parcels(&self) -> &[Parcel];
-
-    /// The observation this env would give if `parcels` (world coordinates, e.g. detected in
-    /// a camera frame) were the parcels present, encoded by the same code as its own; for
-    /// the tasks whose state is made of parcels (sorting, singulation). Fails for the others
-    /// (the default).
-    fn observe_parcels(&self, _parcels: &[Parcel]) -> Result<Observation, TaskError> {
-        Err(TaskError::invalid(
-            "task",
-            format!("{} observations are not made of parcels", self.spec().task),
-        ))
+    /// The parcel world of a conveyor task (singulation, sorting): its parcels, and their
+    /// observation as the env encodes it. `None` for the tasks without parcels (the default).
+    fn parcel_world(&self) -> Option<&dyn ParcelWorld> {
+        None
     }
 
     /// Everything a renderer needs: surfaces with their current speeds, parcels, goal lines
     /// (built on demand, so stepping never pays for it).
     fn scene(&mut self) -> Scene<'_>;
+}
+
+/// What the tasks made of parcels offer beyond [`Env`]: the parcels themselves, observations
+/// of other parcels (detected in a camera frame) encoded as the env's own, and, where the
+/// observation is a set, set items drawn as the env's parcel generator would make them.
+pub trait ParcelWorld {
+    /// The parcels present, in world coordinates.
+    fn parcels(&self) -> &[Parcel];
+
+    /// The observation this env would give if `parcels` (world coordinates, e.g. detected in
+    /// a camera frame) were the parcels present, encoded by the same code as its own.
+    fn observe_parcels(&self, parcels: &[Parcel]) -> Result<Observation, TaskError>;
 
     /// Appends `count` set items drawn as the env's parcel generator would produce them at the
-    /// infeed, encoded like observation items (the S3 padding of seed 000, §2.2). Fails for
-    /// tasks whose observation is not a set (the default).
+    /// infeed, encoded like observation items (the S3 padding of seed 000, §2.2). Fails where
+    /// the observation is not a set (the default).
     fn sample_set_items(
         &self,
         _rng: &mut dyn RngCore,
@@ -355,10 +348,7 @@ pub trait Env: Send {
     ) -> Result<(), TaskError> {
         Err(TaskError::invalid(
             "observation",
-            format!(
-                "{} observations are fixed-size vectors, not sets",
-                self.spec().task
-            ),
+            "the observations are fixed-size vectors, not sets",
         ))
     }
 }

@@ -16,11 +16,12 @@
 //! - [`pendulum`]: Gymnasium's `Pendulum-v1`, the yardstick of the learners;
 //! - [`controllers`]: baselines without learning (`greedy`, `heuristic`, `random`, `zero`);
 //! - [`render`]: top-down RGB frames with randomisable appearance;
-//! - [`scenario`]: TOML scenario parsing with key-named errors; [`task`]: the task registry;
-//!   [`catalog`]: scenarios by name (the files of `configs/`).
+//! - [`scenario`]: TOML scenario parsing with key-named errors; [`task`]: the task registry
+//!   ([`TaskKind`], [`Task`]: every task named once); [`metrics`]: the episode metrics each
+//!   task reports ([`MetricDef`], [`EpisodeRecorder`]); [`catalog`]: scenarios by name (the
+//!   files of `configs/`).
 //!
 //! Units are SI throughout (metres, seconds, m/s, radians, kilograms).
-#![warn(missing_docs)]
 
 pub mod catalog;
 pub mod controllers;
@@ -28,6 +29,7 @@ pub mod conveyor;
 pub mod env;
 pub mod error;
 pub mod insertion;
+pub mod metrics;
 pub mod pendulum;
 pub mod render;
 pub mod scenario;
@@ -39,9 +41,10 @@ pub mod vec_env;
 
 pub use catalog::ScenarioCatalog;
 pub use env::{
-    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Mirror, Observation, ObservationSpace, Step,
-    StepCounts, StepInfo,
+    BoxSpace, Env, EnvSpec, Mirror, Observation, ObservationSpace, ParcelWorld, Step, StepInfo,
+    TaskInfo,
 };
 pub use error::TaskError;
-pub use task::{Scenario, TASKS};
+pub use metrics::{Aggregate, EpisodeRecorder, MetricDef};
+pub use task::{Scenario, Task, TaskKind};
 pub use vec_env::{VecEnv, VecEnvSnapshot};

@@ -1,4 +1,7 @@
-//! Scenario files: TOML, parsed with the path of every bad key kept for the error message.
+//! Scenario and config files: TOML, parsed with the path of every bad key kept for the error
+//! message; `--set` overrides of their keys; `extends`, a file built on another.
+
+use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
 
@@ -78,6 +81,134 @@ fn field_in(message: &str, prefix: &str) -> Option<String> {
     let start = message.find(prefix)? + prefix.len();
     let end = message[start..].find('`')? + start;
     Some(message[start..end].to_string())
+}
+
+/// The key naming the file a config or scenario file builds on.
+pub const EXTENDS: &str = "extends";
+
+/// The text of the file at `path` with its `extends` chain resolved: a file may name another
+/// (`extends = "base.toml"`, relative to the file's own directory) whose keys it starts from.
+/// Its own keys are merged over the base's key by key, a table into a table, any other value
+/// (arrays too) replacing the base's; the base may itself extend another. A key of the base
+/// cannot be removed, only given another value. The values at `path_keys` (dotted keys of
+/// relative paths, e.g. a training config's `env.scenario`) are rebased so they still name
+/// what they named from the base's directory. A file without `extends` comes back as it is,
+/// comments and all; otherwise the merged TOML. A missing file, a cycle and an `extends` that
+/// is not a string are refused naming `extends`; unknown keys are left to the schema, which
+/// refuses them by name when the text is parsed.
+pub fn read_extended(path: &Path, path_keys: &[&str]) -> Result<String, TaskError> {
+    let text = read(path, None)?;
+    let root: toml::Table = toml::from_str(&text).map_err(|e| syntax_error(&e))?;
+    if !root.contains_key(EXTENDS) {
+        return Ok(text);
+    }
+    let mut chain = Vec::new();
+    let table = resolve(path, root, path_keys, &mut chain)?;
+    toml::to_string(&table).map_err(|e| TaskError::scenario(EXTENDS, e.to_string()))
+}
+
+fn read(path: &Path, extended_by: Option<&Path>) -> Result<String, TaskError> {
+    std::fs::read_to_string(path).map_err(|e| match extended_by {
+        None => TaskError::invalid("file", format!("{}: {e}", path.display())),
+        Some(by) => TaskError::scenario(
+            EXTENDS,
+            format!("{} (extended by {}): {e}", path.display(), by.display()),
+        ),
+    })
+}
+
+/// `root`, the table of the file at `path`, merged over its base's (recursively); `chain`
+/// holds the files being resolved, to refuse a cycle.
+fn resolve(
+    path: &Path,
+    mut root: toml::Table,
+    path_keys: &[&str],
+    chain: &mut Vec<PathBuf>,
+) -> Result<toml::Table, TaskError> {
+    let me = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    if chain.contains(&me) {
+        let names: Vec<String> = chain.iter().map(|p| p.display().to_string()).collect();
+        return Err(TaskError::scenario(
+            EXTENDS,
+            format!(
+                "{} extends itself through {}",
+                path.display(),
+                names.join(" → ")
+            ),
+        ));
+    }
+    let Some(base) = root.remove(EXTENDS) else {
+        return Ok(root);
+    };
+    let toml::Value::String(base) = base else {
+        return Err(TaskError::scenario(
+            EXTENDS,
+            format!("in {}: must be a file name, a string", path.display()),
+        ));
+    };
+    chain.push(me);
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(&base);
+    let text = read(&base_path, Some(path))?;
+    let table: toml::Table = toml::from_str(&text).map_err(|e| {
+        TaskError::scenario(EXTENDS, format!("{}: {}", base_path.display(), e.message()))
+    })?;
+    let mut merged = resolve(&base_path, table, path_keys, chain)?;
+    chain.pop();
+    let base_dir = Path::new(&base).parent().unwrap_or(Path::new(""));
+    for key in path_keys {
+        rebase(&mut merged, key, base_dir);
+    }
+    merge(&mut merged, root);
+    Ok(merged)
+}
+
+/// Merges `over` into `base`: tables into tables, other values replacing.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
+/// The relative path at dotted `key` of `table`, written from a file in `dir` (relative to
+/// the extending file), made relative to the extending file.
+fn rebase(table: &mut toml::Table, key: &str, dir: &Path) {
+    let (tables, last) = match key.rsplit_once('.') {
+        Some((t, l)) => (t.split('.').collect::<Vec<_>>(), l),
+        None => (Vec::new(), key),
+    };
+    let mut t = table;
+    for part in tables {
+        match t.get_mut(part) {
+            Some(toml::Value::Table(inner)) => t = inner,
+            _ => return,
+        }
+    }
+    if let Some(toml::Value::String(p)) = t.get_mut(last)
+        && Path::new(p.as_str()).is_relative()
+    {
+        *p = normalise(&dir.join(p.as_str())).display().to_string();
+    }
+}
+
+/// `path` with `x/..` and `.` taken out, lexically (leading `..` kept).
+fn normalise(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component<'_>> = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.last(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out.iter().collect()
 }
 
 fn syntax_error(e: &toml::de::Error) -> TaskError {
@@ -195,5 +326,78 @@ mod tests {
             run(text, &["sac.learning_rate=fast"]).unwrap_err().field(),
             "sac.learning_rate"
         );
+    }
+
+    #[test]
+    fn a_file_extends_its_base_key_by_key_and_paths_keep_their_target() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        write(
+            "bases/root.toml",
+            "name = \"root\"\nscenario = \"../s.toml\"\n[sac]\nlearning_rate = 3e-4\nhidden = [256, 256]\nbase = \"x\"\n",
+        );
+        write(
+            "bases/mid.toml",
+            "extends = \"root.toml\"\n[sac]\nhidden = [64]\n",
+        );
+        let top = write(
+            "top.toml",
+            "# a comment\nextends = \"bases/mid.toml\"\nname = \"top\"\n[sac]\nbase = \"greedy\"\n",
+        );
+        let text = read_extended(&top, &["scenario"]).unwrap();
+        let t: toml::Table = toml::from_str(&text).unwrap();
+        assert_eq!(t["name"].as_str(), Some("top"));
+        assert_eq!(t["scenario"].as_str(), Some("s.toml"), "{text}");
+        assert!(!t.contains_key(EXTENDS));
+        #[derive(Debug, Deserialize, PartialEq)]
+        #[serde(deny_unknown_fields)]
+        struct Top {
+            name: String,
+            scenario: String,
+            sac: Sac,
+        }
+        let parsed: Top = parse(&text).unwrap();
+        assert_eq!(
+            parsed.sac,
+            Sac {
+                learning_rate: 3e-4,
+                hidden: vec![64],
+                base: "greedy".into()
+            }
+        );
+        // Without `extends` the text is the file's, comments and all.
+        let plain = write("plain.toml", "# keep me\nname = \"p\"\n");
+        assert_eq!(
+            read_extended(&plain, &[]).unwrap(),
+            "# keep me\nname = \"p\"\n"
+        );
+    }
+
+    #[test]
+    fn cycles_missing_bases_and_unknown_keys_are_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        write("a.toml", "extends = \"b.toml\"\n");
+        let b = write("b.toml", "extends = \"a.toml\"\n");
+        let e = read_extended(&b, &[]).unwrap_err();
+        assert_eq!(e.field(), EXTENDS, "{e}");
+        assert!(e.to_string().contains("extends itself"), "{e}");
+        let missing = write("m.toml", "extends = \"nowhere.toml\"\n");
+        assert_eq!(read_extended(&missing, &[]).unwrap_err().field(), EXTENDS);
+        let number = write("n.toml", "extends = 3\n");
+        assert_eq!(read_extended(&number, &[]).unwrap_err().field(), EXTENDS);
+        write("base.toml", "name = \"a\"\n[inner]\nrows = 1\n");
+        let unknown = write("u.toml", "extends = \"base.toml\"\n[inner]\ncolumns = 2\n");
+        let text = read_extended(&unknown, &[]).unwrap();
+        assert_eq!(parse::<Outer>(&text).unwrap_err().field(), "inner.columns");
     }
 }

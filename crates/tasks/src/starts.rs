@@ -23,8 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::controllers::make_controller;
-use crate::conveyor::Parcel;
-use crate::env::{Env, EnvSpec, Observation, Step};
+use crate::env::{Env, EnvSpec, Observation, ParcelWorld, Step};
 use crate::error::TaskError;
 use crate::render::Scene;
 use crate::task::Scenario;
@@ -181,25 +180,12 @@ impl Env for ControllerStarts {
         self.inner.observe_into(out)
     }
 
-    fn parcels(&self) -> &[Parcel] {
-        self.inner.parcels()
-    }
-
-    fn observe_parcels(&self, parcels: &[Parcel]) -> Result<Observation, TaskError> {
-        self.inner.observe_parcels(parcels)
+    fn parcel_world(&self) -> Option<&dyn ParcelWorld> {
+        self.inner.parcel_world()
     }
 
     fn scene(&mut self) -> Scene<'_> {
         self.inner.scene()
-    }
-
-    fn sample_set_items(
-        &self,
-        rng: &mut dyn rand::RngCore,
-        count: usize,
-        out: &mut Vec<f32>,
-    ) -> Result<(), TaskError> {
-        self.inner.sample_set_items(rng, count, out)
     }
 }
 

@@ -12,7 +12,7 @@
 //! and the caller spin briefly ([`SPIN`]) before they block on the channel, so a training or
 //! benchmark loop that steps again within that time never pays for waking a parked thread —
 //! on 2 cores that hand-off, not the stepping, is what limited a work-stealing pool to
-//! 1.2–1.6× (BENCHMARKS.md).
+//! 1.2–1.6× (bench/notes/simulators.md, "VecEnv scaling").
 
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
@@ -442,7 +442,9 @@ mod tests {
         let dim = v.spec().action.dim();
         let mut actions = vec![0.5; 2 * dim];
         actions[dim + 3] = f32::NAN;
-        let before: Vec<_> = (0..2).map(|i| v.env(i).parcels().to_vec()).collect();
+        let before: Vec<_> = (0..2)
+            .map(|i| v.env(i).parcel_world().unwrap().parcels().to_vec())
+            .collect();
         assert!(matches!(
             v.step(&actions),
             Err(TaskError::ActionNotFinite { index: 3, .. })
@@ -451,7 +453,9 @@ mod tests {
             v.step(&actions[..dim]),
             Err(TaskError::ActionLength { .. })
         ));
-        let after: Vec<_> = (0..2).map(|i| v.env(i).parcels().to_vec()).collect();
+        let after: Vec<_> = (0..2)
+            .map(|i| v.env(i).parcel_world().unwrap().parcels().to_vec())
+            .collect();
         assert_eq!(before, after);
     }
 }

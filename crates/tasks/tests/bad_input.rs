@@ -1,10 +1,11 @@
 //! Bad input is refused with a typed error naming the field, and leaves the env unchanged.
 
+use actuate_tasks::TaskKind;
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::{Scenario, TaskError};
 
-fn assert_unchanged_after_refusal(task: &str) {
-    let scenario = Scenario::default_for(task).unwrap();
+fn assert_unchanged_after_refusal(task: TaskKind) {
+    let scenario = task.default_scenario();
     let mut env = scenario.build(3).unwrap();
     let mut twin = scenario.build(3).unwrap();
     let dim = env.spec().action.dim();
@@ -35,28 +36,31 @@ fn assert_unchanged_after_refusal(task: &str) {
         );
     }
     // The refused steps changed nothing: env and twin step on identically.
-    assert_eq!(env.parcels(), twin.parcels());
+    assert_eq!(
+        env.parcel_world().unwrap().parcels(),
+        twin.parcel_world().unwrap().parcels()
+    );
     let (a, b) = (env.step(&good).unwrap(), twin.step(&good).unwrap());
     assert_eq!(a, b);
 }
 
 #[test]
 fn singulation_refuses_bad_actions_unchanged() {
-    assert_unchanged_after_refusal("singulation");
+    assert_unchanged_after_refusal(TaskKind::Singulation);
 }
 
 #[test]
 fn sorting_refuses_bad_actions_unchanged() {
-    assert_unchanged_after_refusal("sorting");
+    assert_unchanged_after_refusal(TaskKind::Sorting);
 }
 
 #[test]
 fn stepping_a_finished_episode_asks_for_reset() {
-    let scenario = Scenario::default_for("singulation").unwrap();
+    let scenario = TaskKind::Singulation.default_scenario();
     let mut env = scenario.build(0).unwrap();
     // All belts still: the parcels never move and the episode ends in a jam.
     let step = env.step(&vec![0.0; env.spec().action.dim()]).unwrap();
-    assert!(step.terminated && step.info.jammed);
+    assert!(step.terminated && step.info.task.conveyor().unwrap().jammed);
     assert_eq!(
         env.step(&vec![0.0; env.spec().action.dim()]).unwrap_err(),
         TaskError::NeedsReset
@@ -67,9 +71,9 @@ fn stepping_a_finished_episode_asks_for_reset() {
 
 #[test]
 fn unknown_names_are_refused() {
-    let e = Scenario::default_for("palletising").unwrap_err();
+    let e = TaskKind::from_name("palletising").unwrap_err();
     assert_eq!(e.field(), "task");
-    let s = Scenario::default_for("sorting").unwrap();
+    let s = TaskKind::Sorting.default_scenario();
     let spec = s.build(0).unwrap().spec().clone();
     let e = make_controller("greedy", &s, &spec, 0).err().unwrap();
     assert_eq!(e.field(), "controller");
@@ -137,6 +141,7 @@ fn scenario_errors_name_the_key() {
         ),
     ];
     for (task, text, key) in cases {
+        let task = TaskKind::from_name(task).unwrap();
         let err = Scenario::from_toml(task, text).unwrap_err();
         assert_eq!(err.field(), *key, "{text:?} gave {err}");
     }

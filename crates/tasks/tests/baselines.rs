@@ -2,6 +2,7 @@
 //! parcels apart; the S3 sampler draws parcels as the generator places them.
 
 use actuate_tasks::Scenario;
+use actuate_tasks::TaskKind;
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::conveyor::{EpisodeMetrics, Parcel, parcels_intersect};
 use actuate_tasks::singulation::SingulationFidelity;
@@ -18,7 +19,7 @@ fn rollout(scenario: &Scenario, controller: &str, episodes: u64, seed: u64) -> E
         loop {
             ctl.act(&obs, &mut a);
             let s = env.step(&a).unwrap();
-            m.record(s.reward, s.done(), &s.info);
+            m.record(&s);
             if s.done() {
                 break;
             }
@@ -30,7 +31,7 @@ fn rollout(scenario: &Scenario, controller: &str, episodes: u64, seed: u64) -> E
 
 #[test]
 fn greedy_singulates_better_than_random() {
-    let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+    let Scenario::Singulation(mut c) = TaskKind::Singulation.default_scenario() else {
         unreachable!()
     };
     c.max_episode_steps = 400;
@@ -61,7 +62,7 @@ fn greedy_singulates_better_than_random() {
 #[test]
 fn greedy_margin_trades_throughput_for_passes() {
     let with = |margin: f32| {
-        let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+        let Scenario::Singulation(mut c) = TaskKind::Singulation.default_scenario() else {
             unreachable!()
         };
         c.max_episode_steps = 600;
@@ -88,7 +89,7 @@ fn greedy_margin_trades_throughput_for_passes() {
 #[test]
 fn heuristic_target_gap_is_the_scenarios() {
     let with = |gap: f32| {
-        let Scenario::Sorting(mut c) = Scenario::default_for("sorting").unwrap() else {
+        let Scenario::Sorting(mut c) = TaskKind::Sorting.default_scenario() else {
             unreachable!()
         };
         c.heuristic.target_gap_m = gap;
@@ -101,7 +102,7 @@ fn heuristic_target_gap_is_the_scenarios() {
 
 #[test]
 fn heuristic_sorts_better_than_random() {
-    let s = Scenario::default_for("sorting").unwrap();
+    let s = TaskKind::Sorting.default_scenario();
     let heuristic = rollout(&s, "heuristic", 2, 1);
     let random = rollout(&s, "random", 2, 1);
     assert_eq!(
@@ -127,7 +128,7 @@ fn shrunk(p: &Parcel, by: f32) -> Parcel {
 
 #[test]
 fn rigid_parcels_collide_instead_of_passing_through() {
-    let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+    let Scenario::Singulation(mut c) = TaskKind::Singulation.default_scenario() else {
         unreachable!()
     };
     c.fidelity = SingulationFidelity::Rigid;
@@ -142,7 +143,7 @@ fn rigid_parcels_collide_instead_of_passing_through() {
         for _ in 0..300 {
             ctl.act(&obs, &mut a);
             let st = env.step(&a).unwrap();
-            let ps = env.parcels();
+            let ps = env.parcel_world().unwrap().parcels();
             for (i, p) in ps.iter().enumerate() {
                 rotated |= p.angle_rad.abs() > 0.05;
                 for q in &ps[i + 1..] {
@@ -167,11 +168,14 @@ fn rigid_parcels_collide_instead_of_passing_through() {
 
 #[test]
 fn s3_sampler_draws_infeed_parcels() {
-    let s = Scenario::default_for("singulation").unwrap();
+    let s = TaskKind::Singulation.default_scenario();
     let env = s.build(0).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let mut items = Vec::new();
-    env.sample_set_items(&mut rng, 500, &mut items).unwrap();
+    env.parcel_world()
+        .unwrap()
+        .sample_set_items(&mut rng, 500, &mut items)
+        .unwrap();
     assert_eq!(items.len(), 500 * 5);
     let Scenario::Singulation(c) = &s else {
         unreachable!()
@@ -189,13 +193,19 @@ fn s3_sampler_draws_infeed_parcels() {
         .filter(|it| (it[1] * c.observation.x_scale_m - 0.405).abs() < 1e-4)
         .count();
     assert!((200..300).contains(&common), "{common}");
-    let sorting = Scenario::default_for("sorting").unwrap().build(0).unwrap();
-    assert!(sorting.sample_set_items(&mut rng, 1, &mut items).is_err());
+    let sorting = TaskKind::Sorting.default_scenario().build(0).unwrap();
+    assert!(
+        sorting
+            .parcel_world()
+            .unwrap()
+            .sample_set_items(&mut rng, 1, &mut items)
+            .is_err()
+    );
 }
 
 #[test]
 fn singulation_arrival_rate_caps_the_inflow() {
-    let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+    let Scenario::Singulation(mut c) = TaskKind::Singulation.default_scenario() else {
         unreachable!()
     };
     c.generator.arrival_pph = Some(1800.0);
@@ -210,7 +220,7 @@ fn singulation_arrival_rate_caps_the_inflow() {
         ctl.act(&obs, &mut a);
         let st = env.step(&a).unwrap();
         if st.done() {
-            break st.info;
+            break st.info.task.conveyor().cloned().unwrap();
         }
         obs = st.obs;
     };
@@ -224,7 +234,7 @@ fn singulation_arrival_rate_caps_the_inflow() {
 
 #[test]
 fn dynamic_sorting_keeps_parcels_ordered_and_counted() {
-    let Scenario::Sorting(mut c) = Scenario::default_for("sorting").unwrap() else {
+    let Scenario::Sorting(mut c) = TaskKind::Sorting.default_scenario() else {
         unreachable!()
     };
     c.fidelity = actuate_tasks::sorting::SortingFidelity::Dynamic;
@@ -240,16 +250,20 @@ fn dynamic_sorting_keeps_parcels_ordered_and_counted() {
     loop {
         ctl.act(&obs, &mut a);
         let st = env.step(&a).unwrap();
-        out += st.info.crossings.len();
-        let ys: Vec<f32> = env.parcels().iter().map(|p| p.y_m).collect();
+        let info = st.info.task.conveyor().unwrap();
+        out += info.crossings.len();
+        let ys: Vec<f32> = env
+            .parcel_world()
+            .unwrap()
+            .parcels()
+            .iter()
+            .map(|p| p.y_m)
+            .collect();
         assert!(
             ys.windows(2).all(|w| w[0] >= w[1]),
             "not leading first: {ys:?}"
         );
-        assert_eq!(
-            st.info.parcels_in,
-            st.info.parcels_removed + st.info.parcels_present
-        );
+        assert_eq!(info.parcels_in, info.parcels_removed + info.parcels_present);
         if st.done() {
             break;
         }

@@ -19,6 +19,7 @@ fn every_config_builds() {
             .find_map(|l| l.strip_prefix("task = \""))
             .and_then(|l| l.split('"').next())
             .unwrap_or_else(|| panic!("{} has no task line", path.display()));
+        let task = actuate_tasks::TaskKind::from_name(task).unwrap();
         let scenario = actuate_tasks::Scenario::from_toml(task, &text)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         scenario.build(0).unwrap();

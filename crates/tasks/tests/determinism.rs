@@ -1,6 +1,7 @@
 //! One seed gives one trajectory, bit for bit; a VecEnv of N equals N envs stepped alone; an
 //! env's own parcels encode to its own observation.
 
+use actuate_tasks::TaskKind;
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::singulation::SingulationFidelity;
 use actuate_tasks::sorting::SortingFidelity;
@@ -10,7 +11,7 @@ use actuate_tasks::{Env, Scenario, Step, VecEnv};
 fn scenarios() -> Vec<Scenario> {
     let mut out = Vec::new();
     for f in [SingulationFidelity::PaperCode, SingulationFidelity::Rigid] {
-        let Scenario::Singulation(mut c) = Scenario::default_for("singulation").unwrap() else {
+        let Scenario::Singulation(mut c) = TaskKind::Singulation.default_scenario() else {
             unreachable!()
         };
         c.fidelity = f;
@@ -18,7 +19,7 @@ fn scenarios() -> Vec<Scenario> {
         out.push(Scenario::Singulation(c));
     }
     for f in [SortingFidelity::Kinematic, SortingFidelity::Dynamic] {
-        let Scenario::Sorting(mut c) = Scenario::default_for("sorting").unwrap() else {
+        let Scenario::Sorting(mut c) = TaskKind::Sorting.default_scenario() else {
             unreachable!()
         };
         c.fidelity = f;
@@ -41,7 +42,7 @@ fn trace(scenario: &Scenario, seed: u64, steps: usize) -> Vec<String> {
         let step = env.step(&action).unwrap();
         out.push(format!(
             "{:?} {} {} {}",
-            env.parcels(),
+            env.parcel_world().unwrap().parcels(),
             step.reward.to_bits(),
             step.terminated,
             step.truncated
@@ -132,8 +133,13 @@ fn observe_parcels_of_the_envs_own_parcels_is_its_observation() {
         let mut step = Step::empty();
         let mut parcels_seen = 0;
         for _ in 0..60 {
-            assert_eq!(env.observe_parcels(env.parcels()).unwrap(), obs, "{s:?}");
-            parcels_seen += env.parcels().len();
+            let world = env.parcel_world().unwrap();
+            assert_eq!(
+                world.observe_parcels(world.parcels()).unwrap(),
+                obs,
+                "{s:?}"
+            );
+            parcels_seen += world.parcels().len();
             ctl.act(&obs, &mut action);
             env.step_into(&action, &mut step).unwrap();
             if step.done() {

@@ -115,7 +115,7 @@ fn slow_descent(kind: InsertionKind, vertical_gain: f64, episodes: u64) -> f64 {
 #[test]
 fn a_linear_policy_that_descends_slowly_solves_box2d_but_not_lshape2d() {
     // π_BASE itself (gain 1) jams on the rim; a third of the way down per step aligns first.
-    // BENCHMARKS.md quotes the printed sweep (`-- --nocapture`).
+    // bench/notes/insertion.md quotes the printed sweep (`-- --nocapture`).
     for gain in [1.0, 0.5, 0.3, 0.2, 0.1] {
         println!(
             "Box2D, vertical gain {gain}: success {:.2}",
@@ -155,7 +155,7 @@ fn push_from_the_shaft(friction: f64, height: f64, gain: f32, aim_below: f64) ->
         a.iter_mut().for_each(|v| *v *= gain);
         let step = env.step(&a).unwrap();
         if step.terminated {
-            assert!(step.info.goal_reached, "ended out of bounds");
+            assert!(step.info.task.goal_reached(), "ended out of bounds");
             return None;
         }
     }
@@ -266,7 +266,7 @@ fn downward_random_actions_never_push_the_peg_into_the_walls_2d() {
 
 /// The 3D envs within seed 002's issue's 0.5 mm over 30 episodes each (the full 1,000 below;
 /// rapier's contacts alone, without `physics.depenetration`, reach 1.2–2.6 mm there:
-/// BENCHMARKS.md, "No tunnelling").
+/// bench/notes/insertion.md, "No tunnelling").
 #[test]
 fn random_actions_never_push_a_3d_peg_more_than_half_a_millimetre_into_the_walls() {
     for kind in [
@@ -286,7 +286,7 @@ fn random_actions_never_push_a_3d_peg_more_than_half_a_millimetre_into_the_walls
 }
 
 /// What the hole's collision shape does to the 3D tail: 30 pushed-down episodes with each
-/// `physics.hole_collision` (BENCHMARKS.md quotes the printed lines; `-- --ignored
+/// `physics.hole_collision` (bench/notes/insertion.md quotes the printed lines; `-- --ignored
 /// --nocapture`).
 #[test]
 #[ignore]
@@ -338,7 +338,7 @@ fn the_scripted_panda_fails_from_g_only_at_its_joint_limits() {
                 }
                 std::mem::swap(&mut obs, &mut step.obs);
             }
-            if !step.info.goal_reached {
+            if !step.info.task.goal_reached() {
                 failures += 1;
                 assert!(at_limit, "{kind:?} episode {e} failed away from the limits");
             }
@@ -349,7 +349,7 @@ fn the_scripted_panda_fails_from_g_only_at_its_joint_limits() {
 
 /// The full check of seed 002's issue: 1,000 uniform random-action episodes per env, and
 /// 1,000 pushed downward (`cargo test --release -p actuate-tasks --test insertion --
-/// --ignored --nocapture`; one test per group of envs; BENCHMARKS.md, "No tunnelling", quotes
+/// --ignored --nocapture`; one test per group of envs; bench/notes/insertion.md, "No tunnelling", quotes
 /// the printed lines).
 fn thousand_random_episodes(kinds: &[InsertionKind]) {
     let mut failed = Vec::new();

@@ -28,9 +28,9 @@ proptest! {
         let mut env = SortingEnv::new(cfg.clone(), seed).unwrap();
         let spec = env.spec().clone();
         for raw in &actions {
-            let before: Vec<Parcel> = env.parcels().to_vec();
+            let before: Vec<Parcel> = env.parcel_world().unwrap().parcels().to_vec();
             let step = env.step(raw).unwrap();
-            let after = env.parcels();
+            let after = env.parcel_world().unwrap().parcels();
             // No two parcels overlap laterally after a step; none leaves the lateral bounds.
             for (i, a) in after.iter().enumerate() {
                 prop_assert!(a.x_min() >= -1e-5 && a.x_max() <= layout.width_m + 1e-5, "{a:?} outside");
@@ -39,8 +39,9 @@ proptest! {
                 }
             }
             // Parcels in = out + present.
-            prop_assert_eq!(step.info.parcels_in, step.info.parcels_removed + step.info.parcels_present);
-            prop_assert_eq!(step.info.parcels_present as usize, after.len());
+            let info = step.info.task.conveyor().unwrap();
+            prop_assert_eq!(info.parcels_in, info.parcels_removed + info.parcels_present);
+            prop_assert_eq!(info.parcels_present as usize, after.len());
             // No parcel moves faster than the surface under its barycentre allows.
             for p in &before {
                 let Some(q) = after.iter().find(|q| q.id == p.id) else { continue };

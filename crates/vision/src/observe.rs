@@ -2,7 +2,7 @@
 //!
 //! The pixel-to-world map is the renderer's: a frame of a scene shows the scene's bounds,
 //! scaled uniformly and centred ([`Layout`]). The observation is then the env's own encoding
-//! of those parcels ([`actuate_tasks::Env::observe_parcels`]), so a policy sees a camera frame
+//! of those parcels ([`actuate_tasks::ParcelWorld::observe_parcels`]), so a policy sees a camera frame
 //! exactly as it sees the simulator. What one frame cannot tell is set to rest: velocities
 //! are 0 (the singulation state's v_x needs two frames), masses and grip are unknown.
 

@@ -1,16 +1,17 @@
 //! The classical detector on rendered frames against the simulator's ground truth, and the
 //! observation built from its detections against the env's own.
 
+use actuate_tasks::TaskKind;
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::render::Renderer;
-use actuate_tasks::{Env, Observation, Scenario, Step};
+use actuate_tasks::{Env, Observation, Step};
 use actuate_vision::{ClassicalDetector, Layout, detections_to_parcels};
 
 const SIZE: (u32, u32) = (800, 600);
 
 /// Steps `task`'s default scenario under its baseline for `steps` steps.
 fn env_after(task: &str, controller: &str, steps: usize, seed: u64) -> Box<dyn Env> {
-    let scenario = Scenario::default_for(task).unwrap();
+    let scenario = TaskKind::from_name(task).unwrap().default_scenario();
     let mut env = scenario.build(seed).unwrap();
     let mut c = make_controller(controller, &scenario, env.spec(), seed).unwrap();
     let mut obs = env.reset(seed);
@@ -41,6 +42,8 @@ fn score(task: &str, controller: &str) -> (f64, f64, f64, f64) {
         let parcels = detections_to_parcels(&detector.detect(&frame), layout);
         detected += parcels.len();
         let gt: Vec<_> = env
+            .parcel_world()
+            .unwrap()
             .parcels()
             .iter()
             .filter(|p| p.x_min() > x0 && p.x_max() < x1 && p.y_min() > y0 && p.y_max() < y1)
@@ -119,6 +122,8 @@ fn the_observation_from_a_frame_matches_the_envs_own() {
     let frame = Renderer::new(SIZE.0, SIZE.1).render(&env.scene());
     let layout = Layout::of(env.as_mut(), SIZE.0, SIZE.1);
     let seen = env
+        .parcel_world()
+        .unwrap()
         .observe_parcels(&detections_to_parcels(&detector.detect(&frame), layout))
         .unwrap();
     let own = own_of(env.as_ref());
@@ -128,6 +133,7 @@ fn the_observation_from_a_frame_matches_the_envs_own() {
     for (s, o) in seen.iter().zip(own) {
         assert!((s - o).abs() < 0.01, "{s} vs {o}");
     }
-    let pendulum = Scenario::default_for("pendulum").unwrap().build(0).unwrap();
-    assert_eq!(pendulum.observe_parcels(&[]).unwrap_err().field(), "task");
+    let pendulum = TaskKind::Pendulum.default_scenario().build(0).unwrap();
+    // A task without parcels has no parcel world to observe detections through.
+    assert!(pendulum.parcel_world().is_none());
 }

@@ -32,9 +32,11 @@ pub struct CreateEnv {
     /// Copies stepped together (default 1).
     #[serde(default)]
     pub num_envs: u32,
-    /// Insertion start region, `T` or `G`.
+    /// `KEY=VALUE` overrides of the scenario's keys (`actuate rollout --set`), e.g.
+    /// insertion's `region=G` or `env=lshape2d`.
     #[serde(default)]
-    pub region: String,
+    #[schema(max_items = 64)]
+    pub overrides: Vec<String>,
 }
 
 /// A created env.
@@ -131,7 +133,7 @@ async fn create_env(
             scenario: r.scenario,
             seed: r.seed,
             num_envs: r.num_envs,
-            region: r.region,
+            overrides: r.overrides,
         })
         .await?
         .into_inner();

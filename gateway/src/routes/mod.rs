@@ -1,5 +1,6 @@
 //! The routes: one module per area, each with its `router()`; this file joins them, adds
-//! auth, the body limit, the OpenAPI document and the index page.
+//! auth, the body limit, the request telemetry, `/metrics` and `/readyz`, the OpenAPI
+//! document and the index page.
 
 mod checkpoints;
 mod envs;
@@ -126,12 +127,15 @@ pub fn router(state: AppState) -> axum::Router {
                 async move { ([(header::CONTENT_TYPE, "application/json")], doc) }
             }),
         )
+        .merge(crate::observe::router())
         .merge(api)
+        .route_layer(middleware::from_fn(crate::observe::mark_route))
         .fallback(|| async {
             AppError::new(actuate_proto::ServiceErrorCode::NotFound, "no such route")
         })
         .layer(middleware::from_fn_with_state(state.clone(), require_token))
         .layer(DefaultBodyLimit::max(limit))
+        .layer(middleware::from_fn(crate::observe::track))
         .with_state(state)
 }
 

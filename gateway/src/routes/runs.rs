@@ -37,15 +37,15 @@ pub struct SubmitRun {
     pub seed: Option<u64>,
     /// Overrides the config's step budget (≥ 1).
     pub total_steps: Option<u64>,
-    /// Insertion environment override.
-    #[serde(default)]
-    pub env: String,
-    /// Insertion start region override (`T`, `G`).
-    #[serde(default)]
-    pub region: String,
     /// Group label.
     #[serde(default)]
     pub group: String,
+    /// `KEY=VALUE` overrides of the config's keys, as `actuate train --set` takes them
+    /// (`ppo.learning_rate=1e-4`; `scenario.KEY` sets the scenario's: `scenario.region=G`).
+    /// Checked by name before anything is recorded.
+    #[serde(default)]
+    #[schema(max_items = 64)]
+    pub overrides: Vec<String>,
 }
 
 /// A run (a training job).
@@ -208,9 +208,8 @@ async fn submit_run(
         config_toml: r.config_toml,
         seed: r.seed,
         total_steps: r.total_steps,
-        env: r.env,
-        region: r.region,
         group: r.group,
+        overrides: r.overrides,
     };
     let reply = state
         .peers

@@ -79,6 +79,7 @@ impl Engine {
         if batch.is_empty() {
             return;
         }
+        metrics::histogram!("actuate_policy_act_batch_size").record(observed.len() as f64);
         match self
             .policy
             .learner
@@ -163,7 +164,7 @@ impl Batcher {
         }
         answer
             .await
-            .map_err(|_| ServiceError::internal("acting (the policy stopped)"))?
+            .map_err(|e| ServiceError::internal_because("acting (the policy stopped)", e))?
     }
 }
 

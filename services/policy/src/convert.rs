@@ -1,20 +1,15 @@
 //! Wire ↔ domain for the policy service.
 
+use actuate_proto::ServiceError;
 use actuate_proto::policy::v1 as pb;
-use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::RlError;
 use actuate_rl::checkpoint::Manifest;
 
-/// A learning-crate error as the client sees it.
+/// A learning-crate error as the client sees it: the one mapping
+/// ([`actuate_proto::error::rl_error`]), a bad key of the checkpoint's config named
+/// `checkpoint.<key>`.
 pub fn rl_error(error: RlError) -> ServiceError {
-    match error {
-        RlError::Config { key, message } => ServiceError::bad_request(key, message),
-        RlError::Task(e) => actuate_proto::convert::task_error(e),
-        e @ (RlError::Checkpoint { .. } | RlError::Io { .. }) => {
-            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
-        }
-        _ => ServiceError::internal("running the policy"),
-    }
+    actuate_proto::error::rl_error(error, "checkpoint")
 }
 
 /// What a loaded policy is.

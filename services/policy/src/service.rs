@@ -70,7 +70,7 @@ impl PolicyService {
         self.inner
             .policies
             .read()
-            .map_err(|_| ServiceError::internal("reading the loaded policies"))?
+            .map_err(|e| ServiceError::internal_because("reading the loaded policies", e))?
             .get(id)
             .cloned()
             .ok_or_else(|| ServiceError::not_found("policy_id", "policy", id))
@@ -95,11 +95,11 @@ impl PolicyService {
             }
             Some(PbSource::Path(path)) => {
                 let path = PathBuf::from(path);
-                let (sha256, _) = checkpoint_digest(&path).map_err(|_| {
-                    ServiceError::bad_request(
-                        "path",
-                        format!("no checkpoint at {}", path.display()),
-                    )
+                // The message names no path, not even the caller's own (it may be logged
+                // or shown where the server's layout should not be).
+                let (sha256, _) = checkpoint_digest(&path).map_err(|e| {
+                    tracing::info!(error = %e, "no checkpoint at the path asked for");
+                    ServiceError::bad_request("path", "no checkpoint directory there")
                 })?;
                 return Ok(Source {
                     checkpoint_id: None,
@@ -137,7 +137,7 @@ impl PolicyService {
             let checkpoint = checkpoint.clone();
             tokio::task::spawn_blocking(move || checkpoint.verify(&data_dir))
                 .await
-                .map_err(|_| ServiceError::internal("hashing the checkpoint"))?
+                .map_err(|e| ServiceError::internal_because("hashing the checkpoint", e))?
                 .map_err(|e| store_error(e, "checkpoint_id"))?
         };
         Ok(Source {
@@ -221,18 +221,19 @@ impl PolicyApi for PolicyService {
                 })
             })
             .await
-            .map_err(|_| ServiceError::internal("loading the checkpoint"))??
+            .map_err(|e| ServiceError::internal_because("loading the checkpoint", e))??
         };
         let info = loaded.info.clone();
         let mut policies = self
             .inner
             .policies
             .write()
-            .map_err(|_| ServiceError::internal("recording the policy"))?;
+            .map_err(|e| ServiceError::internal_because("recording the policy", e))?;
         if let Some(run) = replaces_run {
             policies.retain(|_, p| p.info.run_id != run);
         }
         policies.insert(id, Arc::new(loaded));
+        metrics::gauge!("actuate_policy_loaded").set(policies.len() as f64);
         Ok(Response::new(pb::LoadPolicyResponse { policy: Some(info) }))
     }
 
@@ -244,7 +245,7 @@ impl PolicyApi for PolicyService {
             .inner
             .policies
             .read()
-            .map_err(|_| ServiceError::internal("reading the loaded policies"))?
+            .map_err(|e| ServiceError::internal_because("reading the loaded policies", e))?
             .values()
             .map(|p| p.info.clone())
             .collect();
@@ -314,12 +315,15 @@ impl PolicyApi for PolicyService {
         request: Request<pb::UnloadPolicyRequest>,
     ) -> Result<Response<pb::UnloadPolicyResponse>, Status> {
         let id = request.into_inner().policy_id;
-        self.inner
+        let mut policies = self
+            .inner
             .policies
             .write()
-            .map_err(|_| ServiceError::internal("unloading"))?
+            .map_err(|e| ServiceError::internal_because("unloading", e))?;
+        policies
             .remove(&id)
             .ok_or_else(|| ServiceError::not_found("policy_id", "policy", &id))?;
+        metrics::gauge!("actuate_policy_loaded").set(policies.len() as f64);
         Ok(Response::new(pb::UnloadPolicyResponse {}))
     }
 }

@@ -7,18 +7,21 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, TryLockError};
 use std::time::Instant;
 
-use actuate_proto::convert::{env_spec, observation, step_info, task_error};
+use actuate_proto::convert::{
+    check_overrides, env_spec, metric_info, observation, step_info, task_error, task_kind,
+};
 use actuate_proto::grpc::blocking;
 use actuate_proto::policy::v1::ActRequest;
 use actuate_proto::policy::v1::policy_client::PolicyClient;
 use actuate_proto::sim::v1 as pb;
 use actuate_proto::sim::v1::simulation_server::Simulation;
+use actuate_proto::telemetry::{PeerChannel, peer_channel_of_this_request};
 use actuate_proto::tonic::transport::Channel;
 use actuate_proto::tonic::{Request, Response, Status};
 use actuate_proto::{ServiceError, ServiceErrorCode};
-use actuate_tasks::controllers::{controller_names, make_controller};
+use actuate_tasks::controllers::make_controller;
 use actuate_tasks::render::Renderer;
-use actuate_tasks::{Env, Scenario, ScenarioCatalog, Step, TASKS, VecEnv};
+use actuate_tasks::{Env, Scenario, ScenarioCatalog, Step, TaskKind, VecEnv};
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 
@@ -54,7 +57,7 @@ pub struct SimulationService {
 fn lock<T>(m: &Mutex<T>) -> Result<std::sync::MutexGuard<'_, T>, ServiceError> {
     // A panic while an env was locked leaves it unknown: refuse rather than step it.
     m.lock()
-        .map_err(|_| ServiceError::internal("using an env that failed earlier"))
+        .map_err(|e| ServiceError::internal_because("using an env that failed earlier", e))
 }
 
 impl SimulationService {
@@ -65,19 +68,20 @@ impl SimulationService {
             .as_deref()
             .map(ScenarioCatalog::load)
             .unwrap_or_default();
-        let tasks = TASKS
+        let tasks = TaskKind::ALL
             .iter()
             .map(|&task| pb::TaskInfo {
-                name: task.into(),
-                spec: Scenario::default_for(task)
-                    .and_then(|s| s.build(0))
+                name: task.name().into(),
+                spec: task
+                    .default_scenario()
+                    .build(0)
                     .ok()
                     .map(|e| env_spec(e.spec())),
-                controllers: controller_names(task)
-                    .iter()
-                    .map(|c| c.to_string())
-                    .collect(),
+                controllers: task.controllers().iter().map(|c| c.to_string()).collect(),
                 scenarios: catalog.names(task),
+                summary: task.summary().into(),
+                fidelities: task.fidelities().iter().map(|f| f.to_string()).collect(),
+                metrics: task.metrics().iter().map(metric_info).collect(),
             })
             .collect();
         Self {
@@ -111,6 +115,7 @@ impl SimulationService {
             // A call panicked while stepping it: its state is unknown.
             Err(TryLockError::Poisoned(_)) => false,
         });
+        live_envs(envs.len());
         before - envs.len()
     }
 
@@ -119,15 +124,26 @@ impl SimulationService {
         self.inner.envs.lock().map_or(0, |e| e.len())
     }
 
-    fn scenario(&self, task: &str, scenario: &str, region: &str) -> Result<Scenario, ServiceError> {
-        let (mut s, _) = self
+    /// The scenario a request names (`task`, `scenario`) with its `overrides`.
+    fn scenario(
+        &self,
+        task: &str,
+        scenario: &str,
+        overrides: &[String],
+    ) -> Result<Scenario, ServiceError> {
+        let task = task_kind(task, "task")?;
+        let (s, _) = self
             .inner
             .catalog
             .resolve(task, scenario)
             .map_err(task_error)?;
-        if !region.is_empty() {
-            s.set_insertion(None, Some(region)).map_err(task_error)?;
+        check_overrides(overrides, "overrides")?;
+        if overrides.is_empty() {
+            return Ok(s);
         }
+        let (s, _) = s
+            .with_overrides(overrides)
+            .map_err(|e| task_error(e).within("overrides"))?;
         Ok(s)
     }
 
@@ -154,6 +170,11 @@ impl SimulationService {
     }
 }
 
+/// Sets the live-env gauge to `n`.
+fn live_envs(n: usize) {
+    metrics::gauge!("actuate_sim_live_envs").set(n as f64);
+}
+
 fn frame_size(width: u32, height: u32, limits: &Limits) -> Result<(u32, u32), ServiceError> {
     // Each side left at 0 takes the default's.
     let or = |side: u32, default: u32| if side == 0 { default } else { side };
@@ -174,7 +195,7 @@ fn png(env: &mut dyn Env, renderer: &Renderer) -> Result<Vec<u8>, ServiceError> 
     let mut bytes = Vec::new();
     image
         .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|_| ServiceError::internal("encoding the frame"))?;
+        .map_err(|e| ServiceError::internal_because("encoding the frame", e))?;
     Ok(bytes)
 }
 
@@ -183,7 +204,7 @@ type EpisodeStream = Pin<Box<dyn Stream<Item = Result<pb::EpisodeEvent, Status>>
 /// What drives a streamed episode.
 enum Driver {
     Controller(Box<dyn actuate_tasks::controllers::Controller>),
-    Policy(PolicyClient<Channel>, String, tokio::runtime::Handle),
+    Policy(Box<PolicyClient<PeerChannel>>, String, tokio::runtime::Handle),
 }
 
 impl Driver {
@@ -250,7 +271,7 @@ impl Simulation for SimulationService {
             )
             .into());
         }
-        let scenario = self.scenario(&r.task, &r.scenario, &r.region)?;
+        let scenario = self.scenario(&r.task, &r.scenario, &r.overrides)?;
         self.close_idle();
         if self.live_envs() >= limits.max_envs {
             return Err(ServiceError::new(
@@ -289,6 +310,7 @@ impl Simulation for SimulationService {
                 .into());
             }
             all.insert(id.clone(), Arc::new(Mutex::new(live)));
+            live_envs(all.len());
         }
         Ok(Response::new(pb::CreateEnvResponse {
             env_id: id,
@@ -320,6 +342,7 @@ impl Simulation for SimulationService {
                 let space = &live.envs.spec().action;
                 let flat = flat_actions(&r.actions, live.envs.len(), space)?;
                 live.envs.step(&flat).map_err(task_error)?;
+                metrics::counter!("actuate_sim_env_steps_total").increment(live.envs.len() as u64);
                 Ok(step_response(&live.envs))
             })
             .await?;
@@ -355,7 +378,7 @@ impl Simulation for SimulationService {
     ) -> Result<Response<EpisodeStream>, Status> {
         let r = request.into_inner();
         let limits = self.inner.limits.clone();
-        let scenario = self.scenario(&r.task, &r.scenario, &r.region)?;
+        let scenario = self.scenario(&r.task, &r.scenario, &r.overrides)?;
         let frames = if r.frames {
             Some(frame_size(r.width, r.height, &limits)?)
         } else {
@@ -395,12 +418,19 @@ impl Simulation for SimulationService {
                     .with_field("policy_id")
                     .into());
                 };
-                let client = PolicyClient::connect(addr).await.map_err(|_| {
-                    ServiceError::new(
-                        ServiceErrorCode::Unavailable,
-                        "the policy service cannot be reached",
-                    )
-                })?;
+                let channel = Channel::from_shared(addr)
+                    .map_err(|e| ServiceError::internal_because("naming the policy service", e))?
+                    .connect()
+                    .await
+                    .map_err(|e| {
+                        tracing::warn!(error = %e, "the policy service cannot be reached");
+                        ServiceError::new(
+                            ServiceErrorCode::Unavailable,
+                            "the policy service cannot be reached",
+                        )
+                    })?;
+                // The episode's Act calls carry this request's id.
+                let client = Box::new(PolicyClient::new(peer_channel_of_this_request(channel)));
                 Driver::Policy(client, id, tokio::runtime::Handle::current())
             }
             None => {
@@ -454,9 +484,10 @@ impl Simulation for SimulationService {
         request: Request<pb::CloseEnvRequest>,
     ) -> Result<Response<pb::CloseEnvResponse>, Status> {
         let id = request.into_inner().env_id;
-        lock(&self.inner.envs)?
-            .remove(&id)
+        let mut envs = lock(&self.inner.envs)?;
+        envs.remove(&id)
             .ok_or_else(|| ServiceError::not_found("env_id", "env", &id))?;
+        live_envs(envs.len());
         Ok(Response::new(pb::CloseEnvResponse {}))
     }
 }

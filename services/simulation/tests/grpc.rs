@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use actuate_proto::ServiceError;
-use actuate_proto::common::v1::Action;
+use actuate_proto::common::v1::{Action, InsertionInfo, step_info};
 use actuate_proto::sim::v1::simulation_client::SimulationClient;
 use actuate_proto::sim::v1::{
     CloseEnvRequest, CreateEnvRequest, ListTasksRequest, RenderRequest, ResetRequest, StepRequest,
@@ -138,14 +138,32 @@ async fn bad_input_is_invalid_argument_naming_the_field_and_changes_nothing() {
         .await
         .unwrap_err();
     assert_eq!(field(&scenario).as_deref(), Some("scenario"));
+    // Overrides are the scenario's keys: sorting has no start region.
     let region = client
         .create_env(CreateEnvRequest {
-            region: "G".into(),
+            overrides: vec!["region=G".into()],
             ..create("sorting", 1)
         })
         .await
         .unwrap_err();
-    assert_eq!(field(&region).as_deref(), Some("region"));
+    assert_eq!(field(&region).as_deref(), Some("overrides.region"));
+    let not_kv = client
+        .create_env(CreateEnvRequest {
+            overrides: vec!["region".into()],
+            ..create("insertion", 1)
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(field(&not_kv).as_deref(), Some("overrides[0]"));
+    let g = client
+        .create_env(CreateEnvRequest {
+            overrides: vec!["region=G".into(), "env=lshape2d".into()],
+            ..create("insertion", 1)
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(g.spec.unwrap().fidelity, "lshape2d");
     let too_many = client
         .create_env(create("pendulum", 100_000))
         .await
@@ -253,7 +271,14 @@ async fn an_episode_streams_to_its_end_under_a_controller() {
     }
     let last = events.last().unwrap();
     assert!(
-        last.terminated && last.info.as_ref().unwrap().goal_reached,
+        last.terminated
+            && matches!(
+                last.info.as_ref().unwrap().task,
+                Some(step_info::Task::Insertion(InsertionInfo {
+                    goal_reached: true,
+                    ..
+                }))
+            ),
         "{last:?}"
     );
     assert_eq!(

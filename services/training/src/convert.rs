@@ -4,6 +4,7 @@ use actuate_proto::ServiceError;
 use actuate_proto::common::v1::MetricSummary as PbSummary;
 use actuate_proto::training::v1 as pb;
 use actuate_store::{Checkpoint, Evaluation, MetricSummary, Run, RunStatus};
+use actuate_tasks::TaskKind;
 
 use crate::jobs::JobSpec;
 
@@ -13,15 +14,15 @@ pub fn job_spec(spec: Option<pb::JobSpec>) -> Result<JobSpec, ServiceError> {
     if spec.config_toml.trim().is_empty() {
         return Err(ServiceError::bad_request("spec.config_toml", "missing"));
     }
-    let text = |s: String| (!s.is_empty()).then_some(s);
     Ok(JobSpec {
         name: spec.name,
         config_toml: spec.config_toml,
         seed: spec.seed,
         total_steps: spec.total_steps,
-        env: text(spec.env),
-        region: text(spec.region),
         group: spec.group,
+        overrides: spec.overrides,
+        env: None,
+        region: None,
     })
 }
 
@@ -96,16 +97,24 @@ fn summary(name: &str, m: &MetricSummary) -> PbSummary {
     }
 }
 
-/// An evaluation on the wire.
-pub fn evaluation(e: &Evaluation) -> pb::Evaluation {
-    let (main, m) = e.main_metric();
+/// The main metric of an evaluation of `task`: the registry's main metric of the task where
+/// the evaluation reports it, else the mean return.
+pub fn main_metric(e: &Evaluation, task: Option<TaskKind>) -> Option<(&str, &MetricSummary)> {
+    task.and_then(|t| t.main_metric())
+        .and_then(|m| e.metrics.get_key_value(m.name))
+        .or_else(|| e.metrics.get_key_value("mean_return"))
+        .map(|(k, m)| (k.as_str(), m))
+}
+
+/// An evaluation of a checkpoint of a `task` run on the wire.
+pub fn evaluation(e: &Evaluation, task: Option<TaskKind>) -> pb::Evaluation {
     pb::Evaluation {
         evaluation_id: e.id,
         checkpoint_id: e.checkpoint_id,
         scenario: e.scenario.clone(),
         episodes: e.episodes,
         seed: e.seed,
-        main_metric: Some(summary(main, &m)),
+        main_metric: main_metric(e, task).map(|(k, m)| summary(k, m)),
         mean_return: e
             .metrics
             .get("mean_return")

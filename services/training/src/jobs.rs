@@ -11,10 +11,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use actuate_proto::convert::task_error;
-use actuate_proto::error::store_error;
+use actuate_proto::convert::check_overrides;
+use actuate_proto::error::{rl_error, store_error};
 use actuate_proto::{ServiceError, ServiceErrorCode};
-use actuate_rl::train::load_scenario;
+use actuate_rl::train::{load_scenario_with_overrides, split_overrides};
 use actuate_rl::{Progress, RlError, TrainConfig, Trainer};
 use actuate_store::{
     MetricSummary, NewCheckpoint, NewRun, PointEvaluation, ProgressPoint, Run, RunStatus, Store,
@@ -23,6 +23,7 @@ use actuate_store::{
 use actuate_tasks::Scenario;
 use serde::{Deserialize, Serialize};
 use tokio::sync::{Semaphore, broadcast};
+use tracing::Instrument;
 
 /// What to train: a training config as `actuate train --config` reads it, with the CLI's
 /// overrides.
@@ -37,12 +38,30 @@ pub struct JobSpec {
     pub seed: Option<u64>,
     /// Overrides the config's `total_steps`.
     pub total_steps: Option<u64>,
-    /// Insertion environment override.
-    pub env: Option<String>,
-    /// Insertion start region override.
-    pub region: Option<String>,
     /// Group label.
     pub group: String,
+    /// `KEY=VALUE` overrides of the config's keys (`actuate train --set`; `scenario.KEY` sets
+    /// the scenario's).
+    #[serde(default)]
+    pub overrides: Vec<String>,
+    /// Runs recorded before `overrides` existed named insertion's environment and start
+    /// region here; read as `scenario.env` and `scenario.region` overrides, never written.
+    #[serde(default, skip_serializing)]
+    pub env: Option<String>,
+    /// See [`env`](Self::env).
+    #[serde(default, skip_serializing)]
+    pub region: Option<String>,
+}
+
+impl JobSpec {
+    /// Every override: [`overrides`](Self::overrides), then those of the older records'
+    /// `env` and `region`.
+    pub fn all_overrides(&self) -> Vec<String> {
+        let mut all = self.overrides.clone();
+        all.extend(self.env.iter().map(|e| format!("scenario.env={e}")));
+        all.extend(self.region.iter().map(|r| format!("scenario.region={r}")));
+        all
+    }
 }
 
 /// Limits and places of the queue.
@@ -108,29 +127,41 @@ struct Prepared {
     scenario_toml: String,
 }
 
-fn rl_error(error: RlError, prefix: &str) -> ServiceError {
-    match error {
-        RlError::Config { key, message } => {
-            ServiceError::bad_request(format!("{prefix}.{key}"), message)
-        }
-        RlError::Task(e) => task_error(e).within("spec"),
-        RlError::Io { .. } => {
-            ServiceError::bad_request(format!("{prefix}.env.scenario"), error.to_string())
-        }
-        e @ RlError::Checkpoint { .. } => {
-            ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
-        }
-        _ => ServiceError::internal("training"),
-    }
-}
-
-/// Checks `spec` and builds its config and scenario (refusals name `spec.<field>`).
+/// Checks `spec` and builds its config and scenario (refusals name `spec.<field>`; a bad
+/// override `spec.overrides[i]`).
 fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError> {
     const TOML: &str = "spec.config_toml";
     if spec.config_toml.len() > 256 * 1024 {
         return Err(ServiceError::bad_request(TOML, "more than 256 kB"));
     }
-    let mut cfg = TrainConfig::from_toml(&spec.config_toml).map_err(|e| rl_error(e, TOML))?;
+    let extends = toml::from_str::<toml::Table>(&spec.config_toml)
+        .is_ok_and(|t| t.contains_key(actuate_tasks::scenario::EXTENDS));
+    if extends {
+        return Err(ServiceError::bad_request(
+            format!("{TOML}.{}", actuate_tasks::scenario::EXTENDS),
+            "a config sent to the service is whole: `extends` names a file on the server; \
+             send the config it resolves to (`actuate train --config FILE --print-config`)",
+        ));
+    }
+    let overrides = spec.all_overrides();
+    check_overrides(&overrides, "spec.overrides")?;
+    // An override's own error names it; the config's errors name their key in the TOML.
+    let blame = |e: RlError| match &e {
+        RlError::Config { key, message } => match overrides.iter().position(|o| {
+            let k = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
+            k == key || key.starts_with(&format!("{k}."))
+        }) {
+            Some(i) => ServiceError::bad_request(
+                format!("spec.overrides[{i}]"),
+                format!("{key}: {message}"),
+            ),
+            None => rl_error(e, TOML),
+        },
+        _ => rl_error(e, TOML),
+    };
+    let (config_keys, scenario_keys) = split_overrides(&overrides);
+    let mut cfg =
+        TrainConfig::from_toml_with_overrides(&spec.config_toml, &config_keys).map_err(blame)?;
     if let Some(seed) = spec.seed {
         cfg.seed = seed;
     }
@@ -164,14 +195,17 @@ fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError
             ));
         }
     }
-    let (mut scenario, mut scenario_toml) =
-        load_scenario(&cfg, &config.scenarios).map_err(|e| rl_error(e, TOML))?;
-    if spec.env.is_some() || spec.region.is_some() {
-        scenario
-            .set_insertion(spec.env.as_deref(), spec.region.as_deref())
-            .map_err(|e| task_error(e).within("spec"))?;
-        scenario_toml = scenario.to_toml().map_err(task_error)?;
-    }
+    let (scenario, scenario_toml) =
+        load_scenario_with_overrides(&cfg, &config.scenarios, &scenario_keys).map_err(|e| {
+            // The one file a config names is its scenario.
+            let missing_file = matches!(e, RlError::Io { .. });
+            let error = blame(e);
+            if missing_file && error.code == ServiceErrorCode::BadRequest {
+                error.with_field(format!("{TOML}.env.scenario"))
+            } else {
+                error
+            }
+        })?;
     Ok(Prepared {
         cfg,
         scenario,
@@ -277,7 +311,7 @@ impl Jobs {
             Ok::<_, ServiceError>(p)
         })
         .await
-        .map_err(|_| ServiceError::internal("checking the job"))??;
+        .map_err(|e| ServiceError::internal_because("checking the job", e))??;
         let cfg = &prepared.cfg;
         let name = match (spec.name.trim(), &cfg.name) {
             ("", Some(n)) => n.clone(),
@@ -285,13 +319,13 @@ impl Jobs {
             (n, _) => n.to_string(),
         };
         let spec_json = serde_json::to_string(&spec)
-            .map_err(|_| ServiceError::internal("recording the job"))?;
+            .map_err(|e| ServiceError::internal_because("recording the job", e))?;
         let run = self
             .inner
             .store
             .create_run(&NewRun {
                 name,
-                task: cfg.env.task.clone(),
+                task: cfg.env.task.name().to_string(),
                 algorithm: algorithm_name(cfg).into(),
                 spec_json,
                 seed: cfg.seed,
@@ -397,28 +431,48 @@ impl Jobs {
             live.insert(run.id, flag.clone());
         }
         let jobs = self.clone();
-        tokio::spawn(async move {
-            let Ok(_permit) = jobs.inner.slots.clone().acquire_owned().await else {
+        let span = tracing::info_span!("train", run_id = run.id);
+        let queued = metrics::gauge!("actuate_training_jobs", "state" => "queued");
+        let running = metrics::gauge!("actuate_training_jobs", "state" => "running");
+        queued.increment(1.0);
+        tracing::info!(parent: &span, "queued");
+        let work = async move {
+            let permit = jobs.inner.slots.clone().acquire_owned().await;
+            queued.decrement(1.0);
+            let Ok(_permit) = permit else {
                 return;
             };
             let id = run.id;
             let mut finished = None;
             if !flag.load(Ordering::Relaxed) {
+                running.increment(1.0);
+                tracing::info!("started");
                 let outcome = jobs.train(run, flag.clone()).await;
+                running.decrement(1.0);
                 let (status, error) = match outcome {
                     Ok(true) => (RunStatus::Cancelled, None),
                     Ok(false) => (RunStatus::Succeeded, None),
                     Err(e) => (RunStatus::Failed, Some(e.message)),
                 };
-                finished = jobs
-                    .inner
-                    .store
-                    .finish_run(id, status, error.as_deref())
-                    .await
-                    .ok();
+                match &error {
+                    Some(reason) => tracing::warn!(%status, reason, "finished"),
+                    None => tracing::info!(%status, "finished"),
+                }
+                let store = &jobs.inner.store;
+                finished = retry(FINAL_STATUS_RETRY, || {
+                    store.finish_run(id, status, error.as_deref())
+                })
+                .await
+                .inspect_err(|e| {
+                    tracing::error!(error = %e, %status,
+                        "the run's final status could not be recorded; it stays running in the \
+                         records until the service restarts and resumes it");
+                })
+                .ok();
             }
             jobs.retire(id, &flag, finished);
-        });
+        };
+        tokio::spawn(work.instrument(span));
     }
 
     /// Drops run `id`'s live entry and channel if they are still the job of `flag`'s
@@ -460,11 +514,13 @@ impl Jobs {
             .await
             .map_err(|e| store_error(e, "run_id"))?;
         let spec: JobSpec = serde_json::from_str(&run.spec_json)
-            .map_err(|_| ServiceError::internal("reading the job's spec"))?;
+            .map_err(|e| ServiceError::internal_because("reading the job's spec", e))?;
         let config = self.inner.config.clone();
         let handle = tokio::runtime::Handle::current();
         let jobs = self.clone();
+        let span = tracing::Span::current();
         tokio::task::spawn_blocking(move || {
+            let _entered = span.enter();
             let mut trainer = match &latest {
                 Some(c) => {
                     let dir = c
@@ -481,10 +537,16 @@ impl Jobs {
             };
             let cfg = trainer.config().clone();
             let mut failure: Option<ServiceError> = None;
+            let mut last_step = resume_from;
             let result = trainer.run_until(None, None, &cancel, |p| {
                 if failure.is_some() {
                     return;
                 }
+                metrics::gauge!("actuate_training_env_steps_per_second", "run_id" => id.to_string())
+                    .set(p.steps_per_s);
+                metrics::counter!("actuate_training_env_steps_total")
+                    .increment(p.step.saturating_sub(last_step));
+                last_step = p.step;
                 match record(&handle, &store, &data_dir, id, p, &cfg) {
                     Ok(event) => jobs.publish(id, event),
                     Err(e) => {
@@ -500,8 +562,55 @@ impl Jobs {
             Ok(cancel.load(Ordering::Relaxed))
         })
         .await
-        .map_err(|_| ServiceError::internal("training (the job panicked)"))?
+        .map_err(|e| {
+            tracing::error!(error = %e, "the training job panicked");
+            ServiceError::internal("training (the job panicked)")
+        })?
     }
+}
+
+/// How often and how far apart a run's final status write is tried.
+#[derive(Debug, Clone, Copy)]
+pub struct RetryPolicy {
+    /// Tries in all.
+    pub attempts: u32,
+    /// The wait after the first failure, doubled after each next one.
+    pub first_delay: std::time::Duration,
+}
+
+/// The final status write: 6 tries over about 3 s (the records' busy timeout already waits on
+/// a locked database; these are for what outlasts it).
+pub const FINAL_STATUS_RETRY: RetryPolicy = RetryPolicy {
+    attempts: 6,
+    first_delay: std::time::Duration::from_millis(100),
+};
+
+/// `op` until it succeeds, its error is not worth another try (a refused transition, a
+/// missing run), or `policy`'s tries are spent; each failure is logged.
+pub async fn retry<T, F, Fut>(policy: RetryPolicy, mut op: F) -> Result<T, StoreError>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<T, StoreError>>,
+{
+    let mut delay = policy.first_delay;
+    let mut attempt = 1;
+    loop {
+        match op().await {
+            Ok(value) => return Ok(value),
+            Err(e) if attempt >= policy.attempts || !transient(&e) => return Err(e),
+            Err(e) => {
+                tracing::warn!(attempt, error = %e, "recording failed; trying again");
+                tokio::time::sleep(delay).await;
+                delay *= 2;
+                attempt += 1;
+            }
+        }
+    }
+}
+
+/// Whether a store error may pass if tried again (the database or the disk, not the request).
+fn transient(e: &StoreError) -> bool {
+    matches!(e, StoreError::Database(_) | StoreError::Io { .. })
 }
 
 fn algorithm_name(cfg: &TrainConfig) -> &'static str {
@@ -526,7 +635,7 @@ fn record(
         None => None,
         Some(dir) => {
             let (sha256, bytes) = checkpoint_digest(dir)
-                .map_err(|_| ServiceError::internal("hashing the checkpoint"))?;
+                .map_err(|e| ServiceError::internal_because("hashing the checkpoint", e))?;
             let path = dir
                 .strip_prefix(data_dir)
                 .unwrap_or(dir)
@@ -561,4 +670,60 @@ fn record(
         wall_ms,
         values,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    const QUICK: RetryPolicy = RetryPolicy {
+        attempts: 4,
+        first_delay: std::time::Duration::from_millis(1),
+    };
+
+    fn disk_error() -> StoreError {
+        StoreError::Io {
+            path: "/data/actuate.db".into(),
+            source: std::io::Error::other("disk busy"),
+        }
+    }
+
+    #[tokio::test]
+    async fn the_final_status_write_is_tried_again_until_it_lands() {
+        let calls = Cell::new(0);
+        let result = retry(QUICK, || {
+            calls.set(calls.get() + 1);
+            let n = calls.get();
+            async move { if n < 3 { Err(disk_error()) } else { Ok(n) } }
+        })
+        .await;
+        assert_eq!((result.unwrap(), calls.get()), (3, 3));
+    }
+
+    #[tokio::test]
+    async fn a_refused_transition_is_not_tried_again_and_tries_run_out() {
+        let calls = Cell::new(0);
+        let refused = retry(QUICK, || {
+            calls.set(calls.get() + 1);
+            async {
+                Err::<(), _>(StoreError::Transition {
+                    id: 1,
+                    from: "succeeded".into(),
+                    to: "failed".into(),
+                })
+            }
+        })
+        .await;
+        assert!(matches!(refused, Err(StoreError::Transition { .. })));
+        assert_eq!(calls.get(), 1);
+        calls.set(0);
+        let spent = retry(QUICK, || {
+            calls.set(calls.get() + 1);
+            async { Err::<(), _>(disk_error()) }
+        })
+        .await;
+        assert!(spent.is_err());
+        assert_eq!(calls.get(), QUICK.attempts);
+    }
 }

@@ -10,7 +10,7 @@ use actuate_proto::training::v1::training_server::Training;
 use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::Policy;
 use actuate_store::{MetricSummary, NewEvaluation, Run, RunFilter};
-use actuate_tasks::ScenarioCatalog;
+use actuate_tasks::{ScenarioCatalog, TaskKind};
 use tokio::sync::broadcast;
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
@@ -342,7 +342,7 @@ impl Training for TrainingService {
     ) -> Result<Response<pb::ListEvaluationsResponse>, Status> {
         let r = request.into_inner();
         let store = self.jobs.store();
-        let evaluations = match (r.checkpoint_id, r.run_id) {
+        let (run, evaluations) = match (r.checkpoint_id, r.run_id) {
             (0, 0) => {
                 return Err(ServiceError::bad_request(
                     "checkpoint_id",
@@ -351,23 +351,32 @@ impl Training for TrainingService {
                 .into());
             }
             (0, run) => {
-                store
+                let run = store
                     .get_run(run)
                     .await
                     .map_err(|e| store_error(e, "run_id"))?;
-                store.evaluations_of_run(run).await
+                let evaluations = store.evaluations_of_run(run.id).await;
+                (run, evaluations)
             }
             (c, _) => {
-                store
+                let checkpoint = store
                     .get_checkpoint(c)
                     .await
                     .map_err(|e| store_error(e, "checkpoint_id"))?;
-                store.evaluations_of_checkpoint(c).await
+                let run = store
+                    .get_run(checkpoint.run_id)
+                    .await
+                    .map_err(|e| store_error(e, "checkpoint_id"))?;
+                (run, store.evaluations_of_checkpoint(c).await)
             }
-        }
-        .map_err(|e| store_error(e, "run_id"))?;
+        };
+        let evaluations = evaluations.map_err(|e| store_error(e, "run_id"))?;
+        let task = TaskKind::from_name(&run.task).ok();
         Ok(Response::new(pb::ListEvaluationsResponse {
-            evaluations: evaluations.iter().map(convert::evaluation).collect(),
+            evaluations: evaluations
+                .iter()
+                .map(|e| convert::evaluation(e, task))
+                .collect(),
         }))
     }
 
@@ -399,21 +408,24 @@ impl Training for TrainingService {
                 ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
                     .with_field("checkpoint_id")
             })?;
+            let task = policy.manifest.task;
             let scenario = if scenario_name.is_empty() {
                 policy.scenario()
             } else {
                 catalog
-                    .resolve(&policy.manifest.task, &scenario_name)
+                    .resolve(task, &scenario_name)
                     .map(|(s, _)| s)
                     .map_err(Into::into)
             }
             .map_err(|e| ServiceError::bad_request("scenario", e.to_string()))?;
-            policy
+            let report = policy
                 .evaluate(&scenario, u64::from(episodes), seed)
-                .map_err(|e| ServiceError::bad_request("scenario", e.to_string()))
+                .map_err(|e| ServiceError::bad_request("scenario", e.to_string()))?;
+            Ok::<_, ServiceError>((report, task))
         })
         .await
-        .map_err(|_| ServiceError::internal("evaluating"))??;
+        .map_err(|e| ServiceError::internal_because("evaluating", e))??;
+        let (report, task) = report;
         let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
             mean: m.mean,
             ci95: m.ci95,
@@ -435,6 +447,6 @@ impl Training for TrainingService {
             })
             .await
             .map_err(|e| store_error(e, "checkpoint_id"))?;
-        Ok(Response::new(convert::evaluation(&evaluation)))
+        Ok(Response::new(convert::evaluation(&evaluation, Some(task))))
     }
 }

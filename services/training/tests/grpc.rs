@@ -275,10 +275,22 @@ async fn refused_specs_name_the_field_and_leave_no_row() {
     zero.spec.as_mut().unwrap().total_steps = Some(0);
     let error = client.submit_job(zero).await.unwrap_err();
     assert_eq!(field(&error).as_deref(), Some("spec.total_steps"));
-    let mut region = submit(PPO);
-    region.spec.as_mut().unwrap().region = "G".into();
-    let error = client.submit_job(region).await.unwrap_err();
-    assert_eq!(field(&error).as_deref(), Some("spec.region"));
+    // Overrides are refused by name, the config's and the scenario's alike.
+    for (overrides, expected) in [
+        (vec!["scenario.region=G"], "spec.overrides[0]"),
+        (vec!["ppo.learning_rate=-1"], "spec.overrides[0]"),
+        (
+            vec!["ppo.n_steps=256", "ppo.learnin_rate=1"],
+            "spec.overrides[1]",
+        ),
+        (vec!["no value"], "spec.overrides[0]"),
+    ] {
+        let mut bad = submit(PPO);
+        bad.spec.as_mut().unwrap().overrides = overrides.iter().map(|o| o.to_string()).collect();
+        let error = client.submit_job(bad).await.unwrap_err();
+        assert_eq!(error.code(), Code::InvalidArgument, "{overrides:?}");
+        assert_eq!(field(&error).as_deref(), Some(expected), "{error:?}");
+    }
     let error = client
         .submit_job(SubmitJobRequest { spec: None })
         .await

@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use actuate_proto::ServiceError;
-use actuate_proto::convert::{observation, task_error};
+use actuate_proto::convert::{observation, task_error, task_kind};
 use actuate_proto::grpc::blocking;
 use actuate_proto::tonic::{Request, Response, Status};
 use actuate_proto::vision::v1 as pb;
@@ -72,7 +72,8 @@ impl Vision for VisionService {
     ) -> Result<Response<pb::ObserveResponse>, Status> {
         let r = request.into_inner();
         // The layout is a scenario (a name or TOML): its errors are the layout's fields.
-        let (scenario, _) = self.catalog.resolve(&r.task, &r.layout).map_err(|e| {
+        let task = task_kind(&r.task, "task")?;
+        let (scenario, _) = self.catalog.resolve(task, &r.layout).map_err(|e| {
             let field = match &e {
                 TaskError::Scenario { key, .. } => format!("layout.{key}"),
                 _ if e.field() == "scenario" => "layout".to_string(),
@@ -84,14 +85,20 @@ impl Vision for VisionService {
         let reply = blocking("observing", move || {
             let mut env = scenario.build(0).map_err(task_error)?;
             // A task without parcel observations is refused before the frame is decoded.
-            env.observe_parcels(&[]).map_err(task_error)?;
+            if env.parcel_world().is_none() {
+                return Err(ServiceError::bad_request(
+                    "task",
+                    format!("{} observations are not made of parcels", env.spec().task),
+                ));
+            }
             let frame = image(r.image, max_side)?;
             let layout = Layout::of(env.as_mut(), frame.width(), frame.height());
             let found = detector.detect(&frame);
             let parcels = detections_to_parcels(&found, layout);
+            let world = env.parcel_world().expect("checked above");
             // More parcels than the scenario observes is a fault of the frame, not of a field
             // the client sent under the name `parcels`.
-            let obs = env.observe_parcels(&parcels).map_err(|e| {
+            let obs = world.observe_parcels(&parcels).map_err(|e| {
                 let mut error = task_error(e);
                 if error.field.as_deref() == Some("parcels") {
                     error.field = Some("image".into());

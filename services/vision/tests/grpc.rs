@@ -9,7 +9,7 @@ use actuate_proto::vision::v1::vision_client::VisionClient;
 use actuate_proto::vision::v1::{DetectRequest, Image, ObserveRequest};
 use actuate_tasks::controllers::make_controller;
 use actuate_tasks::render::Renderer;
-use actuate_tasks::{Observation, Scenario, Step};
+use actuate_tasks::{Observation, Step, TaskKind};
 
 async fn start(max_side: u32) -> VisionClient<Channel> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
@@ -41,7 +41,7 @@ fn sorting_frame() -> (Vec<u8>, Vec<f32>) {
 /// A frame of `task`'s default scenario under `controller` once `enough` holds of the
 /// observation, and the env's own observation then.
 fn frame(task: &str, controller: &str, enough: fn(&Observation) -> bool) -> (Vec<u8>, Vec<f32>) {
-    let scenario = Scenario::default_for(task).unwrap();
+    let scenario = TaskKind::from_name(task).unwrap().default_scenario();
     let mut env = scenario.build(4).unwrap();
     let mut c = make_controller(controller, &scenario, env.spec(), 4).unwrap();
     let mut obs = env.reset(4);

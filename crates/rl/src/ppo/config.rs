@@ -39,11 +39,8 @@ pub struct PpoConfig {
     pub linear_lr_decay: bool,
     /// Adam step size of the value network (`vf.*`; none: `learning_rate`, SB3's one rate
     /// for both). The critic steps at this multiple of the policy's α throughout, so linear
-    /// decay and the adaptive schedule scale both. Ours, for fine-tuning a policy cloned from
-    /// demonstrations (`[demonstrations]`): the policy must move slowly (at α = 1e-5 a clone
-    /// lost its 1.0 on Box3D), but at the policy's 1e-6 the untrained critic never fitted
-    /// (explained variance 0.00 over 50 updates on Box3D, PandaStick and PandaLShape,
-    /// BENCHMARKS.md), leaving the advantages without a baseline.
+    /// decay and the adaptive schedule scale both. Ours: fine-tuning a cloned policy needs a
+    /// slow policy under a critic that still learns (measured in bench/notes/insertion.md).
     pub vf_learning_rate: Option<f64>,
     /// Steps per env per rollout (SB3: 2048).
     pub n_steps: usize,
@@ -61,8 +58,7 @@ pub struct PpoConfig {
     /// surrogate min(r·A, clip(r, 1 ± ε)·A) is bounded below by c·A, so a sample whose ratio
     /// r has run far past 1 + ε no longer drives the update by r·A (dual-clip PPO, Ye et al.
     /// 2020, "Mastering Complex Control in MOBA Games with Deep Reinforcement Learning",
-    /// eq. 5, c = 3). Ours for insertion, where single updates reached approximate KLs of
-    /// 10³ and more (BENCHMARKS.md; it did not stop them there).
+    /// eq. 5, c = 3). Ours (measured on insertion in bench/notes/insertion.md).
     pub dual_clip: Option<f32>,
     /// Value clipping ε_v; none by default (SB3: `clip_range_vf=None`).
     pub clip_range_vf: Option<f32>,
@@ -82,9 +78,8 @@ pub struct PpoConfig {
     /// `adaptive_lr_min`) when KL > 2κ, α ← min(1.5·α, `adaptive_lr_max`) when KL < κ/2
     /// (the "adaptive" schedule of rl_games, Makoviichuk & Makoviychuk 2021, whose κ is
     /// 0.008). `learning_rate` is where α starts; α carries over from update to update and
-    /// is saved in the checkpoint. Ours, for insertion: Adam's steps are of a fixed size, so
-    /// a policy whose σ has shrunk to millimetres moves by a KL of 0.1–0.5 per update at a
-    /// constant α (BENCHMARKS.md); seed 002 is silent.
+    /// is saved in the checkpoint. Ours (Adam's steps are of a fixed size, however small σ
+    /// has become; measured in bench/notes/insertion.md); seed 002 is silent.
     pub adaptive_lr_kl: Option<f32>,
     /// Smallest α of the adaptive schedule (rl_games: 1e-6).
     pub adaptive_lr_min: f64,
@@ -95,9 +90,8 @@ pub struct PpoConfig {
     pub log_std_init: LogStdInit,
     /// A floor under log σ, one value for every action dimension or one per dimension (none:
     /// SAC's −20 for log σ_φ(s), no floor for the vector). The policy never explores less
-    /// than this; where its own log σ is lower it is clamped, with no gradient. Ours: on LShape2D a state-dependent σ fell to
-    /// 0.004 on average and PPO's single updates reached approximate KLs of 10³–10¹¹
-    /// (BENCHMARKS.md).
+    /// than this; where its own log σ is lower it is clamped, with no gradient. Ours
+    /// (bench/notes/insertion.md has why).
     pub log_std_min: Option<LogStdInit>,
     /// log σ as a function of the state, log σ_φ(s) from its own MLP (`pi_hidden` widths,
     /// output weights near 0, output bias `log_std_init`, clamped to [−20, 2] as SAC's),
@@ -148,8 +142,7 @@ pub struct PpoConfig {
     /// Add each minibatch's mirror images to it (off; ours): the task must declare a mirror
     /// symmetry (`EnvSpec::mirror`: Pendulum, Box2D, Box3D). The minibatch doubles, the
     /// number of gradient steps stays. A policy that has learned one side of a symmetric
-    /// task learns the other from the same episodes (seed 002's Box2D: PPO + MSVF learned
-    /// the detour from the left of the hole only, BENCHMARKS.md).
+    /// task learns the other from the same episodes (bench/notes/insertion.md).
     pub mirror_augment: bool,
 }
 

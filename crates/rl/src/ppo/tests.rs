@@ -3,9 +3,10 @@
 
 use super::*;
 use crate::state::StateConfig;
+use actuate_tasks::TaskKind;
 
 fn pendulum_ppo(cfg: PpoConfig, num_envs: usize) -> (Ppo, Scenario) {
-    let scenario = Scenario::default_for("pendulum").unwrap();
+    let scenario = TaskKind::Pendulum.default_scenario();
     let spec = scenario.build(0).unwrap().spec().clone();
     let enc = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
     (
@@ -171,7 +172,7 @@ fn log_std_min_is_a_floor_under_sigma() {
             "above the floor log σ is its own: {v}"
         );
     }
-    let scenario = Scenario::default_for("pendulum").unwrap();
+    let scenario = TaskKind::Pendulum.default_scenario();
     let spec = scenario.build(0).unwrap().spec().clone();
     let enc = StateEncoder::new(&StateConfig::Flat, &spec).unwrap();
     let cfg = with(-1.0, LogStdInit::PerDimension(vec![-3.0, -3.0]));

@@ -2,8 +2,10 @@
 //! parcels per hour, a gap histogram and jams.
 
 use serde::Serialize;
+use serde_json::{Map, Value};
 
-use crate::env::StepInfo;
+use crate::env::Step;
+use crate::metrics::EpisodeRecorder;
 
 /// A parcel's extent along the travel axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,11 +147,12 @@ impl EpisodeMetrics {
         }
     }
 
-    /// Records one step.
-    pub fn record(&mut self, reward: f32, done: bool, info: &StepInfo) {
+    /// Records one step (its counts, where it is a conveyor step).
+    pub fn record(&mut self, step: &Step) {
+        let (done, info) = (step.done(), step.info.task.conveyor());
         self.steps += 1;
-        self.current_return += reward as f64;
-        for c in &info.crossings {
+        self.current_return += step.reward as f64;
+        for c in info.iter().flat_map(|i| &i.crossings) {
             self.parcels_out += 1;
             self.passed += c.passed as u64;
             if let Some(g) = c.gap_m {
@@ -160,7 +163,7 @@ impl EpisodeMetrics {
         }
         if done {
             self.episodes += 1;
-            self.jams += info.jammed as u64;
+            self.jams += info.is_some_and(|i| i.jammed) as u64;
             self.return_sum += self.current_return;
             self.current_return = 0.0;
         }
@@ -238,6 +241,71 @@ pub struct RolloutSummary {
     pub gap_histogram: GapHistogram,
 }
 
+/// The metrics a conveyor task reports per episode ([`EpisodeRecorder`]): its rate of good
+/// crossings under the task's name for it, parcels per hour, for singulation the efficiency,
+/// and the counts the pooled rate sums.
+pub struct ConveyorRecorder {
+    /// What is recorded.
+    pub metrics: EpisodeMetrics,
+    /// The rate's name (`pass_rate`, sorting's `accuracy`).
+    rate: &'static str,
+    /// Whether the task reports seed 000's efficiency E = N_p · η.
+    efficiency: bool,
+}
+
+impl ConveyorRecorder {
+    /// A recorder for a task stepping `dt_s`, naming its rate `rate`.
+    pub fn new(dt_s: f32, rate: &'static str, efficiency: bool) -> Self {
+        Self {
+            metrics: EpisodeMetrics::new(dt_s),
+            rate,
+            efficiency,
+        }
+    }
+}
+
+impl EpisodeRecorder for ConveyorRecorder {
+    fn record(&mut self, step: &Step) {
+        self.metrics.record(step);
+    }
+
+    fn values(&self) -> Vec<(&'static str, f64)> {
+        let s = self.metrics.summary();
+        let mut v = vec![(self.rate, s.pass_rate), ("pph", s.pph)];
+        if self.efficiency {
+            v.push(("efficiency_pph", s.efficiency_pph));
+        }
+        v.extend([
+            ("passed", s.passed as f64),
+            ("parcels_out", s.parcels_out as f64),
+        ]);
+        v
+    }
+
+    fn summary(&self) -> Map<String, Value> {
+        let s = self.metrics.summary();
+        let mut m = Map::new();
+        let mut put = |k: &str, v: Value| {
+            m.insert(k.to_string(), v);
+        };
+        put("episodes", s.episodes.into());
+        put("steps", s.steps.into());
+        put("parcels_out", s.parcels_out.into());
+        put("passed", s.passed.into());
+        put(self.rate, s.pass_rate.into());
+        put("pph", s.pph.into());
+        put("efficiency_pph", s.efficiency_pph.into());
+        put("mean_gap_m", s.mean_gap_m.into());
+        put("jams", s.jams.into());
+        put("mean_return", s.mean_return.into());
+        put(
+            "gap_histogram",
+            serde_json::to_value(&s.gap_histogram).unwrap_or_default(),
+        );
+        m
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -278,30 +346,27 @@ mod tests {
         assert_eq!((h.underflow, h.overflow), (1, 2));
 
         let mut m = EpisodeMetrics::new(1.0);
-        let info = StepInfo {
-            crossings: vec![
-                crate::env::Crossing {
-                    parcel_id: 0,
-                    gap_m: Some(1.0),
-                    passed: true,
-                },
-                crate::env::Crossing {
-                    parcel_id: 1,
-                    gap_m: Some(0.1),
-                    passed: false,
-                },
-            ],
-            ..StepInfo::default()
-        };
-        m.record(1.0, false, &info);
-        m.record(
-            1.0,
-            true,
-            &StepInfo {
-                jammed: true,
-                ..StepInfo::default()
+        let mut step = Step::empty();
+        let info = step.info.task.conveyor_mut();
+        info.crossings = vec![
+            crate::conveyor::Crossing {
+                parcel_id: 0,
+                gap_m: Some(1.0),
+                passed: true,
             },
-        );
+            crate::conveyor::Crossing {
+                parcel_id: 1,
+                gap_m: Some(0.1),
+                passed: false,
+            },
+        ];
+        step.reward = 1.0;
+        m.record(&step);
+        let info = step.info.task.conveyor_mut();
+        info.crossings.clear();
+        info.jammed = true;
+        step.terminated = true;
+        m.record(&step);
         let s = m.summary();
         assert_eq!((s.parcels_out, s.passed, s.jams, s.episodes), (2, 1, 1, 1));
         assert!((s.pass_rate - 0.5).abs() < 1e-12);

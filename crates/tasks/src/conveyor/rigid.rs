@@ -42,7 +42,7 @@ pub struct RigidParams {
     /// rapier's continuous collision detection of fast bodies against the fixed guides
     /// (`max_ccd_substeps` 1, rapier's default) or none (0). A parcel cannot tunnel through a
     /// guide when its travel per substep is below the guide's thickness (0.2 m in both tasks),
-    /// so the conveyors run without it (our choice; BENCHMARKS.md, "Rigid singulation").
+    /// so the conveyors run without it (our choice; bench/notes/simulators.md, "Rigid singulation").
     pub ccd: bool,
 }
 

@@ -571,7 +571,7 @@ mod tests {
             w.substep(&target);
         }
         let (dp, dr) = w.pose().error_to(&target);
-        // BENCHMARKS.md quotes this line (`cargo test -p actuate-tasks --lib tracks --
+        // bench/notes/insertion.md quotes this line (`cargo test -p actuate-tasks --lib tracks --
         // --nocapture`).
         println!(
             "tracking error after 2 s: {:.4} mm, {:.5}°",

@@ -34,7 +34,7 @@ impl InsertionKind {
     ];
 
     /// The name used in configs and on the command line.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             Self::Box2d => "box2d",
             Self::Lshape2d => "lshape2d",
@@ -75,12 +75,22 @@ impl InsertionKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Region {
     /// The training region 𝒯: a box above the hole, rotations ±20° per axis.
+    #[serde(alias = "t")]
     T,
     /// The generalisation region 𝒢: above 𝒯, rotations ±[30°, 110°] per axis.
+    #[serde(alias = "g")]
     G,
 }
 
 impl Region {
+    /// `T` or `G`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::T => "T",
+            Self::G => "G",
+        }
+    }
+
     /// Parses `T` or `G`.
     pub fn from_name(name: &str) -> Result<Self, TaskError> {
         match name {
@@ -228,7 +238,7 @@ pub struct PhysicsConfig {
     /// After every physics step, move a peg that overlaps the hole's solid by more than
     /// `depenetration_slop_m` back out along the separating axis (ours: on;
     /// [`Depenetration`](super::geometry::Depenetration)). Rapier's contacts alone let a
-    /// tilted, spinning box sink up to 1.5–2.6 mm into the rim in the 3D tasks (BENCHMARKS.md,
+    /// tilted, spinning box sink up to 1.5–2.6 mm into the rim in the 3D tasks (bench/notes/insertion.md,
     /// "No tunnelling"). The Panda's peg moves through its joints: Δq = J⁺·(Δp, 0).
     pub depenetration: bool,
     /// The overlap left to the engine's contacts, metres (ours: 0.4 mm: above the deepest

@@ -13,10 +13,7 @@ use super::physics::Physics;
 use super::planar::PlanarWorld;
 use super::pose::{Pose, at_goal, shaped_reward};
 use super::spatial::SpatialWorld;
-use crate::conveyor::{Parcel, ParcelDraw, ParcelKind};
-use crate::env::{
-    BoxSpace, Env, EnvSpec, EpisodeCounters, Mirror, Observation, ObservationSpace, Step,
-};
+use crate::env::{BoxSpace, Env, EnvSpec, Mirror, Observation, ObservationSpace, Step, TaskInfo};
 use crate::error::TaskError;
 use crate::render::{Polygon, Scene, Surface};
 
@@ -32,6 +29,18 @@ pub enum Outcome {
     OutOfBounds,
 }
 
+/// The peg's colour in frames.
+const PEG_COLOUR: [u8; 3] = [205, 160, 105];
+
+/// How an insertion step ended ([`TaskInfo::Insertion`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct InsertionInfo {
+    /// The peg reached the goal this step (the episode terminates).
+    pub goal_reached: bool,
+    /// The peg left the workspace this step (the episode terminates).
+    pub out_of_bounds: bool,
+}
+
 /// Peg-in-hole (seed 002): five environments, one code path.
 pub struct InsertionEnv {
     cfg: InsertionConfig,
@@ -40,15 +49,14 @@ pub struct InsertionEnv {
     rng: ChaCha8Rng,
     physics: Box<dyn Physics>,
     pose: Pose,
-    counters: EpisodeCounters,
+    steps: u32,
     outcome: Outcome,
     done: bool,
     obs: Observation,
     track_penetration: bool,
     max_penetration: f64,
-    /// Render scratch: hole blocks and peg parts of the current frame.
+    /// Render scratch: hole blocks, and the peg's parts (and the arm) as polygons.
     surfaces: Vec<Surface>,
-    parts: Vec<Parcel>,
     polygons: Vec<Polygon>,
 }
 
@@ -65,14 +73,13 @@ impl InsertionEnv {
             rng: ChaCha8Rng::seed_from_u64(seed),
             physics,
             pose: Pose::goal(),
-            counters: EpisodeCounters::default(),
+            steps: 0,
             outcome: Outcome::Running,
             done: false,
             obs: Observation::Vector(Vec::with_capacity(12)),
             track_penetration: false,
             max_penetration: 0.0,
             surfaces: Vec::new(),
-            parts: Vec::new(),
             polygons: Vec::new(),
             cfg,
         };
@@ -288,7 +295,7 @@ fn spec(cfg: &InsertionConfig) -> EnvSpec {
     let mut high = vec![b; 3];
     high.extend([1.0f32; 9]);
     EnvSpec {
-        task: "insertion".into(),
+        task: crate::TaskKind::Insertion,
         fidelity: cfg.env.name().into(),
         observation: ObservationSpace::Box(BoxSpace {
             shape: vec![12],
@@ -342,7 +349,7 @@ impl Env for InsertionEnv {
         let start = self.sample_start();
         self.physics.place(&start);
         self.pose = self.physics.pose();
-        self.counters = EpisodeCounters::default();
+        self.steps = 0;
         self.outcome = Outcome::Running;
         self.done = false;
         self.max_penetration = 0.0;
@@ -367,7 +374,7 @@ impl Env for InsertionEnv {
             }
         }
         self.pose = self.physics.pose();
-        self.counters.steps += 1;
+        self.steps += 1;
         let r = &self.cfg.reward;
         let mut reward = shaped_reward(r, &self.pose, self.physics.joint_speed_sq());
         self.outcome = if self.out_of_bounds() {
@@ -380,29 +387,21 @@ impl Env for InsertionEnv {
             Outcome::Running
         };
         let terminated = self.outcome != Outcome::Running;
-        let truncated = !terminated && self.counters.steps >= self.cfg.max_episode_steps;
+        let truncated = !terminated && self.steps >= self.cfg.max_episode_steps;
         self.done = terminated || truncated;
         if let Observation::Vector(buf) = &mut self.obs {
             self.pose.observation(buf);
         }
-        out.fill(
-            &self.obs,
-            reward as f32,
-            terminated,
-            truncated,
-            self.counters.step_counts(0, false),
-        );
-        out.info.goal_reached = self.outcome == Outcome::Goal;
-        out.info.out_of_bounds = self.outcome == Outcome::OutOfBounds;
+        out.fill(&self.obs, reward as f32, terminated, truncated, self.steps);
+        out.info.task = TaskInfo::Insertion(InsertionInfo {
+            goal_reached: self.outcome == Outcome::Goal,
+            out_of_bounds: self.outcome == Outcome::OutOfBounds,
+        });
         Ok(())
     }
 
     fn observe_into(&self, out: &mut Observation) {
         out.clone_from(&self.obs);
-    }
-
-    fn parcels(&self) -> &[Parcel] {
-        &[]
     }
 
     /// 2D tasks: the x–y plane, hole blocks as surfaces, peg parts as rotated boxes. 3D tasks:
@@ -411,7 +410,6 @@ impl Env for InsertionEnv {
     /// the hole so the peg stays visible inside it.
     fn scene(&mut self) -> Scene<'_> {
         self.surfaces.clear();
-        self.parts.clear();
         self.polygons.clear();
         if self.geometry.planar {
             self.planar_scene();
@@ -432,7 +430,7 @@ impl Env for InsertionEnv {
         Scene {
             bounds,
             surfaces: &self.surfaces,
-            parcels: &self.parts,
+            parcels: &[],
             goal_lines: &[],
             polygons: &self.polygons,
             speed_scale_mps: 1.0,
@@ -451,27 +449,21 @@ impl InsertionEnv {
             );
             Surface::belt(r, 0.0, 0.0, false)
         }));
-        let theta = self.pose.theta();
-        for (i, b) in self.geometry.peg.iter().enumerate() {
-            let c = self.pose.r * b.centre() + self.pose.p;
-            let d = b.max - b.min;
-            let draw = ParcelDraw {
-                length_m: d.x as f32,
-                width_m: d.y as f32,
-                mass_kg: self.cfg.physics.peg_mass_kg as f32,
-                friction: self.cfg.physics.friction as f32,
-                kind: ParcelKind::Box,
-            };
-            let size = (d.x as f32, d.y as f32);
-            let mut part = Parcel::at_rest(i as u64, &draw, size, (c.x as f32, c.y as f32));
-            part.angle_rad = theta as f32;
-            self.parts.push(part);
+        for b in &self.geometry.peg {
+            let corners = b
+                .corners()
+                .iter()
+                .map(|c| {
+                    let w = self.pose.r * c + self.pose.p;
+                    (w.x as f32, w.y as f32)
+                })
+                .collect();
+            self.polygons.push(Polygon::hull(corners, PEG_COLOUR));
         }
     }
 
     fn front_view(&mut self) {
         const HOLE: [u8; 3] = [70, 72, 80];
-        const PEG: [u8; 3] = [205, 160, 105];
         const ARM: [u8; 3] = [150, 170, 195];
         // The arm first (behind the hole's section and the peg): each capsule as the hull
         // of its end circles, projected.
@@ -516,7 +508,7 @@ impl InsertionEnv {
                     (w.x as f32, w.z as f32)
                 })
                 .collect();
-            self.polygons.push(Polygon::hull(corners, PEG));
+            self.polygons.push(Polygon::hull(corners, PEG_COLOUR));
         }
     }
 }
@@ -640,7 +632,7 @@ mod tests {
                         assert_eq!(sa.done(), sb.done(), "{kind:?} {name} seed {seed}");
                         compared += 1;
                         if sa.done() {
-                            goals += sa.info.goal_reached as usize;
+                            goals += sa.info.task.goal_reached() as usize;
                             break;
                         }
                     }
@@ -723,7 +715,8 @@ mod tests {
             }
         }
         let s = last.expect("left the workspace within 40 steps");
-        assert!(s.terminated && s.info.out_of_bounds && !s.info.goal_reached);
+        let outcome = s.info.task.insertion().copied().unwrap();
+        assert!(s.terminated && outcome.out_of_bounds && !outcome.goal_reached);
         assert!(s.reward < -99.0);
         assert_eq!(e.outcome(), Outcome::OutOfBounds);
         assert!(matches!(e.step(&[0.0; 3]), Err(TaskError::NeedsReset)));

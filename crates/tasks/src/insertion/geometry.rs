@@ -79,7 +79,7 @@ pub fn box_separation(
 /// measure the penetration checks use), until no overlap exceeds the slop — a few
 /// Gauss–Seidel passes over the peg's and the hole's boxes, like the position iterations of
 /// Box2D or PhysX. Rapier's contacts keep almost every step inside the slop; this catches
-/// the rest (BENCHMARKS.md, "No tunnelling": a tilted, spinning box's edges crossing the
+/// the rest (bench/notes/insertion.md, "No tunnelling": a tilted, spinning box's edges crossing the
 /// rim's, which parry's manifolds miss).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Depenetration {

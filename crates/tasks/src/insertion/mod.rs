@@ -39,6 +39,7 @@ macro_rules! insertion_world {
 
 pub mod arm;
 pub mod config;
+pub mod controllers;
 pub mod env;
 pub mod geometry;
 pub mod panda;
@@ -53,24 +54,120 @@ pub use config::{
     ArmConfig, ControlConfig, HoleCollision, InsertionConfig, InsertionKind, PhysicsConfig, Region,
     RewardConfig, StartConfig,
 };
-pub use env::{InsertionEnv, Outcome};
+pub use env::{InsertionEnv, InsertionInfo, Outcome};
 pub use geometry::{Block, Geometry};
 pub use physics::Physics;
 pub use pose::Pose;
 
-use crate::env::Step;
+use serde_json::{Map, Value, json};
+
+use crate::controllers::Controller;
+use crate::env::{Env, EnvSpec, Step};
+use crate::error::TaskError;
+use crate::metrics::{EpisodeRecorder, MetricDef, Returns};
+use crate::task::Task;
+use controllers::{LinearAttractor, ScriptedInsertion};
+
+/// The registry's entry.
+pub struct Insertion;
+
+/// The environments, as named scenario variants.
+const ENV_NAMES: [&str; 5] = [
+    InsertionKind::Box2d.name(),
+    InsertionKind::Lshape2d.name(),
+    InsertionKind::Box3d.name(),
+    InsertionKind::PandaStick.name(),
+    InsertionKind::PandaLshape.name(),
+];
+
+impl Task for Insertion {
+    type Config = InsertionConfig;
+    const NAME: &'static str = "insertion";
+    const SUMMARY: &'static str =
+        "peg-in-hole in 2D, 3D and by a Franka Panda under impedance control (seed 002)";
+    /// The environments are scenarios ([`Self::VARIANTS`]); the physics is one.
+    const FIDELITIES: &'static [&'static str] = &ENV_NAMES;
+    const CONTROLLERS: &'static [&'static str] = &[
+        "linear_attractor",
+        "scripted",
+        "scripted_slide",
+        "scripted_funnel",
+    ];
+    /// Seed 002 Figure 3: success rate and steps to the goal.
+    const METRICS: &'static [MetricDef] = &[
+        MetricDef::mean(
+            "success_rate",
+            "Success rate",
+            "1",
+            true,
+            "share of the episodes whose peg reaches the bottom of the hole (seed 002 Fig. 3)",
+        ),
+        MetricDef::mean(
+            "steps_to_goal",
+            "Steps to goal",
+            "steps",
+            false,
+            "policy steps of the episode: to the goal when it succeeds, the time limit \
+             otherwise (seed 002 Fig. 3)",
+        ),
+        MetricDef::mean(
+            "out_of_bounds",
+            "Out of bounds",
+            "1",
+            false,
+            "share of the episodes that end with the peg outside the workspace",
+        ),
+    ];
+    const VARIANTS: &'static [&'static str] = &ENV_NAMES;
+    const REPORTS_START: bool = true;
+
+    fn default_config() -> InsertionConfig {
+        InsertionConfig::new(InsertionKind::Box2d, Region::T)
+    }
+
+    fn config_from_toml(text: &str) -> Result<InsertionConfig, TaskError> {
+        InsertionConfig::from_toml(text)
+    }
+
+    fn variant(name: &str) -> Option<InsertionConfig> {
+        let kind = InsertionKind::from_name(name).ok()?;
+        Some(InsertionConfig::new(kind, Region::T))
+    }
+
+    fn build(config: &InsertionConfig, seed: u64) -> Result<Box<dyn Env>, TaskError> {
+        Ok(Box::new(InsertionEnv::new(config.clone(), seed)?))
+    }
+
+    fn controller(name: &str, cfg: &InsertionConfig) -> Option<Box<dyn Controller>> {
+        Some(match name {
+            "linear_attractor" => Box::new(LinearAttractor::new(cfg)),
+            "scripted" => Box::new(ScriptedInsertion::new(cfg)),
+            "scripted_slide" => Box::new(ScriptedInsertion::new(cfg).sliding(1.0)),
+            "scripted_funnel" => Box::new(ScriptedInsertion::new(cfg).sliding(1.0).funnel()),
+            _ => return None,
+        })
+    }
+
+    fn recorder(_spec: &EnvSpec) -> Box<dyn EpisodeRecorder> {
+        Box::new(InsertionMetrics::new())
+    }
+
+    fn labels(cfg: &InsertionConfig) -> Vec<(&'static str, String)> {
+        vec![
+            ("env", cfg.env.name().to_string()),
+            ("region", cfg.region.name().to_string()),
+        ]
+    }
+}
 
 /// Task metrics of insertion rollouts (seed 002 Figure 3: success rate and steps to goal).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct InsertionMetrics {
-    episodes: u64,
+    returns: Returns,
     successes: u64,
     out_of_bounds: u64,
     steps_to_goal: u64,
-    steps: u64,
     episode_steps: u64,
-    returns: f64,
-    episode_return: f64,
 }
 
 /// The summary of [`InsertionMetrics`].
@@ -98,35 +195,64 @@ impl InsertionMetrics {
 
     /// Counts one step.
     pub fn record(&mut self, step: &Step) {
-        self.steps += 1;
+        self.returns.record(step);
         self.episode_steps += 1;
-        self.episode_return += step.reward as f64;
         if step.done() {
-            self.episodes += 1;
-            if step.info.goal_reached {
+            let outcome = step.info.task.insertion().copied().unwrap_or_default();
+            if outcome.goal_reached {
                 self.successes += 1;
                 self.steps_to_goal += self.episode_steps;
             }
-            if step.info.out_of_bounds {
+            if outcome.out_of_bounds {
                 self.out_of_bounds += 1;
             }
-            self.returns += self.episode_return;
             self.episode_steps = 0;
-            self.episode_return = 0.0;
         }
     }
 
     /// Rates and means so far.
     pub fn summary(&self) -> InsertionSummary {
-        let n = self.episodes.max(1) as f64;
+        let r = &self.returns;
+        let n = r.episodes.max(1) as f64;
         InsertionSummary {
-            episodes: self.episodes,
+            episodes: r.episodes,
             success_rate: self.successes as f64 / n,
             mean_steps_to_goal: (self.successes > 0)
                 .then(|| self.steps_to_goal as f64 / self.successes as f64),
             out_of_bounds: self.out_of_bounds,
-            steps: self.steps,
-            mean_return: self.returns / n,
+            steps: r.steps,
+            mean_return: r.return_sum / n,
         }
+    }
+}
+
+impl EpisodeRecorder for InsertionMetrics {
+    fn record(&mut self, step: &Step) {
+        InsertionMetrics::record(self, step);
+    }
+
+    /// Per episode: whether it succeeded, whether it left the workspace, and its length
+    /// (steps to the goal when it succeeded, the time limit otherwise); means over several.
+    fn values(&self) -> Vec<(&'static str, f64)> {
+        let r = &self.returns;
+        let n = r.episodes.max(1) as f64;
+        vec![
+            ("success_rate", self.successes as f64 / n),
+            ("steps_to_goal", r.steps as f64 / n),
+            ("out_of_bounds", self.out_of_bounds as f64 / n),
+        ]
+    }
+
+    fn summary(&self) -> Map<String, Value> {
+        let s = InsertionMetrics::summary(self);
+        let v = json!({
+            "episodes": s.episodes,
+            "steps": s.steps,
+            "success_rate": s.success_rate,
+            "mean_steps_to_goal": s.mean_steps_to_goal,
+            "out_of_bounds": s.out_of_bounds,
+            "mean_return": s.mean_return,
+        });
+        v.as_object().cloned().unwrap_or_default()
     }
 }

@@ -117,7 +117,7 @@ impl Grid {
 /// The solid of `outer` minus the union of `cavities`, as boxes: the grid of every face
 /// coordinate, cells outside all cavities kept, runs along x merged; with `merge_rows`, runs
 /// of the same x extent in consecutive rows along y also become one box, so that each wall
-/// beside a planar cavity is one box with no seam a sliding peg can catch on (BENCHMARKS.md,
+/// beside a planar cavity is one box with no seam a sliding peg can catch on (bench/notes/insertion.md,
 /// "PyBullet, the paper's engine, locks the same way"). The 3D tasks keep the rows apart:
 /// their hulls and every 3D result were measured that way.
 pub fn solid_around(outer: &Block, cavities: &[Block], merge_rows: bool) -> Vec<Block> {

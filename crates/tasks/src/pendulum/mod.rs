@@ -15,13 +15,41 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::conveyor::Parcel;
-use crate::env::{
-    BoxSpace, Env, EnvSpec, EpisodeCounters, Mirror, Observation, ObservationSpace, Step,
-};
+use crate::env::{BoxSpace, Env, EnvSpec, Mirror, Observation, ObservationSpace, Step};
 use crate::error::TaskError;
+use crate::metrics::{EpisodeRecorder, MetricDef, ReturnRecorder};
 use crate::render::Scene;
 use crate::scenario::check_range;
+use crate::task::{Task, TaskKind};
+
+/// The registry's entry (`task.rs`): the smallest a task can be, with no controllers of its
+/// own and no metrics beyond the return.
+pub struct Pendulum;
+
+impl Task for Pendulum {
+    type Config = PendulumConfig;
+    const NAME: &'static str = "pendulum";
+    const SUMMARY: &'static str = "Gymnasium's Pendulum-v1 swing-up, the learners' yardstick";
+    const FIDELITIES: &'static [&'static str] = &["gymnasium-v1"];
+    const CONTROLLERS: &'static [&'static str] = &[];
+    const METRICS: &'static [MetricDef] = &[];
+
+    fn default_config() -> PendulumConfig {
+        PendulumConfig::default()
+    }
+
+    fn config_from_toml(text: &str) -> Result<PendulumConfig, TaskError> {
+        PendulumConfig::from_toml(text)
+    }
+
+    fn build(config: &PendulumConfig, seed: u64) -> Result<Box<dyn Env>, TaskError> {
+        Ok(Box::new(PendulumEnv::new(config.clone(), seed)?))
+    }
+
+    fn recorder(_spec: &EnvSpec) -> Box<dyn EpisodeRecorder> {
+        Box::new(ReturnRecorder::default())
+    }
+}
 
 /// Pendulum parameters; the defaults are `Pendulum-v1`'s.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -48,7 +76,7 @@ pub struct PendulumConfig {
 impl Default for PendulumConfig {
     fn default() -> Self {
         Self {
-            task: "pendulum".into(),
+            task: Pendulum::NAME.into(),
             g: 10.0,
             mass_kg: 1.0,
             length_m: 1.0,
@@ -70,10 +98,10 @@ impl PendulumConfig {
 
     /// Checks every value, naming the key of the first bad one.
     pub fn validate(&self) -> Result<(), TaskError> {
-        if self.task != "pendulum" {
+        if self.task != Pendulum::NAME {
             return Err(TaskError::scenario(
                 "task",
-                format!("expected \"pendulum\", got \"{}\"", self.task),
+                format!("expected {:?}, got {:?}", Pendulum::NAME, self.task),
             ));
         }
         check_range("g", self.g, 0.0, 100.0)?;
@@ -100,7 +128,7 @@ pub struct PendulumEnv {
     rng: ChaCha8Rng,
     theta: f64,
     theta_dot: f64,
-    counters: EpisodeCounters,
+    steps: u32,
     done: bool,
     obs: Observation,
 }
@@ -112,8 +140,8 @@ impl PendulumEnv {
         let s = cfg.max_speed_radps as f32;
         let t = cfg.max_torque_nm as f32;
         let spec = EnvSpec {
-            task: "pendulum".into(),
-            fidelity: "gymnasium-v1".into(),
+            task: TaskKind::Pendulum,
+            fidelity: Pendulum::FIDELITIES[0].into(),
             observation: ObservationSpace::Box(BoxSpace {
                 shape: vec![3],
                 low: vec![-1.0, -1.0, -s],
@@ -143,7 +171,7 @@ impl PendulumEnv {
             rng: ChaCha8Rng::seed_from_u64(seed),
             theta: 0.0,
             theta_dot: 0.0,
-            counters: EpisodeCounters::default(),
+            steps: 0,
             done: false,
             obs: Observation::Vector(vec![0.0; 3]),
         };
@@ -186,7 +214,7 @@ impl Env for PendulumEnv {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.theta = self.rng.random_range(-PI..PI);
         self.theta_dot = self.rng.random_range(-1.0..1.0);
-        self.counters = EpisodeCounters::default();
+        self.steps = 0;
         self.done = false;
         self.write_obs();
         self.obs.clone()
@@ -206,22 +234,16 @@ impl Env for PendulumEnv {
             .clamp(-c.max_speed_radps, c.max_speed_radps);
         self.theta = th + new_thdot * dt;
         self.theta_dot = new_thdot;
-        self.counters.steps += 1;
-        let truncated = self.counters.steps >= c.max_episode_steps;
+        self.steps += 1;
+        let truncated = self.steps >= c.max_episode_steps;
         self.done = truncated;
         self.write_obs();
-        out.info.crossings.clear();
-        let counts = self.counters.step_counts(0, false);
-        out.fill(&self.obs, -cost as f32, false, truncated, counts);
+        out.fill(&self.obs, -cost as f32, false, truncated, self.steps);
         Ok(())
     }
 
     fn observe_into(&self, out: &mut Observation) {
         out.clone_from(&self.obs);
-    }
-
-    fn parcels(&self) -> &[Parcel] {
-        &[]
     }
 
     fn scene(&mut self) -> Scene<'_> {

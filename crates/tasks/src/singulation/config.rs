@@ -274,13 +274,13 @@ pub struct RigidConfig {
     /// Footprint sample spacing of the rigid friction integral (our choice: 100 mm, a 5 × 4
     /// grid on the common 0.4 × 0.3 m parcel, two samples across a 0.2 m belt; the paper code's
     /// 40 mm costs six times as much for a smoother but not different motion: greedy's pass
-    /// rate moves by about one point, see BENCHMARKS.md).
+    /// rate moves by about one point).
     pub sample_spacing_m: f32,
     /// rapier solver iterations per substep.
     pub solver_iterations: u32,
     /// rapier's continuous collision detection against the side guides (our choice: off; a
     /// parcel moves ≤ 100 mm a substep, the guides are 0.2 m thick; on, the 12-parcel rigid
-    /// benchmark runs ~10 % slower: BENCHMARKS.md).
+    /// benchmark runs ~10 % slower: bench/notes/simulators.md).
     pub ccd: bool,
 }
 

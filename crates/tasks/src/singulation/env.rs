@@ -29,12 +29,10 @@ use rand_chacha::ChaCha8Rng;
 use super::array::BeltArray;
 use super::config::{SingulationConfig, SingulationFidelity};
 use crate::conveyor::{
-    GUIDE_THICKNESS_M, Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams,
-    gap_to_nearest_behind, parcels_intersect,
+    ConveyorWorld, Crossing, GUIDE_THICKNESS_M, Interval, Parcel, ParcelGenerator, RigidConveyor,
+    RigidParams, gap_to_nearest_behind, parcels_intersect,
 };
-use crate::env::{
-    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
-};
+use crate::env::{BoxSpace, Env, EnvSpec, Observation, ObservationSpace, ParcelWorld, Step};
 use crate::error::TaskError;
 use crate::render::{GoalLine, Scene, Surface};
 
@@ -48,12 +46,8 @@ pub struct SingulationEnv {
     array: BeltArray,
     generator: ParcelGenerator,
     rng: ChaCha8Rng,
-    parcels: Vec<Parcel>,
-    rigid: Option<RigidConveyor>,
-    next_id: u64,
-    counters: EpisodeCounters,
+    world: ConveyorWorld,
     arrival_credit: f32,
-    done: bool,
     // Scratch buffers, reused every step.
     clipped: Vec<f32>,
     order: Vec<usize>,
@@ -100,12 +94,8 @@ impl SingulationEnv {
             array,
             generator,
             rng: ChaCha8Rng::seed_from_u64(seed),
-            parcels: Vec::new(),
-            rigid,
-            next_id: 0,
-            counters: EpisodeCounters::default(),
+            world: ConveyorWorld::new(rigid),
             arrival_credit: 0.0,
-            done: false,
             clipped: Vec::new(),
             order: Vec::new(),
             before: Vec::new(),
@@ -138,19 +128,19 @@ impl SingulationEnv {
         let [s0, s1] = self.cfg.generator.stack_spacing_m;
         let mut y = s0 + (s1 - s0) * self.rng.random::<f32>();
         let mut placed = 0;
-        while self.parcels.len() < self.cfg.max_parcels && placed < limit {
+        while self.world.parcels.len() < self.cfg.max_parcels && placed < limit {
             let d = self.generator.draw(&mut self.rng);
             if y + d.width_m > height {
                 break;
             }
             let p = Parcel::at_rest(
-                self.next_id,
+                self.world.next_id(),
                 &d,
                 (d.length_m, d.width_m),
                 (x_min + 0.5 * d.length_m, y + 0.5 * d.width_m),
             );
             y += d.width_m + s0 + (s1 - s0) * self.rng.random::<f32>();
-            let blocked = self.parcels.iter().any(|q| {
+            let blocked = self.world.parcels.iter().any(|q| {
                 q.x_min() < p.x_max()
                     && p.x_min() < q.x_max()
                     && q.y_min() < p.y_max()
@@ -160,12 +150,7 @@ impl SingulationEnv {
             if blocked {
                 continue;
             }
-            self.next_id += 1;
-            self.counters.parcels_in += 1;
-            if let Some(r) = &mut self.rigid {
-                r.push(&p);
-            }
-            self.parcels.push(p);
+            self.world.push(p);
             placed += 1;
         }
         placed
@@ -179,13 +164,13 @@ impl SingulationEnv {
         let f = &self.cfg.friction;
         let (inv_dv, dv_step) = (1.0 / f.slip_scale_mps, f.saturated_accel_mps2 * dt);
         self.order.clear();
-        self.order.extend(0..self.parcels.len());
-        let parcels = &self.parcels;
+        self.order.extend(0..self.world.parcels.len());
+        let parcels = &self.world.parcels;
         self.order
             .sort_by(|&a, &b| parcels[b].x_max().total_cmp(&parcels[a].x_max()));
         for rank in 0..self.order.len() {
             let i = self.order[rank];
-            let p = self.parcels[i];
+            let p = self.world.parcels[i];
             let nx = ((p.size_x_m / f.sample_spacing_m).ceil() as usize).max(1);
             let ny = ((p.size_y_m / f.sample_spacing_m).ceil() as usize).max(1);
             let mut sat = 0.0f32;
@@ -200,7 +185,7 @@ impl SingulationEnv {
             let half = 0.5 * p.size_x_m;
             let mut x = p.x_m + v * dt;
             for &j in &self.order[..rank] {
-                let q = &self.parcels[j];
+                let q = &self.world.parcels[j];
                 let same_band = q.y_min() < p.y_max() && p.y_min() < q.y_max();
                 if same_band
                     && self.before[j].min >= self.before[i].max - 1e-6
@@ -210,7 +195,7 @@ impl SingulationEnv {
                     v = q.vx_mps;
                 }
             }
-            let p = &mut self.parcels[i];
+            let p = &mut self.world.parcels[i];
             p.x_m = x;
             p.vx_mps = v;
         }
@@ -233,7 +218,12 @@ impl SingulationEnv {
         let Observation::Set { items, .. } = &mut self.obs else {
             unreachable!("singulation observations are sets")
         };
-        write_set(&self.cfg.observation, &self.parcels, &mut self.order, items);
+        write_set(
+            &self.cfg.observation,
+            &self.world.parcels,
+            &mut self.order,
+            items,
+        );
     }
 }
 
@@ -279,7 +269,7 @@ fn make_spec(cfg: &SingulationConfig, array: &BeltArray, max_side: f32) -> EnvSp
     let (xs, ys, vs) = (o.x_scale_m, o.y_scale_m, o.v_scale_mps);
     let x_hi = (array.goal_x() + max_side) / xs;
     EnvSpec {
-        task: "singulation".into(),
+        task: crate::TaskKind::Singulation,
         fidelity: match cfg.fidelity {
             SingulationFidelity::PaperCode => "paper-code".into(),
             SingulationFidelity::Rigid => "rigid".into(),
@@ -328,26 +318,20 @@ impl Env for SingulationEnv {
 
     fn reset(&mut self, seed: u64) -> Observation {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
-        self.parcels.clear();
-        if let Some(r) = &mut self.rigid {
-            r.clear();
-        }
-        self.next_id = 0;
-        self.counters = EpisodeCounters::default();
+        self.world.reset();
         self.arrival_credit = 0.0;
-        self.done = false;
         self.array.set_actions(&vec![0.0; self.array.action_dim()]);
         // Fill the infeed and the first belts with columns, back to front (our reading of
         // "10–11 at reset" for about 12 present).
         let target = self.cfg.initial_parcels();
         let [s0, s1] = self.cfg.generator.stack_spacing_m;
         let mut x = 0.0;
-        while self.parcels.len() < target {
-            let before = self.parcels.len();
+        while self.world.parcels.len() < target {
+            let before = self.world.parcels.len();
             if self.spawn_column(x, usize::MAX) == 0 {
                 break;
             }
-            x = self.parcels[before..]
+            x = self.world.parcels[before..]
                 .iter()
                 .map(Parcel::x_max)
                 .fold(x, f32::max)
@@ -362,37 +346,36 @@ impl Env for SingulationEnv {
     }
 
     fn step_into(&mut self, action: &[f32], out: &mut Step) -> Result<(), TaskError> {
-        if self.done {
-            return Err(TaskError::NeedsReset);
-        }
+        self.world.begin_step(out)?;
         self.spec
             .action
             .validate_clip_into(action, &mut self.clipped)?;
         self.array.set_actions(&self.clipped);
 
         self.before.clear();
-        self.before.extend(self.parcels.iter().map(|p| Interval {
-            min: p.x_min(),
-            max: p.x_max(),
-        }));
-        match &mut self.rigid {
+        self.before
+            .extend(self.world.parcels.iter().map(|p| Interval {
+                min: p.x_min(),
+                max: p.x_max(),
+            }));
+        match &mut self.world.rigid {
             None => self.step_paper_code(),
-            Some(r) => r.step(&mut self.parcels, &self.array),
+            Some(r) => r.step(&mut self.world.parcels, &self.array),
         }
 
         // Goal-line crossings, measured at the crossing instant.
         let goal = self.array.goal_x();
         let mut reward = 0.0;
-        out.info.crossings.clear();
+        let crossings = &mut out.info.task.conveyor_mut().crossings;
         self.crossed.clear();
-        for (i, p) in self.parcels.iter().enumerate() {
+        for (i, p) in self.world.parcels.iter().enumerate() {
             let (old, new) = (self.before[i].min, p.x_min());
             if old < goal && new >= goal {
                 self.crossed.push(i);
             }
         }
         for &i in &self.crossed {
-            let p = &self.parcels[i];
+            let p = &self.world.parcels[i];
             let (old, new) = (
                 self.before[i],
                 Interval {
@@ -407,6 +390,7 @@ impl Env for SingulationEnv {
             };
             let at_crossing = lerp(old, new);
             let others = self
+                .world
                 .parcels
                 .iter()
                 .enumerate()
@@ -423,25 +407,22 @@ impl Env for SingulationEnv {
             let gap = gap_to_nearest_behind(at_crossing, others);
             let passed = gap.is_none_or(|d| d >= self.cfg.reward.pass_interval_m);
             reward += self.reward_for_gap(gap);
-            out.info.crossings.push(Crossing {
+            crossings.push(Crossing {
                 parcel_id: p.id,
                 gap_m: gap,
                 passed,
             });
         }
         for &i in self.crossed.iter().rev() {
-            self.parcels.remove(i);
-            if let Some(r) = &mut self.rigid {
-                r.remove(i);
-            }
-            self.counters.removed += 1;
+            self.world.remove(i);
         }
 
-        let speed_sum: f32 = self.parcels.iter().map(|p| p.vx_mps).sum();
-        let jammed = !self.parcels.is_empty() && speed_sum < self.cfg.reward.jam_speed_sum_mps;
+        let parcels = &self.world.parcels;
+        let speed_sum: f32 = parcels.iter().map(|p| p.vx_mps).sum();
+        let jammed = !parcels.is_empty() && speed_sum < self.cfg.reward.jam_speed_sum_mps;
         if jammed {
             reward += self.cfg.reward.jam_reward;
-        } else if self.parcels.len() < self.cfg.max_parcels {
+        } else if parcels.len() < self.cfg.max_parcels {
             let limit = match self.cfg.generator.arrival_pph {
                 None => usize::MAX,
                 Some(pph) => {
@@ -453,14 +434,13 @@ impl Env for SingulationEnv {
             let placed = self.spawn_column(0.0, limit);
             self.arrival_credit -= placed as f32;
         }
-        reward -= self.cfg.reward.step_cost_per_parcel * self.parcels.len() as f32;
+        reward -= self.cfg.reward.step_cost_per_parcel * self.world.parcels.len() as f32;
 
-        self.counters.steps += 1;
-        let truncated = !jammed && self.counters.steps >= self.cfg.max_episode_steps;
-        self.done = jammed || truncated;
+        let steps = self.world.count_step();
+        let truncated = !jammed && steps >= self.cfg.max_episode_steps;
         self.write_obs();
-        let counts = self.counters.step_counts(self.parcels.len(), jammed);
-        out.fill(&self.obs, reward, jammed, truncated, counts);
+        self.world
+            .end_step(out, &self.obs, reward, (jammed, truncated), jammed);
         Ok(())
     }
 
@@ -468,8 +448,27 @@ impl Env for SingulationEnv {
         out.clone_from(&self.obs);
     }
 
+    fn parcel_world(&self) -> Option<&dyn ParcelWorld> {
+        Some(self)
+    }
+
+    fn scene(&mut self) -> Scene<'_> {
+        self.array.surfaces(&mut self.surfaces);
+        let goal = self.array.goal_x();
+        Scene {
+            bounds: (-0.1, -0.1, goal + 0.4, self.array.height() + 0.1),
+            surfaces: &self.surfaces,
+            parcels: &self.world.parcels,
+            goal_lines: &self.goal,
+            polygons: &[],
+            speed_scale_mps: self.cfg.array.u_max_mps,
+        }
+    }
+}
+
+impl ParcelWorld for SingulationEnv {
     fn parcels(&self) -> &[Parcel] {
-        &self.parcels
+        &self.world.parcels
     }
 
     fn observe_parcels(&self, parcels: &[Parcel]) -> Result<Observation, TaskError> {
@@ -489,19 +488,6 @@ impl Env for SingulationEnv {
             item_dim: ITEM_DIM,
             items,
         })
-    }
-
-    fn scene(&mut self) -> Scene<'_> {
-        self.array.surfaces(&mut self.surfaces);
-        let goal = self.array.goal_x();
-        Scene {
-            bounds: (-0.1, -0.1, goal + 0.4, self.array.height() + 0.1),
-            surfaces: &self.surfaces,
-            parcels: &self.parcels,
-            goal_lines: &self.goal,
-            polygons: &[],
-            speed_scale_mps: self.cfg.array.u_max_mps,
-        }
     }
 
     /// Parcels as the generator stacks them at the infeed (x_min = 0, at rest), column after

@@ -3,12 +3,106 @@
 //!
 //! - [`config`]: the scenario, with the reference code's numbers in SI units;
 //! - [`array`]: the belt layout and speeds ([`BeltArray`]);
-//! - [`env`]: the environment ([`SingulationEnv`]) with its two fidelities.
+//! - [`env`]: the environment ([`SingulationEnv`]) with its two fidelities;
+//! - [`greedy`]: Kim's greedy controller, the baseline;
+//! - [`Singulation`]: the task's registry entry, with its metrics.
 
 pub mod array;
 pub mod config;
 pub mod env;
+pub mod greedy;
 
 pub use array::BeltArray;
 pub use config::{SingulationConfig, SingulationFidelity};
 pub use env::SingulationEnv;
+pub use greedy::Greedy;
+
+use crate::controllers::Controller;
+use crate::conveyor::ConveyorRecorder;
+use crate::env::{Env, EnvSpec};
+use crate::error::TaskError;
+use crate::metrics::{Aggregate, EpisodeRecorder, MetricDef};
+use crate::task::Task;
+
+/// The registry's entry.
+pub struct Singulation;
+
+impl Task for Singulation {
+    type Config = SingulationConfig;
+    const NAME: &'static str = "singulation";
+    const SUMMARY: &'static str =
+        "a 2D array of belt actuators spaces out a dense parcel stream (seed 000)";
+    const FIDELITIES: &'static [&'static str] = &["paper-code", "rigid"];
+    const CONTROLLERS: &'static [&'static str] = &["greedy"];
+    /// Seed 000 §4: the pass rate η, throughput N_p and efficiency E = N_p·η.
+    const METRICS: &'static [MetricDef] = &[
+        MetricDef::mean(
+            "pass_rate",
+            "Pass rate",
+            "1",
+            true,
+            "share of the parcels crossing the goal line with a gap d ≥ PI (seed 000 §2.1, η)",
+        ),
+        MetricDef {
+            name: "pooled_pass_rate",
+            display: "Pooled pass rate",
+            unit: "1",
+            description: "parcels passed over parcels out across all episodes (one short \
+                          jammed episode weighs as little as its parcels)",
+            selectable: true,
+            aggregate: Aggregate::Pooled {
+                of: "pass_rate",
+                numerator: "passed",
+                denominator: "parcels_out",
+            },
+        },
+        MetricDef::mean(
+            "efficiency_pph",
+            "Efficiency",
+            "parcels/h",
+            true,
+            "E = N_p · η, passed parcels per hour (seed 000 §4)",
+        ),
+        MetricDef::mean(
+            "pph",
+            "Throughput",
+            "parcels/h",
+            true,
+            "parcels crossing the goal line per simulated hour (seed 000's N_p)",
+        ),
+        MetricDef::mean(
+            "passed",
+            "Passed",
+            "parcels",
+            false,
+            "parcels that crossed with a gap of at least PI",
+        ),
+        MetricDef::mean(
+            "parcels_out",
+            "Parcels out",
+            "parcels",
+            false,
+            "parcels that crossed the goal line",
+        ),
+    ];
+
+    fn default_config() -> SingulationConfig {
+        SingulationConfig::default()
+    }
+
+    fn config_from_toml(text: &str) -> Result<SingulationConfig, TaskError> {
+        SingulationConfig::from_toml(text)
+    }
+
+    fn build(config: &SingulationConfig, seed: u64) -> Result<Box<dyn Env>, TaskError> {
+        Ok(Box::new(SingulationEnv::new(config.clone(), seed)?))
+    }
+
+    fn controller(name: &str, config: &SingulationConfig) -> Option<Box<dyn Controller>> {
+        (name == "greedy").then(|| Box::new(Greedy::new(config)) as Box<dyn Controller>)
+    }
+
+    fn recorder(spec: &EnvSpec) -> Box<dyn EpisodeRecorder> {
+        Box::new(ConveyorRecorder::new(spec.dt_s, "pass_rate", true))
+    }
+}

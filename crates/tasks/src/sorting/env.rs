@@ -23,12 +23,10 @@ use super::config::{ArrivalConfig, ScoreGain, SortingConfig, SortingFidelity};
 use super::kinematic::{AmsLayout, KinematicScratch, kinematic_step};
 use super::reward::gap_reward;
 use crate::conveyor::{
-    GUIDE_THICKNESS_M, Interval, Parcel, ParcelGenerator, RigidConveyor, RigidParams, SurfaceField,
-    gap_to_nearest_ahead,
+    ConveyorWorld, Crossing, GUIDE_THICKNESS_M, Interval, Parcel, ParcelGenerator, RigidConveyor,
+    RigidParams, SurfaceField, gap_to_nearest_ahead,
 };
-use crate::env::{
-    BoxSpace, Crossing, Env, EnvSpec, EpisodeCounters, Observation, ObservationSpace, Step,
-};
+use crate::env::{BoxSpace, Env, EnvSpec, Observation, ObservationSpace, ParcelWorld, Step};
 use crate::error::TaskError;
 use crate::render::{GoalLine, Scene, Surface};
 
@@ -61,15 +59,11 @@ pub struct SortingEnv {
     layout: AmsLayout,
     generator: ParcelGenerator,
     rng: ChaCha8Rng,
-    parcels: Vec<Parcel>,
-    rigid: Option<RigidConveyor>,
-    next_id: u64,
-    counters: EpisodeCounters,
+    world: ConveyorWorld,
     next_release_step: u32,
     next_arrival_s: f64,
     time_s: f64,
     still_steps: u32,
-    done: bool,
     scratch: KinematicScratch,
     clipped: Vec<f32>,
     cell_v: Vec<(f32, f32)>,
@@ -131,15 +125,11 @@ impl SortingEnv {
             layout,
             generator,
             rng: ChaCha8Rng::seed_from_u64(seed),
-            parcels: Vec::new(),
-            rigid,
-            next_id: 0,
-            counters: EpisodeCounters::default(),
+            world: ConveyorWorld::new(rigid),
             next_release_step: 0,
             next_arrival_s: 0.0,
             time_s: 0.0,
             still_steps: 0,
-            done: false,
             scratch: KinematicScratch::default(),
             clipped: Vec::new(),
             cell_v: vec![(0.0, 0.0); cells],
@@ -172,9 +162,8 @@ impl SortingEnv {
     /// first, in both fidelities): those before it are past the exit, those after it on the
     /// feed.
     fn module_range(&self) -> std::ops::Range<usize> {
-        let exit = self.layout.exit_y_m;
-        self.parcels.partition_point(|p| p.y_m >= exit)
-            ..self.parcels.partition_point(|p| p.y_m >= 0.0)
+        let (exit, parcels) = (self.layout.exit_y_m, &self.world.parcels);
+        parcels.partition_point(|p| p.y_m >= exit)..parcels.partition_point(|p| p.y_m >= 0.0)
     }
 
     /// Places one new parcel on the feed at a random lateral position, behind every parcel it
@@ -186,12 +175,13 @@ impl SortingEnv {
         let x = hx + (self.layout.width_m - sx).max(0.0) * self.rng.random::<f32>();
         let spacing = self.cfg.generator.min_spacing_m;
         let y_max = self
+            .world
             .parcels
             .iter()
             .filter(|q| q.x_min() < x + hx && x - hx < q.x_max())
             .map(|q| q.y_min() - spacing)
             .fold(-spacing, f32::min);
-        let mut p = Parcel::at_rest(self.next_id, &d, (sx, sy), (x, y_max - 0.5 * sy));
+        let mut p = Parcel::at_rest(self.world.next_id(), &d, (sx, sy), (x, y_max - 0.5 * sy));
         p.vy_mps = self.layout.feed_speed_mps;
         self.insert(p);
     }
@@ -203,17 +193,16 @@ impl SortingEnv {
                 interval_steps,
                 batch,
             } => {
-                if self.counters.parcels_in < parcels
-                    && self.counters.steps >= self.next_release_step
-                {
+                let parcels_in = self.world.parcels_in();
+                if parcels_in < parcels && self.world.steps() >= self.next_release_step {
                     let b = self
                         .rng
                         .random_range(batch[0]..=batch[1])
-                        .min(parcels - self.counters.parcels_in);
+                        .min(parcels - parcels_in);
                     for _ in 0..b {
                         self.spawn_one();
                     }
-                    self.next_release_step = self.counters.steps
+                    self.next_release_step = self.world.steps()
                         + self.rng.random_range(interval_steps[0]..=interval_steps[1]);
                 }
             }
@@ -253,26 +242,22 @@ impl SortingEnv {
         };
         // Sorted by y: only parcels within half a diagonal of the longest side can touch.
         let reach = hy + 0.5 * self.generator.max_side_m() * std::f32::consts::SQRT_2;
-        let lo = self.parcels.partition_point(|q| q.y_m >= y + reach);
-        let hi = self.parcels.partition_point(|q| q.y_m > y - reach);
-        let free = self.parcels[lo..hi].iter().all(apart);
+        let parcels = &self.world.parcels;
+        let lo = parcels.partition_point(|q| q.y_m >= y + reach);
+        let hi = parcels.partition_point(|q| q.y_m > y - reach);
+        let free = parcels[lo..hi].iter().all(apart);
         if !free {
             return false;
         }
-        let p = Parcel::at_rest(self.next_id, &d, (sx, sy), (x, y));
+        let p = Parcel::at_rest(self.world.next_id(), &d, (sx, sy), (x, y));
         self.insert(p);
         true
     }
 
     /// Adds a parcel where it keeps the list sorted by y, leading first.
     fn insert(&mut self, p: Parcel) {
-        self.next_id += 1;
-        self.counters.parcels_in += 1;
-        let at = self.parcels.partition_point(|q| q.y_m >= p.y_m);
-        if let Some(r) = &mut self.rigid {
-            r.insert(at, &p);
-        }
-        self.parcels.insert(at, p);
+        let at = self.world.parcels.partition_point(|q| q.y_m >= p.y_m);
+        self.world.insert(at, p);
     }
 
     fn write_obs(&mut self) {
@@ -280,7 +265,7 @@ impl SortingEnv {
         let Observation::Vector(v) = &mut self.obs else {
             unreachable!("sorting observations are vectors")
         };
-        write_cell_state(&self.layout, &self.parcels[range], v);
+        write_cell_state(&self.layout, &self.world.parcels[range], v);
     }
 
     fn gain(&self, k: usize) -> f32 {
@@ -352,7 +337,7 @@ fn make_spec(cfg: &SortingConfig, layout: &AmsLayout, max_side: f32) -> EnvSpec 
         o_high.extend([layout.width_m, layout.exit_y_m, max_side, max_side]);
     }
     EnvSpec {
-        task: "sorting".into(),
+        task: crate::TaskKind::Sorting,
         fidelity: match cfg.fidelity {
             SortingFidelity::Kinematic => "kinematic".into(),
             SortingFidelity::Dynamic => "dynamic".into(),
@@ -384,17 +369,11 @@ impl Env for SortingEnv {
 
     fn reset(&mut self, seed: u64) -> Observation {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
-        self.parcels.clear();
-        if let Some(r) = &mut self.rigid {
-            r.clear();
-        }
-        self.next_id = 0;
-        self.counters = EpisodeCounters::default();
+        self.world.reset();
         self.next_release_step = 0;
         self.next_arrival_s = 0.0;
         self.time_s = 0.0;
         self.still_steps = 0;
-        self.done = false;
         self.cell_v.fill((0.0, 0.0));
         self.clipped.clear();
         self.arrivals();
@@ -403,9 +382,7 @@ impl Env for SortingEnv {
     }
 
     fn step_into(&mut self, action: &[f32], out: &mut Step) -> Result<(), TaskError> {
-        if self.done {
-            return Err(TaskError::NeedsReset);
-        }
+        self.world.begin_step(out)?;
         self.spec
             .action
             .validate_clip_into(action, &mut self.clipped)?;
@@ -413,22 +390,17 @@ impl Env for SortingEnv {
         let exit = self.layout.exit_y_m;
         let end = exit + self.cfg.module.reward_area_m;
 
-        match &mut self.rigid {
+        let parcels = &mut self.world.parcels;
+        match &mut self.world.rigid {
             None => {
-                kinematic_step(
-                    &self.layout,
-                    dt,
-                    &self.clipped,
-                    &mut self.parcels,
-                    &mut self.scratch,
-                );
+                kinematic_step(&self.layout, dt, &self.clipped, parcels, &mut self.scratch);
                 // The step reorders parcels; take their previous y in the new order.
                 self.scratch.swap_previous_y(&mut self.before_y);
             }
             Some(r) => {
                 // Rigid parcels keep their order: their previous y, index for index.
                 self.before_y.clear();
-                self.before_y.extend(self.parcels.iter().map(|p| p.y_m));
+                self.before_y.extend(parcels.iter().map(|p| p.y_m));
                 for cell in 0..self.layout.cells() {
                     let s = 2 * self.layout.slot(cell);
                     let (sin, cos) = self.clipped[s].sin_cos();
@@ -438,12 +410,12 @@ impl Env for SortingEnv {
                     layout: &self.layout,
                     cell_v: &self.cell_v,
                 };
-                r.step(&mut self.parcels, &field);
+                r.step(parcels, &field);
                 // Keep the list sorted by y, leading first, as the kinematic step does.
-                for i in 1..self.parcels.len() {
+                for i in 1..parcels.len() {
                     let mut j = i;
-                    while j > 0 && self.parcels[j - 1].y_m < self.parcels[j].y_m {
-                        self.parcels.swap(j - 1, j);
+                    while j > 0 && parcels[j - 1].y_m < parcels[j].y_m {
+                        parcels.swap(j - 1, j);
                         self.before_y.swap(j - 1, j);
                         r.swap(j - 1, j);
                         j -= 1;
@@ -453,15 +425,15 @@ impl Env for SortingEnv {
         }
 
         // Exits: barycentre crosses the last module's exit; gap to the nearest parcel ahead.
-        out.info.crossings.clear();
-        for (p, &y0) in self.parcels.iter().zip(&self.before_y) {
+        let parcels = &self.world.parcels;
+        let crossings = &mut out.info.task.conveyor_mut().crossings;
+        for (p, &y0) in parcels.iter().zip(&self.before_y) {
             if y0 < exit && p.y_m >= exit {
                 let me = Interval {
                     min: p.y_min(),
                     max: p.y_max(),
                 };
-                let ahead = self
-                    .parcels
+                let ahead = parcels
                     .iter()
                     .filter(|q| q.id != p.id && q.y_m >= exit)
                     .map(|q| Interval {
@@ -469,7 +441,7 @@ impl Env for SortingEnv {
                         max: q.y_max(),
                     });
                 let gap = gap_to_nearest_ahead(me, ahead);
-                out.info.crossings.push(Crossing {
+                crossings.push(Crossing {
                     parcel_id: p.id,
                     gap_m: gap,
                     passed: gap.is_none_or(|g| g > self.cfg.reward.min_gap_m),
@@ -481,7 +453,7 @@ impl Env for SortingEnv {
         // from the back their intervals come nearly in the order `gap_reward` sorts them to.
         self.intervals.clear();
         self.intervals.extend(
-            self.parcels
+            parcels
                 .iter()
                 .rev()
                 .filter(|p| p.y_m >= exit && p.y_m < end)
@@ -498,17 +470,11 @@ impl Env for SortingEnv {
         );
 
         // Leave at the end of the rewarding area (a prefix: leading first).
-        let gone = self.parcels.partition_point(|p| p.y_m >= end);
-        self.parcels.drain(..gone);
-        if let Some(rg) = &mut self.rigid {
-            for _ in 0..gone {
-                rg.remove(0);
-            }
-        }
-        self.counters.removed += gone as u32;
+        let gone = self.world.parcels.partition_point(|p| p.y_m >= end);
+        self.world.remove_front(gone);
 
         // Jam: parcels on the module and none of them moving.
-        let on_module = &self.parcels[self.module_range()];
+        let on_module = &self.world.parcels[self.module_range()];
         let any_on_module = !on_module.is_empty();
         let moving = on_module
             .iter()
@@ -521,19 +487,18 @@ impl Env for SortingEnv {
         let jammed = self.cfg.reward.jam_after_s > 0.0
             && self.still_steps as f32 * dt >= self.cfg.reward.jam_after_s;
 
-        self.counters.steps += 1;
+        let steps = self.world.count_step();
         self.time_s += dt as f64;
-        let all_through = matches!(self.cfg.arrivals, ArrivalConfig::Episode { parcels, .. } if self.counters.parcels_in >= parcels)
-            && self.parcels.is_empty();
+        let all_through = matches!(self.cfg.arrivals, ArrivalConfig::Episode { parcels, .. } if self.world.parcels_in() >= parcels)
+            && self.world.parcels.is_empty();
         if !jammed && !all_through {
             self.arrivals();
         }
         let terminated = jammed || all_through;
-        let truncated = !terminated && self.counters.steps >= self.cfg.max_episode_steps;
-        self.done = terminated || truncated;
+        let truncated = !terminated && steps >= self.cfg.max_episode_steps;
         self.write_obs();
-        let counts = self.counters.step_counts(self.parcels.len(), jammed);
-        out.fill(&self.obs, reward, terminated, truncated, counts);
+        self.world
+            .end_step(out, &self.obs, reward, (terminated, truncated), jammed);
         Ok(())
     }
 
@@ -541,8 +506,32 @@ impl Env for SortingEnv {
         out.clone_from(&self.obs);
     }
 
+    fn parcel_world(&self) -> Option<&dyn ParcelWorld> {
+        Some(self)
+    }
+
+    fn scene(&mut self) -> Scene<'_> {
+        self.update_surfaces();
+        let l = &self.layout;
+        Scene {
+            bounds: (
+                -0.05,
+                -1.0,
+                l.width_m + 0.05,
+                l.exit_y_m + self.cfg.module.reward_area_m + 0.05,
+            ),
+            surfaces: &self.surfaces,
+            parcels: &self.world.parcels,
+            goal_lines: &self.goal,
+            polygons: &[],
+            speed_scale_mps: self.cfg.module.speed_max_mps,
+        }
+    }
+}
+
+impl ParcelWorld for SortingEnv {
     fn parcels(&self) -> &[Parcel] {
-        &self.parcels
+        &self.world.parcels
     }
 
     fn observe_parcels(&self, parcels: &[Parcel]) -> Result<Observation, TaskError> {
@@ -557,24 +546,6 @@ impl Env for SortingEnv {
         let mut v = vec![0.0; self.obs.values().len()];
         write_cell_state(&self.layout, &on, &mut v);
         Ok(Observation::Vector(v))
-    }
-
-    fn scene(&mut self) -> Scene<'_> {
-        self.update_surfaces();
-        let l = &self.layout;
-        Scene {
-            bounds: (
-                -0.05,
-                -1.0,
-                l.width_m + 0.05,
-                l.exit_y_m + self.cfg.module.reward_area_m + 0.05,
-            ),
-            surfaces: &self.surfaces,
-            parcels: &self.parcels,
-            goal_lines: &self.goal,
-            polygons: &[],
-            speed_scale_mps: self.cfg.module.speed_max_mps,
-        }
     }
 }
 
