@@ -9,10 +9,11 @@
 #   bench/fingerprint.sh NEW_BINARY /tmp/fp-new
 #   diff -r /tmp/fp-old/summary /tmp/fp-new/summary && echo same
 #
-# STEPS (default 4096) is each training run's length; ONLY (a regex) picks configs.
+# STEPS (default 4096) is each training run's length; ONLY and SKIP (regexes) pick configs
+# (SKIP=msvf-sac leaves out the one that takes most of the time).
 set -euo pipefail
 bin=$(realpath "${1:?actuate binary}"); out=${2:?output directory}
-steps=${STEPS:-4096}; only=${ONLY:-.}
+steps=${STEPS:-4096}; only=${ONLY:-.}; skip=${SKIP:-^$}
 cd "$(dirname "$0")/.."
 mkdir -p "$out/summary" "$out/runs"
 sim() { # name, args...
@@ -44,7 +45,7 @@ for env in box2d lshape2d box3d panda_stick panda_lshape; do
 done
 for config in configs/*-ppo*.toml configs/*-sac*.toml; do
   name=$(basename "$config" .toml)
-  [[ $name =~ $only ]] || continue
+  [[ $name =~ $only && ! $name =~ $skip ]] || continue
   run="$out/runs/$name"
   rm -rf "$run"
   "$bin" train --config "$config" --steps "$steps" --out "$run" --json > "$run.log"

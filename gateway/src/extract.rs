@@ -22,8 +22,8 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
     }
 }
 
-/// A JSON body that may be left out: an empty body is `T::default()` (a reset without a
-/// seed, say); a body that is there is checked as [`ApiJson`] checks it.
+/// A JSON body that may be left out: an empty body or `null` is `T::default()` (a reset
+/// without a seed, say); a body that is there is checked as [`ApiJson`] checks it.
 pub struct OptionalJson<T>(pub T);
 
 impl<T: DeserializeOwned + Default, S: Send + Sync> FromRequest<S> for OptionalJson<T> {
@@ -31,7 +31,8 @@ impl<T: DeserializeOwned + Default, S: Send + Sync> FromRequest<S> for OptionalJ
 
     async fn from_request(req: Request, state: &S) -> Result<Self, AppError> {
         let (bytes, json) = body(req, state).await?;
-        if bytes.is_empty() {
+        // No body, or JSON's `null`: the document's optional body is left out either way.
+        if bytes.trim_ascii().is_empty() || (json && bytes.trim_ascii() == b"null") {
             return Ok(OptionalJson(T::default()));
         }
         parse(&bytes, json).map(OptionalJson)
@@ -66,8 +67,35 @@ fn parse<T: DeserializeOwned>(bytes: &[u8], json: bool) -> Result<T, AppError> {
             "send Content-Type: application/json",
         ));
     }
-    let mut de = serde_json::Deserializer::from_slice(bytes);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| rejection(e, "body"))
+    // Every body of the API is an object; serde would also read a struct from an array.
+    if bytes.trim_ascii_start().first() != Some(&b'{') {
+        return Err(AppError::bad_request("body", "must be a JSON object"));
+    }
+    let mut value: serde_json::Value =
+        serde_json::from_slice(bytes).map_err(|e| AppError::bad_request("body", e.to_string()))?;
+    integral_floats_as_integers(&mut value);
+    serde_path_to_error::deserialize(value).map_err(|e| rejection(e, "body"))
+}
+
+/// JSON Schema's integers include numbers like `830.0` (a zero fractional part); serde reads
+/// those only into floats. They become integers here, so an integer field takes them too (a
+/// float field takes an integer as it is).
+fn integral_floats_as_integers(v: &mut serde_json::Value) {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) => {
+            if let Some(f) = n.as_f64().filter(|f| n.is_f64() && f.fract() == 0.0) {
+                if (0.0..18_446_744_073_709_551_616.0).contains(&f) {
+                    *v = Value::from(f as u64);
+                } else if (i64::MIN as f64..0.0).contains(&f) {
+                    *v = Value::from(f as i64);
+                }
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(integral_floats_as_integers),
+        Value::Object(o) => o.values_mut().for_each(integral_floats_as_integers),
+        _ => {}
+    }
 }
 
 /// A query string; a bad parameter is 400 naming it.
@@ -138,5 +166,31 @@ mod tests {
             Some("name")
         );
         assert_eq!(field("3").as_deref(), Some("body"));
+    }
+
+    #[derive(Debug, PartialEq, serde::Deserialize)]
+    struct Counts {
+        seed: u64,
+        offset: i32,
+        scale: f32,
+    }
+
+    #[test]
+    fn integral_floats_read_as_integers_and_only_objects_are_bodies() {
+        let parsed: Counts =
+            parse(br#"{"seed": 830.0, "offset": -2.0, "scale": 2}"#, true).unwrap();
+        assert_eq!(
+            parsed,
+            Counts {
+                seed: 830,
+                offset: -2,
+                scale: 2.0
+            }
+        );
+        let e = parse::<Counts>(br#"{"seed": 1.5, "offset": 0, "scale": 1}"#, true).unwrap_err();
+        assert_eq!(e.0.field.as_deref(), Some("seed"));
+        let e = parse::<Counts>(b"[830, 0, 1]", true).unwrap_err();
+        assert_eq!(e.0.field.as_deref(), Some("body"));
+        assert!(parse::<Counts>(br#"{"seed": 1, "offset": 0, "scale": 1}"#, false).is_err());
     }
 }

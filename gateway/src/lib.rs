@@ -146,6 +146,6 @@ pub async fn serve(
 }
 
 /// The OpenAPI document, as served at `/api/v1/openapi.json`.
-pub fn openapi() -> utoipa::openapi::OpenApi {
+pub fn openapi() -> serde_json::Value {
     routes::openapi()
 }

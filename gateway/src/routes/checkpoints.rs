@@ -14,7 +14,7 @@ use actuate_proto::training::v1 as pb;
 use super::types::MetricSummary;
 use super::{next_page, page, page_error, parse_id};
 use crate::AppState;
-use crate::error::ApiResult;
+use crate::error::{ApiResult, AppError};
 use crate::extract::{ApiJson, ApiQuery};
 
 /// A saved checkpoint.
@@ -113,6 +113,7 @@ pub struct EvaluateRequest {
     #[serde(default)]
     pub scenario: String,
     /// Episodes, 1 to 1000.
+    #[schema(minimum = 1, maximum = 1000)]
     pub episodes: u32,
     /// First episode seed.
     #[serde(default)]
@@ -122,10 +123,13 @@ pub struct EvaluateRequest {
 /// Paging of the checkpoint list.
 #[derive(Debug, Default, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct CheckpointQuery {
     /// Only this run's.
+    #[param(minimum = 1)]
     pub run_id: Option<i64>,
     /// Per page (default 50, at most 1000).
+    #[param(minimum = 1, maximum = 1000)]
     pub page_size: Option<u32>,
     /// `next_page_token` of the previous page.
     pub page_token: Option<String>,
@@ -140,12 +144,23 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Checkpoints of every run (or one), newest first.
 #[utoipa::path(get, path = "/checkpoints", tag = "checkpoints", params(CheckpointQuery),
-    responses((status = 200, body = Checkpoints), (status = 400, body = crate::error::ErrorBody)))]
+    responses((status = 200, body = Checkpoints), (status = 400, body = crate::error::ErrorBody),
+              (status = 404, description = "No run has the `run_id` asked for.", body = crate::error::ErrorBody)))]
 async fn list_checkpoints(
     State(state): State<AppState>,
     ApiQuery(q): ApiQuery<CheckpointQuery>,
 ) -> ApiResult<Json<Checkpoints>> {
-    checkpoint_page(&state, q.run_id.unwrap_or(0), q.page_size, q.page_token).await
+    let run_id = match q.run_id {
+        None => 0,
+        Some(id) if id > 0 => id,
+        Some(id) => {
+            return Err(AppError::bad_request(
+                "run_id",
+                format!("`{id}` is not an id"),
+            ));
+        }
+    };
+    checkpoint_page(&state, run_id, q.page_size, q.page_token).await
 }
 
 /// Evaluates a checkpoint now and records the result.

@@ -21,7 +21,8 @@ use crate::extract::{ApiJson, ApiQuery, OptionalJson};
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CreateEnv {
-    /// `singulation`, `sorting`, `insertion` or `pendulum`.
+    /// A task of the registry (`singulation`, `sorting`, `insertion`, `pendulum`; the
+    /// document lists them).
     pub task: String,
     /// A scenario name (see `/tasks`), its TOML text, or empty for the default.
     #[serde(default)]
@@ -29,8 +30,9 @@ pub struct CreateEnv {
     /// Seed of copy 0 (copy i: seed + i).
     #[serde(default)]
     pub seed: u64,
-    /// Copies stepped together (default 1).
+    /// Copies stepped together (default 1; 0 is the default too).
     #[serde(default)]
+    #[schema(maximum = 256)]
     pub num_envs: u32,
     /// `KEY=VALUE` overrides of the scenario's keys (`actuate rollout --set`), e.g.
     /// insertion's `region=G` or `env=lshape2d`.
@@ -71,6 +73,7 @@ pub struct Observations {
 #[serde(deny_unknown_fields)]
 pub struct StepRequest {
     /// One action per copy, each the action space's values in order.
+    #[schema(min_items = 1, max_items = 256)]
     pub actions: Vec<Vec<f32>>,
 }
 
@@ -95,15 +98,19 @@ pub struct StepResult {
 /// Which copy to render, and how large.
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct FrameQuery {
     /// Copy (default 0).
     #[serde(default)]
+    #[param(maximum = 255)]
     pub index: u32,
-    /// Width in pixels (default 640; each side defaults alone).
+    /// Width in pixels (default 640; each side defaults alone; 0: the default).
     #[serde(default)]
+    #[param(maximum = 4096)]
     pub width: u32,
-    /// Height in pixels (default 240).
+    /// Height in pixels (default 240; 0: the default).
     #[serde(default)]
+    #[param(maximum = 4096)]
     pub height: u32,
 }
 
@@ -118,7 +125,8 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Creates an env of `num_envs` copies.
 #[utoipa::path(post, path = "/envs", tag = "envs", request_body = CreateEnv,
-    responses((status = 201, body = Env), (status = 400, body = crate::error::ErrorBody)),
+    responses((status = 201, body = Env), (status = 400, body = crate::error::ErrorBody),
+              (status = 429, description = "As many envs are live as the service allows; close one first.", body = crate::error::ErrorBody)),
     security(("bearer" = [])))]
 async fn create_env(
     State(state): State<AppState>,

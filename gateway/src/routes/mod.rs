@@ -17,6 +17,7 @@ use axum::http::header;
 use axum::response::Html;
 use axum::routing::get;
 use axum::{Router, middleware};
+use serde_json::{Value, json};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 
@@ -56,16 +57,120 @@ fn api() -> OpenApiRouter<AppState> {
     OpenApiRouter::with_openapi(ApiDoc::openapi()).nest("/api/v1", v1)
 }
 
-/// The routes and their OpenAPI document, its error responses completed.
-fn parts() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
+/// The routes and their OpenAPI document (as JSON), its error responses and bounds completed.
+fn parts() -> (axum::Router<AppState>, Value) {
     let (api, mut doc) = api().split_for_parts();
     complete_responses(&mut doc);
+    let mut doc = serde_json::to_value(&doc).expect("the generated OpenAPI document serialises");
+    complete_bounds(&mut doc);
     (api, doc)
+}
+
+/// What the annotations cannot say and the server checks, written into the document (as
+/// JSON, the form it is served in): unsigned integers up to their type's largest value, `f32`
+/// numbers within its range, positive ids, a task one of the registry's, a run status one of
+/// five (or empty: any), an override `KEY=VALUE`, base64 a PNG is sent in, a frame side 0
+/// (the default) or 16 to 4096 pixels, and a policy from exactly one source.
+fn complete_bounds(doc: &mut Value) {
+    walk_schemas(doc, &mut |schema| {
+        let kind = schema.get("type").cloned().unwrap_or(Value::Null);
+        let is = |t: &str| kind == t || kind.as_array().is_some_and(|a| a.iter().any(|k| k == t));
+        let format = schema
+            .get("format")
+            .and_then(Value::as_str)
+            .map(str::to_string);
+        let unsigned = schema.get("minimum").and_then(Value::as_f64) == Some(0.0);
+        if is("integer") && unsigned {
+            let largest = match format.as_deref() {
+                Some("int64") => Some(json!(u64::MAX)),
+                Some("int32") => Some(json!(u32::MAX)),
+                _ => None,
+            };
+            if let (Some(largest), Some(o)) = (largest, schema.as_object_mut()) {
+                // An unsigned 64-bit value is not an int64: the format would refuse 2⁶³ and up.
+                o.remove("format");
+                o.entry("maximum").or_insert(largest);
+            }
+        }
+        if is("number")
+            && format.as_deref() == Some("float")
+            && let Some(o) = schema.as_object_mut()
+        {
+            o.entry("minimum").or_insert(json!(-f32::MAX));
+            o.entry("maximum").or_insert(json!(f32::MAX));
+        }
+    });
+    for (path, item) in doc["paths"].as_object_mut().into_iter().flatten() {
+        for (method, op) in item.as_object_mut().into_iter().flatten() {
+            let params = op.get_mut("parameters").and_then(Value::as_array_mut);
+            for p in params.into_iter().flatten() {
+                let name = p["name"].as_str().unwrap_or_default().to_string();
+                let integer = p["schema"]["type"] == "integer"
+                    || p["schema"]["type"]
+                        .as_array()
+                        .is_some_and(|t| t.iter().any(|k| k == "integer"));
+                if name.ends_with("_id") && integer {
+                    p["schema"]["minimum"] = json!(1);
+                }
+                if path == "/api/v1/runs" && method == "get" && name == "status" {
+                    let mut any = vec![""];
+                    any.extend(runs::STATUS_NAMES);
+                    p["schema"] = json!({"type": "string", "enum": any});
+                }
+                if path.ends_with("/frame") && (name == "width" || name == "height") {
+                    p["schema"] = json!({"oneOf": [
+                        {"type": "integer", "enum": [0]},
+                        {"type": "integer", "minimum": 16, "maximum": 4096}
+                    ]});
+                }
+            }
+        }
+    }
+    let schemas = &mut doc["components"]["schemas"];
+    schemas["CreateEnv"]["properties"]["task"]["enum"] = json!(actuate_tasks::TaskKind::names());
+    for body in ["CreateEnv", "SubmitRun"] {
+        if schemas[body]["properties"].get("overrides").is_some() {
+            schemas[body]["properties"]["overrides"]["items"]["pattern"] = json!("^[^=]+=");
+        }
+    }
+    schemas["DetectRequest"]["properties"]["png_base64"]["pattern"] =
+        json!("^(?:[A-Za-z0-9+/]{4})*(?:[A-Za-z0-9+/]{2}==|[A-Za-z0-9+/]{3}=)?$");
+    let id = |description: &str| json!({"type": "integer", "format": "int64", "minimum": 1, "description": description});
+    let source = |name: &str, schema: Value| {
+        json!({"type": "object", "properties": {name: schema}, "required": [name],
+               "additionalProperties": false})
+    };
+    schemas["LoadPolicy"] = json!({
+        "description": "Which checkpoint to load: exactly one of the three.",
+        "oneOf": [
+            source("checkpoint_id", id("A checkpoint of the store (its hash is checked).")),
+            source("path", json!({"type": "string", "minLength": 1,
+                "description": "A checkpoint directory on the policy service's machine."})),
+            source("latest_of_run", id("The newest checkpoint of this run (replacing a policy loaded for it).")),
+        ]
+    });
+}
+
+/// Calls `f` on every schema object of `v` (anything with a `type`), depth first.
+fn walk_schemas(v: &mut Value, f: &mut impl FnMut(&mut Value)) {
+    match v {
+        Value::Object(o) => {
+            for child in o.values_mut() {
+                walk_schemas(child, f);
+            }
+            if o.contains_key("type") {
+                f(v);
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(|c| walk_schemas(c, f)),
+        _ => {}
+    }
 }
 
 /// Adds the error responses that any route of a kind can give, where its annotation leaves
 /// them out: 401 on the routes that need the bearer token (every one but GET), 413 on those
-/// that take a body, 503 on all (a service behind the gateway is unreachable).
+/// that take a body, 400 on those that take any input, 404 on those with an id in the path,
+/// 500 and 503 on all (a fault on our side; a service behind the gateway is unreachable).
 fn complete_responses(doc: &mut utoipa::openapi::OpenApi) {
     use utoipa::openapi::{ContentBuilder, Ref, RefOr, Response, ResponseBuilder};
     let error = |description: &str| -> RefOr<Response> {
@@ -78,7 +183,7 @@ fn complete_responses(doc: &mut utoipa::openapi::OpenApi) {
             .build()
             .into()
     };
-    for item in doc.paths.paths.values_mut() {
+    for (path, item) in doc.paths.paths.iter_mut() {
         let operations = [
             &mut item.get,
             &mut item.put,
@@ -97,6 +202,21 @@ fn complete_responses(doc: &mut utoipa::openapi::OpenApi) {
                     .entry("413".into())
                     .or_insert_with(|| error("The body is larger than the limit."));
             }
+            let takes_input =
+                op.request_body.is_some() || op.parameters.as_ref().is_some_and(|p| !p.is_empty());
+            if takes_input {
+                responses.entry("400".into()).or_insert_with(|| {
+                    error("The input is invalid; the error's `field` names the part.")
+                });
+            }
+            if path.contains('{') {
+                responses
+                    .entry("404".into())
+                    .or_insert_with(|| error("The id in the path names nothing."));
+            }
+            responses
+                .entry("500".into())
+                .or_insert_with(|| error("A fault on our side (logged with its cause)."));
             responses
                 .entry("503".into())
                 .or_insert_with(|| error("A service behind the gateway is unavailable."));
@@ -104,18 +224,15 @@ fn complete_responses(doc: &mut utoipa::openapi::OpenApi) {
     }
 }
 
-/// The OpenAPI document of every route.
-pub fn openapi() -> utoipa::openapi::OpenApi {
+/// The OpenAPI document of every route, as served.
+pub fn openapi() -> Value {
     parts().1
 }
 
 pub fn router(state: AppState) -> axum::Router {
     let (api, doc) = parts();
     // Serialised once: the document is the same for every request.
-    let doc = Bytes::from(
-        doc.to_json()
-            .expect("the generated OpenAPI document serialises"),
-    );
+    let doc = Bytes::from(doc.to_string());
     let limit = state.limits.max_body_bytes;
     Router::new()
         .route("/", get(index))
@@ -187,31 +304,68 @@ pub(crate) fn next_page(token: String) -> Option<String> {
 
 #[cfg(test)]
 mod tests {
+    use serde_json::Value;
+
     /// Every mutating route says it needs the token (the middleware asks it of all but GET),
     /// and the document lists the errors each kind of route can give.
     #[test]
     fn every_operation_documents_its_token_and_error_responses() {
         let doc = super::openapi();
         let mut mutating = 0;
-        for (path, item) in &doc.paths.paths {
-            let reading = item.get.iter().map(|op| (op, false));
-            let writing = [&item.put, &item.post, &item.delete]
-                .into_iter()
-                .flatten()
-                .map(|op| (op, true));
-            for (op, writes) in reading.chain(writing) {
-                let responses = &op.responses.responses;
-                assert_eq!(op.security.is_some(), writes, "{path}: bearer security");
-                assert!(responses.contains_key("503"), "{path}: 503");
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                let writes = method != "get";
+                let responses = op["responses"].as_object().unwrap();
+                assert_eq!(
+                    op.get("security").is_some(),
+                    writes,
+                    "{path}: bearer security"
+                );
+                for status in ["500", "503"] {
+                    assert!(responses.contains_key(status), "{method} {path}: {status}");
+                }
                 if writes {
                     mutating += 1;
                     assert!(responses.contains_key("401"), "{path}: 401");
                 }
-                if op.request_body.is_some() {
+                let body = op.get("requestBody").is_some();
+                if body {
                     assert!(responses.contains_key("413"), "{path}: 413");
+                }
+                let params = op["parameters"].as_array().is_some_and(|p| !p.is_empty());
+                if body || params {
+                    assert!(responses.contains_key("400"), "{method} {path}: 400");
+                }
+                if path.contains('{') {
+                    assert!(responses.contains_key("404"), "{method} {path}: 404");
+                }
+                // Query strings are in the query, not the path; only path parameters are
+                // required by their place.
+                for p in op["parameters"].as_array().into_iter().flatten() {
+                    let name = p["name"].as_str().unwrap();
+                    let in_path = path.contains(&format!("{{{name}}}"));
+                    assert_eq!(p["in"] == "path", in_path, "{method} {path} {name}");
                 }
             }
         }
         assert!(mutating >= 10, "{mutating} mutating operations");
+    }
+
+    /// The bounds the server checks are in the document: positive ids, u64 without the
+    /// int64 format, the registry's tasks, one policy source.
+    #[test]
+    fn the_document_states_the_bounds_the_server_checks() {
+        let doc = super::openapi();
+        let run = &doc["paths"]["/api/v1/runs/{run_id}"]["get"]["parameters"][0]["schema"];
+        assert_eq!(run["minimum"], 1, "{run}");
+        let seed = &doc["components"]["schemas"]["Reset"]["properties"]["seed"];
+        assert_eq!(seed["maximum"], Value::from(u64::MAX), "{seed}");
+        assert!(seed.get("format").is_none(), "{seed}");
+        let task = &doc["components"]["schemas"]["CreateEnv"]["properties"]["task"]["enum"];
+        assert_eq!(task, &serde_json::json!(actuate_tasks::TaskKind::names()));
+        let sources = doc["components"]["schemas"]["LoadPolicy"]["oneOf"]
+            .as_array()
+            .unwrap();
+        assert_eq!(sources.len(), 3);
     }
 }

@@ -79,7 +79,8 @@ pub struct Policies {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ActRequest {
-    /// One or more observations of the policy's space.
+    /// One or more observations of the policy's space (at most 4096).
+    #[schema(min_items = 1, max_items = 4096)]
     pub observations: Vec<Observation>,
 }
 
@@ -100,7 +101,8 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// Loads a checkpoint into the policy service.
 #[utoipa::path(post, path = "/policies", tag = "policies", request_body = LoadPolicy,
     responses((status = 201, body = PolicyInfo), (status = 400, body = crate::error::ErrorBody),
-              (status = 404, body = crate::error::ErrorBody), (status = 409, body = crate::error::ErrorBody)),
+              (status = 404, body = crate::error::ErrorBody), (status = 409, body = crate::error::ErrorBody),
+              (status = 429, description = "As many policies are loaded as the service allows; unload one first.", body = crate::error::ErrorBody)),
     security(("bearer" = [])))]
 async fn load_policy(
     State(state): State<AppState>,

@@ -29,13 +29,15 @@ use crate::extract::{ApiJson, ApiQuery};
 pub struct SubmitRun {
     /// The training config, TOML (see `configs/`); its `env.scenario` names a file of the
     /// server's scenarios directory.
+    #[schema(min_length = 1, max_length = 262144)]
     pub config_toml: String,
     /// Display name (default: the config's).
     #[serde(default)]
     pub name: String,
     /// Overrides the config's seed.
     pub seed: Option<u64>,
-    /// Overrides the config's step budget (≥ 1).
+    /// Overrides the config's step budget.
+    #[schema(minimum = 1, maximum = 1_000_000_000)]
     pub total_steps: Option<u64>,
     /// Group label.
     #[serde(default)]
@@ -87,6 +89,10 @@ pub struct Run {
     pub spec: Option<serde_json::Value>,
 }
 
+/// The run statuses' names in the API.
+pub(crate) const STATUS_NAMES: [&str; 5] =
+    ["queued", "running", "succeeded", "failed", "cancelled"];
+
 /// A job status and its name in the API, both ways.
 const STATUSES: [(pb::JobStatus, &str); 5] = [
     (pb::JobStatus::Queued, "queued"),
@@ -129,6 +135,7 @@ impl From<pb::Job> for Run {
 /// Filters and paging of the run list.
 #[derive(Debug, Default, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct RunQuery {
     /// Only this status.
     pub status: Option<String>,
@@ -139,6 +146,7 @@ pub struct RunQuery {
     /// Only this group.
     pub group: Option<String>,
     /// Runs per page (default 50, at most 1000).
+    #[param(minimum = 1, maximum = 1000)]
     pub page_size: Option<u32>,
     /// `next_page_token` of the previous page.
     pub page_token: Option<String>,
@@ -158,6 +166,7 @@ pub struct RunPage {
 /// Which series and how many points.
 #[derive(Debug, Default, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct MetricsQuery {
     /// Comma-separated keys (default: all).
     pub keys: Option<String>,
@@ -320,6 +329,7 @@ pub struct ProgressEvent {
 /// Where a progress stream starts.
 #[derive(Debug, Default, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct EventsQuery {
     /// Only progress after this step (a reconnecting EventSource says the same with the
     /// `Last-Event-ID` header, which wins).
@@ -443,8 +453,10 @@ async fn run_metrics(
 /// A page of a list.
 #[derive(Debug, Default, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct PageQuery {
-    /// Per page (default 50).
+    /// Per page (default 50, at most 1000).
+    #[param(minimum = 1, maximum = 1000)]
     pub page_size: Option<u32>,
     /// `next_page_token` of the previous page.
     pub page_token: Option<String>,

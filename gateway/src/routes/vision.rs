@@ -19,9 +19,11 @@ use crate::extract::ApiJson;
 #[serde(deny_unknown_fields)]
 pub struct DetectRequest {
     /// The PNG, base64 (standard alphabet).
+    #[schema(min_length = 1)]
     pub png_base64: String,
     /// Drop detections scoring below (0 to 1).
     #[serde(default)]
+    #[schema(minimum = 0, maximum = 1)]
     pub min_score: f32,
 }
 

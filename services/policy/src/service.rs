@@ -99,7 +99,8 @@ impl PolicyService {
                 // or shown where the server's layout should not be).
                 let (sha256, _) = checkpoint_digest(&path).map_err(|e| {
                     tracing::info!(error = %e, "no checkpoint at the path asked for");
-                    ServiceError::bad_request("path", "no checkpoint directory there")
+                    ServiceError::new(ServiceErrorCode::NotFound, "no checkpoint directory there")
+                        .with_field("path")
                 })?;
                 return Ok(Source {
                     checkpoint_id: None,

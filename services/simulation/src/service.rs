@@ -204,7 +204,11 @@ type EpisodeStream = Pin<Box<dyn Stream<Item = Result<pb::EpisodeEvent, Status>>
 /// What drives a streamed episode.
 enum Driver {
     Controller(Box<dyn actuate_tasks::controllers::Controller>),
-    Policy(Box<PolicyClient<PeerChannel>>, String, tokio::runtime::Handle),
+    Policy(
+        Box<PolicyClient<PeerChannel>>,
+        String,
+        tokio::runtime::Handle,
+    ),
 }
 
 impl Driver {
