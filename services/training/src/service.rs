@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::pin::Pin;
 
-use actuate_proto::error::store_error;
+use actuate_proto::error::{rl_error, store_error};
 use actuate_proto::tonic::{Request, Response, Status};
 use actuate_proto::training::v1 as pb;
 use actuate_proto::training::v1::training_server::Training;
@@ -404,10 +404,9 @@ impl Training for TrainingService {
             let dir = checkpoint
                 .verify(&data_dir)
                 .map_err(|e| store_error(e, "checkpoint_id"))?;
-            let mut policy = Policy::load(&dir).map_err(|e| {
-                ServiceError::new(ServiceErrorCode::FailedPrecondition, e.to_string())
-                    .with_field("checkpoint_id")
-            })?;
+            // The checkpoint's own config and files: refusals name `checkpoint_id`.
+            let mut policy = Policy::load(&dir)
+                .map_err(|e| rl_error(e, "checkpoint_id").with_field("checkpoint_id"))?;
             let task = policy.manifest.task;
             let scenario = if scenario_name.is_empty() {
                 policy.scenario()
@@ -417,10 +416,10 @@ impl Training for TrainingService {
                     .map(|(s, _)| s)
                     .map_err(Into::into)
             }
-            .map_err(|e| ServiceError::bad_request("scenario", e.to_string()))?;
+            .map_err(scenario_error)?;
             let report = policy
                 .evaluate(&scenario, u64::from(episodes), seed)
-                .map_err(|e| ServiceError::bad_request("scenario", e.to_string()))?;
+                .map_err(scenario_error)?;
             Ok::<_, ServiceError>((report, task))
         })
         .await
@@ -448,5 +447,16 @@ impl Training for TrainingService {
             .await
             .map_err(|e| store_error(e, "checkpoint_id"))?;
         Ok(Response::new(convert::evaluation(&evaluation, Some(task))))
+    }
+}
+
+/// An error of the scenario an evaluation was asked for (it does not resolve, or its spaces
+/// are not the checkpoint's): 400 naming `scenario`, its message without server paths; a
+/// fault on our side stays internal.
+fn scenario_error(e: actuate_rl::RlError) -> ServiceError {
+    let e = rl_error(e, "scenario");
+    match e.code {
+        ServiceErrorCode::Internal => e,
+        _ => ServiceError::bad_request("scenario", e.message),
     }
 }

@@ -48,6 +48,78 @@ pub use config::{LogStdInit, PpoConfig};
 use noise::Exploration;
 use objective::{adapt_lr, clipped_surrogate, explained_variance};
 
+/// What a PPO network variable is, read off its name (the networks name their layers `l0`,
+/// `l1`, …, `out` under `pi`, `vf`, `log_std_net`, the set encoder's `features.phi` and the
+/// MSVF's `pi.msvf.ode` / `pi.msvf.scale`), which decides how it starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum VarRole {
+    /// The state-independent log σ, or the bias of log σ_φ(s)'s head: `log_std_init`.
+    LogStd,
+    /// The weights of log σ_φ(s)'s head: orthogonal × 0.01, so it starts near `log_std_init`
+    /// everywhere.
+    LogStdHead,
+    /// A bias: 0 (orthogonal initialisation) or U(±1/√fan_in).
+    Bias,
+    /// The policy mean's head: orthogonal × `policy_head_gain` (SB3: 0.01).
+    PolicyHead,
+    /// The MSVF's heads (F_θ's and S_ψ's outputs): orthogonal × 0.01, so F_θ ≈ identity.
+    MsvfHead,
+    /// The value head: orthogonal × 1.
+    ValueHead,
+    /// A hidden layer's weights: orthogonal × √2.
+    Hidden,
+}
+
+impl VarRole {
+    /// The role of variable `name`; `None` for a name no rule covers.
+    fn of(name: &str) -> Option<Self> {
+        let hidden = |n: &str| {
+            [
+                "pi.",
+                "vf.",
+                "log_std_net.",
+                "features.phi.",
+                "pi.msvf.ode.",
+                "pi.msvf.scale.",
+            ]
+            .iter()
+            .filter_map(|net| n.strip_prefix(net))
+            .any(|rest| {
+                rest.strip_prefix('l')
+                    .and_then(|r| r.strip_suffix(".weight"))
+                    .is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
+            })
+        };
+        Some(match name {
+            "log_std" | "log_std_net.out.bias" => Self::LogStd,
+            "log_std_net.out.weight" => Self::LogStdHead,
+            n if n.ends_with(".bias") => Self::Bias,
+            "pi.out.weight" => Self::PolicyHead,
+            "pi.msvf.ode.out.weight" | "pi.msvf.scale.out.weight" => Self::MsvfHead,
+            "vf.out.weight" => Self::ValueHead,
+            // The set encoder's output feeds the policy and value MLPs: a hidden layer to them.
+            "features.phi.out.weight" => Self::Hidden,
+            n if hidden(n) => Self::Hidden,
+            _ => return None,
+        })
+    }
+
+    /// How a variable of this role starts (`ortho`: SB3's orthogonal initialisation, else
+    /// PyTorch's default U(±1/√fan_in) for everything but log σ and its head).
+    fn init(self, ortho: bool, head_gain: f32, sqrt2: f32, log_std_init: &[f32]) -> Init {
+        match self {
+            Self::LogStd => Init::Values(log_std_init.to_vec()),
+            Self::LogStdHead => Init::Orthogonal { gain: 0.01 },
+            Self::Bias if ortho => Init::Const(0.0),
+            _ if !ortho => Init::FanInUniform,
+            Self::PolicyHead => Init::Orthogonal { gain: head_gain },
+            Self::MsvfHead => Init::Orthogonal { gain: 0.01 },
+            Self::ValueHead => Init::Orthogonal { gain: 1.0 },
+            Self::Hidden | Self::Bias => Init::Orthogonal { gain: sqrt2 },
+        }
+    }
+}
+
 /// Statistics of one update, SB3's names.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct PpoStats {
@@ -126,39 +198,26 @@ impl Ppo {
             ));
         }
         let head_gain = cfg.policy_head_gain;
-        reinit(&varmap, "", &mut rng, |name| {
-            let field = name.strip_prefix("pi.msvf.");
-            if let Some(init) = msvf
-                .zip(field)
+        // Every variable has its rule, decided here before any is drawn: a network part
+        // added without one is refused, not started as a hidden layer by default.
+        let own = |name: &str| {
+            msvf.zip(name.strip_prefix("pi.msvf."))
                 .and_then(|(m, local)| m.initial_values(local))
-            {
+        };
+        if let Some((name, _)) = named_vars(&varmap)
+            .into_iter()
+            .find(|(name, _)| own(name).is_none() && VarRole::of(name).is_none())
+        {
+            return Err(RlError::config(
+                "ppo",
+                format!("no initialisation rule for the network variable {name} (a bug)"),
+            ));
+        }
+        reinit(&varmap, "", &mut rng, |name| {
+            if let Some(init) = own(name) {
                 return Some(init);
             }
-            Some(if name == "log_std" || name == "log_std_net.out.bias" {
-                Init::Values(log_std_init.clone())
-            } else if name == "log_std_net.out.weight" {
-                // log σ_φ(s) starts at log_std_init everywhere, free to move per state.
-                Init::Orthogonal { gain: 0.01 }
-            } else if name.ends_with("bias") {
-                if ortho {
-                    Init::Const(0.0)
-                } else {
-                    Init::FanInUniform
-                }
-            } else if !ortho {
-                Init::FanInUniform
-            } else if name.starts_with("pi.out") {
-                // The policy head: π_θ ≈ 0 (SB3's 0.01) or exactly 0.
-                Init::Orthogonal { gain: head_gain }
-            } else if name.starts_with("pi.msvf.ode.out") || name.starts_with("pi.msvf.scale.out") {
-                // The MSVF's heads start near 0: F_θ ≈ identity and S_ψ ≈ its bias (the
-                // initial scale).
-                Init::Orthogonal { gain: 0.01 }
-            } else if name.starts_with("vf.out") {
-                Init::Orthogonal { gain: 1.0 }
-            } else {
-                Init::Orthogonal { gain: sqrt2 }
-            })
+            VarRole::of(name).map(|role| role.init(ortho, head_gain, sqrt2, &log_std_init))
         })?;
         if let Some(msvf) = model.actor().msvf() {
             pretrain_fix_center(msvf, &varmap, "pi.msvf.ode.")?;

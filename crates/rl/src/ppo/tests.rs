@@ -338,3 +338,45 @@ fn env_actions_are_clipped_or_mapped_onto_the_box() {
     ppo(true).to_env(&mut a);
     assert_eq!(a, [-2.0, 1.0, 0.0, 2.0]);
 }
+
+/// Every variable of every network PPO builds has an initialisation rule of its own (the
+/// configs' learners are all built by `tests/configs.rs`, which a variable without a rule
+/// would fail), and the roles are what their names say.
+#[test]
+fn every_variable_starts_by_the_rule_of_its_role() {
+    let (ppo, _) = pendulum_ppo(
+        PpoConfig {
+            state_dependent_std: true,
+            ..PpoConfig::default()
+        },
+        1,
+    );
+    let names: Vec<String> = named_vars(&ppo.varmap)
+        .into_iter()
+        .map(|(n, _)| n)
+        .collect();
+    assert!(names.iter().all(|n| VarRole::of(n).is_some()), "{names:?}");
+    for (name, role) in [
+        ("log_std", VarRole::LogStd),
+        ("log_std_net.out.bias", VarRole::LogStd),
+        ("log_std_net.out.weight", VarRole::LogStdHead),
+        ("log_std_net.l0.weight", VarRole::Hidden),
+        ("pi.l1.weight", VarRole::Hidden),
+        ("pi.l1.bias", VarRole::Bias),
+        ("pi.out.weight", VarRole::PolicyHead),
+        ("vf.out.weight", VarRole::ValueHead),
+        ("features.phi.l0.weight", VarRole::Hidden),
+        ("pi.msvf.ode.out.weight", VarRole::MsvfHead),
+        ("pi.msvf.scale.l0.weight", VarRole::Hidden),
+    ] {
+        assert_eq!(VarRole::of(name), Some(role), "{name}");
+    }
+    for unknown in [
+        "pi.head.weight",
+        "vf.lx.weight",
+        "critic.l0.weight",
+        "pi.l.weight",
+    ] {
+        assert_eq!(VarRole::of(unknown), None, "{unknown}");
+    }
+}
