@@ -125,6 +125,8 @@ pub struct AppState {
 
 /// The gateway's router: `/`, `/healthz`, `/readyz`, `/metrics` and the API under `/api/v1`.
 pub fn app(state: AppState) -> Router {
+    // The registry takes the metrics from the first request on.
+    actuate_proto::telemetry::metrics();
     routes::router(state)
 }
 

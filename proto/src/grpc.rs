@@ -37,6 +37,8 @@ where
         + 'static,
     S::Future: Send + 'static,
 {
+    // The registry takes the metrics from the first call on.
+    crate::telemetry::metrics();
     let (reporter, health) = health();
     reporter.set_serving::<S>().await;
     Server::builder()

@@ -134,8 +134,9 @@ const SECONDS: [f64; 14] = [
 /// Act batch-size buckets, rows.
 const ROWS: [f64; 9] = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0];
 
-/// The process's Prometheus registry, installed as the `metrics` recorder on first use; its
-/// `render()` is the text of `GET /metrics`. Where another recorder was installed first (an
+/// The process's Prometheus registry, installed as the `metrics` recorder on first use (every
+/// server calls it as it starts: a metric recorded before goes nowhere); its `render()` is
+/// the text of `GET /metrics`. Where another recorder was installed first (an
 /// embedding program's), the registry stays empty and says so in the log.
 pub fn metrics() -> &'static PrometheusHandle {
     static HANDLE: OnceLock<PrometheusHandle> = OnceLock::new();

@@ -106,11 +106,27 @@ async fn operators_see_ids_metrics_readiness_and_clean_errors() {
     let mut p = start(8 << 20).await;
     let url = p.url.clone();
     let http = reqwest::Client::new();
+    // Counted from the first request on, before anyone asked for /metrics.
+    let first = http
+        .get(format!("{url}/api/v1/tasks"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(first.status(), 200);
     let ready = readyz(&http, &url, 200).await;
     assert_eq!(ready["ready"], true, "{ready}");
 
     // The request id goes gateway → training and comes back.
     let before = metrics_text(&http, &url).await;
+    let tasks = [
+        ("method", "GET"),
+        ("route", "/api/v1/tasks"),
+        ("status", "200"),
+    ];
+    assert!(
+        counter(&before, "actuate_http_requests_total", &tasks) >= 1.0,
+        "{before}"
+    );
     let response = http
         .post(format!("{url}/api/v1/runs"))
         .bearer_auth(TOKEN)
@@ -169,6 +185,38 @@ async fn operators_see_ids_metrics_readiness_and_clean_errors() {
     let submit = [("method", "SubmitJob"), ("code", "INVALID_ARGUMENT")];
     assert_eq!(delta("actuate_rpc_requests_total", &submit), 1.0);
     assert!(after.contains("actuate_http_request_duration_seconds_bucket"));
+
+    // Overrides are the config's keys (`scenario.` ones the scenario's), refused by name
+    // before anything is recorded.
+    let runs_before = p
+        .store
+        .list_runs(&Default::default(), None, 1)
+        .await
+        .unwrap()
+        .total;
+    for (overrides, field) in [
+        (json!(["scenario.region=G"]), "overrides[0]"),
+        (
+            json!(["ppo.n_steps=128", "ppo.learnin_rate=1"]),
+            "overrides[1]",
+        ),
+        (json!(["no-equals-sign"]), "overrides[0]"),
+    ] {
+        let (status, e) = post(
+            &http,
+            &url,
+            json!({"config_toml": DIVERGING, "overrides": overrides}),
+        )
+        .await;
+        assert_eq!((status, e["field"].as_str()), (400, Some(field)), "{e}");
+    }
+    let runs_after = p
+        .store
+        .list_runs(&Default::default(), None, 1)
+        .await
+        .unwrap()
+        .total;
+    assert_eq!(runs_after, runs_before, "a refused job leaves no run");
 
     // A diverged run records why, and says which key to change.
     let (status, run) = post(&http, &url, json!({"config_toml": DIVERGING})).await;
