@@ -1,6 +1,6 @@
 # Actuate as one container per service, from one image (docker/Dockerfile). The training
 # service is the one writer of the store on the data volume; the policy service reads it.
-# Logs are JSON lines (one object each, with the span's request_id / run_id); every service
+# Logs are JSON lines (one object each, with its spans' request_id / run_id); every service
 # serves its Prometheus metrics at :9100/metrics, the gateway at :8080/metrics.
 # `docker compose config` validates this file (this repo's CI machine has no engine).
 x-actuate: &actuate

@@ -5,7 +5,9 @@
 use std::future::Future;
 use std::time::{Duration, Instant};
 
-use actuate_proto::telemetry::{REQUEST_ID_HEADER, metrics, request_id_or_new, with_request_id};
+use actuate_proto::telemetry::{
+    InFlight, REQUEST_ID_HEADER, metrics, request_id_or_new, with_request_id,
+};
 use actuate_proto::tonic_health::pb::health_check_response::ServingStatus;
 use actuate_proto::tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
 use axum::Json;
@@ -41,20 +43,19 @@ pub async fn track(req: Request, next: Next) -> Response {
             .get(REQUEST_ID_HEADER)
             .and_then(|v| v.to_str().ok()),
     );
-    let method = req.method().to_string();
+    let method = method_label(req.method());
     let span = tracing::info_span!(
         "http",
         %method,
         route = tracing::field::Empty,
         request_id = %id
     );
-    let in_flight = metrics::gauge!("actuate_http_requests_in_flight");
-    in_flight.increment(1.0);
+    let in_flight = InFlight::new("actuate_http_requests_in_flight");
     let start = Instant::now();
     let mut response = with_request_id(id.clone(), next.run(req))
         .instrument(span.clone())
         .await;
-    in_flight.decrement(1.0);
+    drop(in_flight);
     let elapsed = start.elapsed();
     let route = response
         .extensions()
@@ -82,6 +83,26 @@ pub async fn track(req: Request, next: Next) -> Response {
         response.headers_mut().insert(REQUEST_ID_HEADER, value);
     }
     response
+}
+
+/// A request's method as a label: the standard ones by name, any other as `OTHER` (a client
+/// could otherwise make a series per made-up method).
+fn method_label(method: &axum::http::Method) -> String {
+    use axum::http::Method;
+    let known = [
+        Method::GET,
+        Method::POST,
+        Method::PUT,
+        Method::DELETE,
+        Method::PATCH,
+        Method::HEAD,
+        Method::OPTIONS,
+    ];
+    if known.contains(method) {
+        method.to_string()
+    } else {
+        "OTHER".into()
+    }
 }
 
 /// `/metrics` and `/readyz`.

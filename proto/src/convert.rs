@@ -23,8 +23,7 @@ pub fn task_kind(name: &str, field: &str) -> Result<TaskKind, ServiceError> {
     TaskKind::from_name(name).map_err(|e| ServiceError::bad_request(field, e.to_string()))
 }
 
-/// Most overrides one request may carry, and the longest one, in bytes.
-pub const MAX_OVERRIDES: (usize, usize) = (64, 1024);
+pub use crate::MAX_OVERRIDES;
 
 /// Checks the size of a request's `KEY=VALUE` overrides in `field` (their keys are checked
 /// where they are applied).

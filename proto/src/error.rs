@@ -328,6 +328,19 @@ pub fn rl_error(error: actuate_rl::RlError, config_field: &str) -> ServiceError 
     }
 }
 
+/// A checkpoint that does not load (its manifest, its tensors, its scenario) although the
+/// request named it correctly: the fault is in the files on the server, so 409 naming
+/// `field` (the request's `checkpoint_id`, `path`, …) with the reason, no path; a fault on
+/// our side stays internal. The one mapping ([`rl_error`]) makes the message.
+#[cfg(feature = "rl")]
+pub fn checkpoint_error(error: actuate_rl::RlError, field: &str) -> ServiceError {
+    let e = rl_error(error, field);
+    match e.code {
+        ServiceErrorCode::Internal => e,
+        _ => ServiceError::new(ServiceErrorCode::FailedPrecondition, e.message).with_field(field),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

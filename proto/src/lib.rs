@@ -14,6 +14,10 @@ pub mod grpc;
 pub mod telemetry;
 
 pub use error::{ServiceError, ServiceErrorCode};
+
+/// Most `KEY=VALUE` overrides one request may carry, and the longest one, in bytes (the
+/// services check them, the gateway's document states them).
+pub const MAX_OVERRIDES: (usize, usize) = (64, 1024);
 pub use {prost, tonic, tonic_health, tonic_reflection};
 
 /// Types shared by every service.

@@ -11,12 +11,16 @@
 //! | `actuate_http_requests_total`, `actuate_http_request_duration_seconds` | counter, histogram | `method`, `route`, `status` |
 //! | `actuate_http_requests_in_flight` | gauge | |
 //! | `actuate_rpc_requests_total`, `actuate_rpc_duration_seconds` | counter, histogram | `service`, `method`, `code` |
-//! | `actuate_rpc_in_flight` | gauge | `service` |
+//! | `actuate_rpc_in_flight` | gauge | |
 //! | `actuate_training_jobs` | gauge | `state` (`queued`, `running`) |
-//! | `actuate_training_env_steps_per_second` | gauge | `run_id` (dropped 5 minutes after the run's last point) |
+//! | `actuate_training_env_steps_per_second` | gauge | (the running jobs' sum; each run's own is in its metrics) |
 //! | `actuate_training_env_steps_total` | counter | |
 //! | `actuate_sim_live_envs`, `actuate_sim_env_steps_total` | gauge, counter | |
 //! | `actuate_policy_loaded`, `actuate_policy_act_batch_size` | gauge, histogram | |
+//!
+//! Labels take only known values: an RPC to an unknown service or method is counted as
+//! `(unknown)`, an HTTP method outside the standard ones as `OTHER`, an unrouted path as
+//! `(unmatched)`.
 //!
 //! A process has one registry: in `actuate up` the gateway's `/metrics` shows every service;
 //! a service run alone (`actuate serve <service> --metrics-listen ADDR`, served by the
@@ -26,7 +30,7 @@ use std::future::Future;
 use std::pin::Pin;
 use std::sync::OnceLock;
 use std::task::{Context, Poll};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 use tonic::metadata::MetadataValue;
@@ -121,7 +125,7 @@ pub fn init_logging(format: LogFormat) {
             .json()
             .flatten_event(true)
             .with_current_span(true)
-            .with_span_list(false)
+            .with_span_list(true)
             .try_init(),
     };
 }
@@ -149,12 +153,7 @@ pub fn metrics() -> &'static PrometheusHandle {
                     &ROWS,
                 )
             })
-            .expect("the buckets are not empty")
-            // A finished run's steps/s gauge goes away instead of staying at its last value.
-            .idle_timeout(
-                metrics_util::MetricKindMask::GAUGE,
-                Some(Duration::from_secs(300)),
-            );
+            .expect("the buckets are not empty");
         let recorder = builder.build_recorder();
         let handle = recorder.handle();
         if metrics::set_global_recorder(recorder).is_err() {
@@ -299,16 +298,19 @@ where
         let span = tracing::info_span!("rpc", %service, %method, request_id = %id);
         Box::pin(
             async move {
-                let in_flight =
-                    metrics::gauge!("actuate_rpc_in_flight", "service" => service.clone());
-                in_flight.increment(1.0);
+                let _in_flight = InFlight::new("actuate_rpc_in_flight");
                 let start = Instant::now();
                 let result = with_request_id(id, inner.call(req)).await;
-                in_flight.decrement(1.0);
                 let elapsed = start.elapsed();
                 let code = match &result {
                     Ok(response) => grpc_code(response.headers()),
                     Err(_) => "transport",
+                };
+                // A path that names no service or method of ours is not a label of its own.
+                let (service, method) = if code == "UNIMPLEMENTED" {
+                    (UNKNOWN.to_string(), UNKNOWN.to_string())
+                } else {
+                    (service, method)
                 };
                 let labels = [
                     ("service", service),
@@ -328,6 +330,27 @@ where
             }
             .instrument(span),
         )
+    }
+}
+
+/// The label of an RPC to a service or method the server does not have.
+const UNKNOWN: &str = "(unknown)";
+
+/// Counts one request in flight on gauge `name` while it lives: dropped when the request is
+/// answered or abandoned (a client that goes away cancels the future; the count still falls).
+pub struct InFlight(&'static str);
+
+impl InFlight {
+    /// One more in flight on `name`.
+    pub fn new(name: &'static str) -> Self {
+        metrics::gauge!(name).increment(1.0);
+        Self(name)
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        metrics::gauge!(self.0).decrement(1.0);
     }
 }
 

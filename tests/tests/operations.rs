@@ -159,8 +159,30 @@ async fn operators_see_ids_metrics_readiness_and_clean_errors() {
     let line = line.unwrap_or_else(|| panic!("no training log line:\n{}", logs.text()));
     assert!(line.contains("INVALID_ARGUMENT"), "{line}");
 
+    // A made-up method is one label, not a series of its own.
+    let brew = reqwest::Method::from_bytes(b"BREW").unwrap();
+    http.request(brew, format!("{url}/api/v1/tasks"))
+        .send()
+        .await
+        .unwrap();
+
     // The counters count those calls.
     let after = metrics_text(&http, &url).await;
+    assert!(!after.contains("BREW"), "a client's method became a label");
+    assert!(
+        counter(
+            &after,
+            "actuate_http_requests_total",
+            &[("method", "OTHER")]
+        ) >= 1.0,
+        "{after}"
+    );
+    // Only the scrape itself is in flight.
+    let in_flight = after
+        .lines()
+        .find_map(|l| l.strip_prefix("actuate_http_requests_in_flight "))
+        .map(|v| v.trim().parse::<f64>().unwrap());
+    assert_eq!(in_flight, Some(1.0), "{after}");
     let delta = |name: &str, labels: &[(&str, &str)]| {
         counter(&after, name, labels) - counter(&before, name, labels)
     };

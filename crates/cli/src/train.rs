@@ -63,9 +63,9 @@ pub struct TrainArgs {
     /// manifest keeps the config and scenario trained on, overrides included.
     #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
     overrides: Vec<String>,
-    /// Print the config as it would be trained (its `extends` chain and every override
-    /// applied) and the scenario's TOML, then stop without training; with `--json` one object
-    /// `{"config", "scenario_toml"}`.
+    /// Print the config as it would be trained (its `extends` chain and the config's
+    /// overrides applied) as TOML, then stop without training; with `--json` one object
+    /// `{"config", "scenario_toml"}`, the scenario with its `scenario.` overrides applied.
     #[arg(long, conflicts_with = "resume")]
     print_config: bool,
 }
@@ -81,7 +81,6 @@ pub fn set_candle_threads(n: usize) {
     }
 }
 
-/// A scenario error from a `--set scenario.…` override, its key written as on the command line.
 /// Prints a progress line; a closed stdout (a reader that went away, `| head`) does not stop
 /// the training, the lines are dropped.
 fn emit(line: &str) {
@@ -128,11 +127,8 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
                 if args.json {
                     emit(&json!({ "config": cfg, "scenario_toml": text }).to_string());
                 } else {
-                    let config = toml::to_string(&cfg).context("the config as TOML")?;
-                    emit(&format!(
-                        "{config}\n# scenario ({}):\n{text}",
-                        scenario.task()
-                    ));
+                    // The config alone, a file `actuate train` and the API read as it is.
+                    emit(&toml::to_string(&cfg).context("the config as TOML")?);
                 }
                 return Ok(());
             }

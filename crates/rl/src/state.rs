@@ -6,7 +6,7 @@
 //!   emits them) fill the first k of n slots, the n − k others are zeros ("Zero-padding-SAC").
 //! - `s3`: the n − k empty slots are filled with *padding-state resampled from generation
 //!   space* (§2.2, Fig. 5): parcels drawn from the env's own generator
-//!   ([`Env::sample_set_items`]), re-drawn every step, so the standard state "can be seen as
+//!   ([`actuate_tasks::ParcelWorld::sample_set_items`]), re-drawn every step, so the standard state "can be seen as
 //!   almost following the same distribution" whatever k is.
 //! - `deep_set`: Ψ(X) = ρ(Σ_{x ∈ X} φ(x)) (eq. 2; Zaheer et al. 2017): φ is an MLP applied to
 //!   every parcel, the sum over present parcels is permutation invariant, and ρ is the

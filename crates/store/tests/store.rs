@@ -588,3 +588,58 @@ async fn the_best_checkpoint_is_the_last_one_a_point_named_best() {
     assert_eq!(store.best_checkpoint(run).await.unwrap(), third);
     assert_eq!(store.metrics_after(run, Some(3000)).await.unwrap(), []);
 }
+
+/// Migration 0003 moves the evaluations a database at 0002 holds into rows, every metric of
+/// them, and drops the task columns.
+#[tokio::test]
+async fn migration_0003_keeps_the_recorded_evaluations_as_rows() {
+    let pool = sqlx::SqlitePool::connect("sqlite::memory:").await.unwrap();
+    let run = |sql: &'static str| {
+        let pool = pool.clone();
+        async move { sqlx::raw_sql(sql).execute(&pool).await.unwrap() }
+    };
+    run(include_str!("../../../migrations/0001_records.sql")).await;
+    run(include_str!(
+        "../../../migrations/0002_best_checkpoints.sql"
+    ))
+    .await;
+    run(r#"
+        INSERT INTO runs (name, task, algorithm, spec_json, seed, status, total_steps, created_ms)
+        VALUES ('a', 'sorting', 'ppo', '{}', 0, 'succeeded', 10, 0);
+        INSERT INTO checkpoints (run_id, step, path, sha256, bytes, created_ms)
+        VALUES (1, 10, 'runs/1/step-10', '0000000000000000000000000000000000000000000000000000000000000000', 0, 0);
+        INSERT INTO evaluations (checkpoint_id, scenario, episodes, seed, mean_return,
+            mean_return_ci95, accuracy, pph, metrics_json, created_ms)
+        VALUES (1, '', 10, 0, -3.0, 0.5, 0.9, 5900.0,
+            '{"mean_return":{"mean":-3.0,"ci95":0.5,"n":10},"accuracy":{"mean":0.9,"ci95":0.1,"n":10},"pph":{"mean":5900.0,"ci95":20.0,"n":10}}',
+            0);
+    "#)
+    .await;
+    run(include_str!(
+        "../../../migrations/0003_evaluation_metrics.sql"
+    ))
+    .await;
+    let rows: Vec<(String, f64, f64, i64)> = sqlx::query_as(
+        "SELECT name, mean, ci95, n FROM evaluation_metrics WHERE evaluation_id = 1 ORDER BY name",
+    )
+    .fetch_all(&pool)
+    .await
+    .unwrap();
+    assert_eq!(
+        rows,
+        [
+            ("accuracy".to_string(), 0.9, 0.1, 10),
+            ("mean_return".to_string(), -3.0, 0.5, 10),
+            ("pph".to_string(), 5900.0, 20.0, 10)
+        ]
+    );
+    let columns: Vec<String> =
+        sqlx::query_scalar("SELECT name FROM pragma_table_info('evaluations')")
+            .fetch_all(&pool)
+            .await
+            .unwrap();
+    assert!(
+        !columns.iter().any(|c| c == "accuracy" || c == "pass_rate"),
+        "{columns:?}"
+    );
+}

@@ -107,13 +107,23 @@ pub fn read_extended(path: &Path, path_keys: &[&str]) -> Result<String, TaskErro
     toml::to_string(&table).map_err(|e| TaskError::scenario(EXTENDS, e.to_string()))
 }
 
+/// A file by its name only: messages may reach clients of a service, which must not learn
+/// where the server keeps its files.
+fn name(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(|| "a file".into(), |n| n.to_string_lossy().into_owned())
+}
+
 fn read(path: &Path, extended_by: Option<&Path>) -> Result<String, TaskError> {
-    std::fs::read_to_string(path).map_err(|e| match extended_by {
-        None => TaskError::invalid("file", format!("{}: {e}", path.display())),
-        Some(by) => TaskError::scenario(
-            EXTENDS,
-            format!("{} (extended by {}): {e}", path.display(), by.display()),
-        ),
+    std::fs::read_to_string(path).map_err(|e| {
+        let cause = e.kind();
+        match extended_by {
+            None => TaskError::invalid("file", format!("{}: {cause}", name(path))),
+            Some(by) => TaskError::scenario(
+                EXTENDS,
+                format!("{} (extended by {}): {cause}", name(path), name(by)),
+            ),
+        }
     })
 }
 
@@ -127,12 +137,12 @@ fn resolve(
 ) -> Result<toml::Table, TaskError> {
     let me = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
     if chain.contains(&me) {
-        let names: Vec<String> = chain.iter().map(|p| p.display().to_string()).collect();
+        let names: Vec<String> = chain.iter().map(|p| name(p)).collect();
         return Err(TaskError::scenario(
             EXTENDS,
             format!(
                 "{} extends itself through {}",
-                path.display(),
+                name(path),
                 names.join(" → ")
             ),
         ));
@@ -143,14 +153,14 @@ fn resolve(
     let toml::Value::String(base) = base else {
         return Err(TaskError::scenario(
             EXTENDS,
-            format!("in {}: must be a file name, a string", path.display()),
+            format!("in {}: must be a file name, a string", name(path)),
         ));
     };
     chain.push(me);
     let base_path = path.parent().unwrap_or(Path::new(".")).join(&base);
     let text = read(&base_path, Some(path))?;
     let table: toml::Table = toml::from_str(&text).map_err(|e| {
-        TaskError::scenario(EXTENDS, format!("{}: {}", base_path.display(), e.message()))
+        TaskError::scenario(EXTENDS, format!("{}: {}", name(&base_path), e.message()))
     })?;
     let mut merged = resolve(&base_path, table, path_keys, chain)?;
     chain.pop();
@@ -370,6 +380,17 @@ mod tests {
                 base: "greedy".into()
             }
         );
+        // A chain over directories: each base's paths keep naming what they named.
+        write(
+            "shared/root.toml",
+            "name = \"r\"\nscenario = \"scenes/s.toml\"\ninit = \"/abs/ckpt\"\n",
+        );
+        write("family/mid.toml", "extends = \"../shared/root.toml\"\n");
+        let leaf = write("runs/leaf.toml", "extends = \"../family/mid.toml\"\n");
+        let t: toml::Table =
+            toml::from_str(&read_extended(&leaf, &["scenario", "init"]).unwrap()).unwrap();
+        assert_eq!(t["scenario"].as_str(), Some("../shared/scenes/s.toml"));
+        assert_eq!(t["init"].as_str(), Some("/abs/ckpt"), "absolute paths stay");
         // Without `extends` the text is the file's, comments and all.
         let plain = write("plain.toml", "# keep me\nname = \"p\"\n");
         assert_eq!(
@@ -392,7 +413,13 @@ mod tests {
         assert_eq!(e.field(), EXTENDS, "{e}");
         assert!(e.to_string().contains("extends itself"), "{e}");
         let missing = write("m.toml", "extends = \"nowhere.toml\"\n");
-        assert_eq!(read_extended(&missing, &[]).unwrap_err().field(), EXTENDS);
+        let e = read_extended(&missing, &[]).unwrap_err();
+        assert_eq!(e.field(), EXTENDS);
+        // Files by name only: a service's client learns nothing of the server's layout.
+        let dir_text = dir.path().display().to_string();
+        for e in [e, read_extended(&b, &[]).unwrap_err()] {
+            assert!(!e.to_string().contains(&dir_text), "{e}");
+        }
         let number = write("n.toml", "extends = 3\n");
         assert_eq!(read_extended(&number, &[]).unwrap_err().field(), EXTENDS);
         write("base.toml", "name = \"a\"\n[inner]\nrows = 1\n");

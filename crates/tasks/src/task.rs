@@ -396,6 +396,23 @@ mod tests {
                 }
             }
         }
+        // Each recorder reports exactly its task's mean metrics, in the list's order.
+        for &task in TaskKind::ALL {
+            let mut env = task.default_scenario().build(0).unwrap();
+            let mut recorder = task.recorder(env.spec());
+            let action = vec![0.0; env.spec().action.dim()];
+            let mut step = env.step(&action).unwrap();
+            step.truncated = true;
+            recorder.record(&step);
+            let reported: Vec<_> = recorder.values().into_iter().map(|(k, _)| k).collect();
+            let means: Vec<_> = task
+                .metrics()
+                .iter()
+                .filter(|m| m.aggregate == crate::metrics::Aggregate::Mean)
+                .map(|m| m.name)
+                .collect();
+            assert_eq!(reported, means, "{task}");
+        }
         assert_eq!(TaskKind::Pendulum.main_metric(), None);
         assert_eq!(
             TaskKind::Singulation.main_metric().map(|m| m.name),

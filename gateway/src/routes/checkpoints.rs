@@ -75,7 +75,7 @@ pub struct Evaluation {
     pub episodes: u32,
     /// First episode seed.
     pub seed: u64,
-    /// The task's main metric (pass_rate, accuracy, success_rate).
+    /// The task's main metric (the first of its list in `/tasks`), else the mean return.
     pub main_metric: Option<MetricSummary>,
     /// Every metric.
     pub metrics: Vec<MetricSummary>,

@@ -100,7 +100,8 @@ fn complete_bounds(doc: &mut Value) {
             o.entry("maximum").or_insert(json!(f32::MAX));
         }
     });
-    for (path, item) in doc["paths"].as_object_mut().into_iter().flatten() {
+    let paths = doc.pointer_mut("/paths").and_then(Value::as_object_mut);
+    for (path, item) in paths.into_iter().flatten() {
         for (method, op) in item.as_object_mut().into_iter().flatten() {
             let params = op.get_mut("parameters").and_then(Value::as_array_mut);
             for p in params.into_iter().flatten() {
@@ -126,21 +127,30 @@ fn complete_bounds(doc: &mut Value) {
             }
         }
     }
-    let schemas = &mut doc["components"]["schemas"];
-    schemas["CreateEnv"]["properties"]["task"]["enum"] = json!(actuate_tasks::TaskKind::names());
-    for body in ["CreateEnv", "SubmitRun"] {
-        if schemas[body]["properties"].get("overrides").is_some() {
-            schemas[body]["properties"]["overrides"]["items"]["pattern"] = json!("^[^=]+=");
-        }
+    let schemas = doc
+        .pointer_mut("/components/schemas")
+        .expect("the document has schemas");
+    // Each target must exist: a renamed schema or field fails here (and in the tests), not
+    // silently writes a stub.
+    fn at<'a>(schemas: &'a mut Value, pointer: &str) -> &'a mut Value {
+        schemas
+            .pointer_mut(pointer)
+            .unwrap_or_else(|| panic!("the OpenAPI document has no {pointer}"))
     }
-    schemas["DetectRequest"]["properties"]["png_base64"]["pattern"] =
+    at(schemas, "/CreateEnv/properties/task")["enum"] = json!(actuate_tasks::TaskKind::names());
+    for body in ["CreateEnv", "SubmitRun"] {
+        let items = at(schemas, &format!("/{body}/properties/overrides/items"));
+        items["pattern"] = json!("^[^=]+=");
+        items["maxLength"] = json!(actuate_proto::MAX_OVERRIDES.1);
+    }
+    at(schemas, "/DetectRequest/properties/png_base64")["pattern"] =
         json!("^(?:[A-Za-z0-9+/]{4})*(?:[A-Za-z0-9+/]{2}==|[A-Za-z0-9+/]{3}=)?$");
     let id = |description: &str| json!({"type": "integer", "format": "int64", "minimum": 1, "description": description});
     let source = |name: &str, schema: Value| {
         json!({"type": "object", "properties": {name: schema}, "required": [name],
                "additionalProperties": false})
     };
-    schemas["LoadPolicy"] = json!({
+    *at(schemas, "/LoadPolicy") = json!({
         "description": "Which checkpoint to load: exactly one of the three.",
         "oneOf": [
             source("checkpoint_id", id("A checkpoint of the store (its hash is checked).")),
@@ -246,11 +256,13 @@ pub fn router(state: AppState) -> axum::Router {
         )
         .merge(crate::observe::router())
         .merge(api)
+        // On the matched routes: the token, inside the route's label (a 401 is counted
+        // under its route too).
+        .route_layer(middleware::from_fn_with_state(state.clone(), require_token))
         .route_layer(middleware::from_fn(crate::observe::mark_route))
         .fallback(|| async {
             AppError::new(actuate_proto::ServiceErrorCode::NotFound, "no such route")
         })
-        .layer(middleware::from_fn_with_state(state.clone(), require_token))
         .layer(DefaultBodyLimit::max(limit))
         .layer(middleware::from_fn(crate::observe::track))
         .with_state(state)

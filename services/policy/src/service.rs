@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 
 use actuate_proto::convert::observation_from;
-use actuate_proto::error::store_error;
+use actuate_proto::error::{checkpoint_error, store_error};
 use actuate_proto::policy::v1 as pb;
 use actuate_proto::policy::v1::load_policy_request::Source as PbSource;
 use actuate_proto::policy::v1::policy_server::Policy as PolicyApi;
@@ -21,7 +21,7 @@ use tokio_stream::wrappers::ReceiverStream;
 
 use crate::Config;
 use crate::batcher::Batcher;
-use crate::convert::{policy_info, rl_error};
+use crate::convert::policy_info;
 
 /// Where a loaded policy came from.
 #[derive(Debug, Clone)]
@@ -34,6 +34,8 @@ pub struct Source {
     pub path: PathBuf,
     /// sha256 of its files.
     pub sha256: String,
+    /// The request's field it was named by (`checkpoint_id`, `path`, `latest_of_run`).
+    pub field: &'static str,
 }
 
 struct Loaded {
@@ -86,6 +88,10 @@ impl PolicyService {
                 )
             })
         };
+        let field = match &source {
+            Some(PbSource::LatestOfRun(_)) => "latest_of_run",
+            _ => "checkpoint_id",
+        };
         let checkpoint = match source {
             None => {
                 return Err(ServiceError::bad_request(
@@ -107,6 +113,7 @@ impl PolicyService {
                     run_id: None,
                     path,
                     sha256,
+                    field: "path",
                 });
             }
             Some(PbSource::CheckpointId(id)) => store()
@@ -139,13 +146,14 @@ impl PolicyService {
             tokio::task::spawn_blocking(move || checkpoint.verify(&data_dir))
                 .await
                 .map_err(|e| ServiceError::internal_because("hashing the checkpoint", e))?
-                .map_err(|e| store_error(e, "checkpoint_id"))?
+                .map_err(|e| store_error(e, field))?
         };
         Ok(Source {
             checkpoint_id: Some(checkpoint.id),
             run_id: Some(checkpoint.run_id),
             path,
             sha256: checkpoint.sha256,
+            field,
         })
     }
 
@@ -207,8 +215,9 @@ impl PolicyApi for PolicyService {
         let loaded = {
             let (id, source) = (id.clone(), source.clone());
             tokio::task::spawn_blocking(move || {
-                let policy = Policy::load(&source.path).map_err(rl_error)?;
-                let scenario = policy.scenario().map_err(rl_error)?;
+                let field = source.field;
+                let policy = Policy::load(&source.path).map_err(|e| checkpoint_error(e, field))?;
+                let scenario = policy.scenario().map_err(|e| checkpoint_error(e, field))?;
                 let env = scenario
                     .build(0)
                     .map_err(actuate_proto::convert::task_error)?;

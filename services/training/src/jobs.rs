@@ -111,6 +111,10 @@ struct Inner {
     slots: Arc<Semaphore>,
     /// Cancel flags of queued and running jobs.
     live: Mutex<HashMap<i64, Arc<AtomicBool>>>,
+    /// Of them, the running (the rest are queued).
+    running: std::sync::atomic::AtomicUsize,
+    /// Each running job's env steps/s at its last progress point.
+    steps_per_s: Mutex<HashMap<i64, f64>>,
     events: Mutex<HashMap<i64, broadcast::Sender<JobEvent>>>,
 }
 
@@ -127,6 +131,27 @@ struct Prepared {
     scenario_toml: String,
 }
 
+/// An error of a job's spec as the client sees it: a bad key set by an override is refused
+/// as that override, `spec.overrides[i]` (the last one of the key: later ones win), another
+/// as `spec.config_toml.<key>`; a task error (of the server's scenario file) under `spec.`.
+fn spec_error(e: RlError, overrides: &[String]) -> ServiceError {
+    const TOML: &str = "spec.config_toml";
+    match &e {
+        RlError::Config { key, message } => match overrides.iter().rposition(|o| {
+            let k = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
+            k == key || key.starts_with(&format!("{k}."))
+        }) {
+            Some(i) => ServiceError::bad_request(
+                format!("spec.overrides[{i}]"),
+                format!("{key}: {message}"),
+            ),
+            None => rl_error(e, TOML),
+        },
+        RlError::Task(_) => rl_error(e, TOML).within("spec"),
+        _ => rl_error(e, TOML),
+    }
+}
+
 /// Checks `spec` and builds its config and scenario (refusals name `spec.<field>`; a bad
 /// override `spec.overrides[i]`).
 fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError> {
@@ -140,25 +165,14 @@ fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError
         return Err(ServiceError::bad_request(
             format!("{TOML}.{}", actuate_tasks::scenario::EXTENDS),
             "a config sent to the service is whole: `extends` names a file on the server; \
-             send the config it resolves to (`actuate train --config FILE --print-config`)",
+             send the config with its base's keys written out (`actuate train --config FILE \
+             --print-config` prints them)",
         ));
     }
     let overrides = spec.all_overrides();
     check_overrides(&overrides, "spec.overrides")?;
     // An override's own error names it; the config's errors name their key in the TOML.
-    let blame = |e: RlError| match &e {
-        RlError::Config { key, message } => match overrides.iter().position(|o| {
-            let k = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
-            k == key || key.starts_with(&format!("{k}."))
-        }) {
-            Some(i) => ServiceError::bad_request(
-                format!("spec.overrides[{i}]"),
-                format!("{key}: {message}"),
-            ),
-            None => rl_error(e, TOML),
-        },
-        _ => rl_error(e, TOML),
-    };
+    let blame = |e: RlError| spec_error(e, &overrides);
     let (config_keys, scenario_keys) = split_overrides(&overrides);
     let mut cfg =
         TrainConfig::from_toml_with_overrides(&spec.config_toml, &config_keys).map_err(blame)?;
@@ -272,15 +286,44 @@ fn point_evaluation(p: &Progress, cfg: &TrainConfig) -> Option<PointEvaluation> 
 impl Jobs {
     /// A queue over `store`.
     pub fn new(store: Store, config: JobsConfig) -> Self {
+        // The registry counts the jobs `recover` queues, before any server starts.
+        actuate_proto::telemetry::metrics();
         Self {
             inner: Arc::new(Inner {
                 slots: Arc::new(Semaphore::new(config.max_concurrent.max(1))),
                 store,
                 config,
                 live: Mutex::new(HashMap::new()),
+                running: std::sync::atomic::AtomicUsize::new(0),
+                steps_per_s: Mutex::new(HashMap::new()),
                 events: Mutex::new(HashMap::new()),
             }),
         }
+    }
+
+    /// Sets the queue's gauges from its state: the live jobs, of them the running.
+    fn report_queue(&self) {
+        let live = self.inner.live.lock().map_or(0, |l| l.len());
+        self.set_queue_gauges(live);
+    }
+
+    /// [`Self::report_queue`] with the number of live jobs known (the caller holds the lock).
+    fn set_queue_gauges(&self, live: usize) {
+        let running = self.inner.running.load(Ordering::Relaxed).min(live);
+        metrics::gauge!("actuate_training_jobs", "state" => "queued").set((live - running) as f64);
+        metrics::gauge!("actuate_training_jobs", "state" => "running").set(running as f64);
+    }
+
+    /// Records run `id`'s env steps/s (`None`: it stopped) and sets the running jobs' sum.
+    fn report_speed(&self, id: i64, steps_per_s: Option<f64>) {
+        let Ok(mut speeds) = self.inner.steps_per_s.lock() else {
+            return;
+        };
+        match steps_per_s {
+            Some(v) if v.is_finite() => speeds.insert(id, v),
+            _ => speeds.remove(&id),
+        };
+        metrics::gauge!("actuate_training_env_steps_per_second").set(speeds.values().sum::<f64>());
     }
 
     /// The records.
@@ -307,7 +350,7 @@ impl Jobs {
                 p.scenario_toml.clone(),
                 PathBuf::new(),
             )
-            .map_err(|e| rl_error(e, "spec.config_toml"))?;
+            .map_err(|e| spec_error(e, &checked.all_overrides()))?;
             Ok::<_, ServiceError>(p)
         })
         .await
@@ -430,25 +473,25 @@ impl Jobs {
         if let Ok(mut live) = self.inner.live.lock() {
             live.insert(run.id, flag.clone());
         }
+        self.report_queue();
         let jobs = self.clone();
-        let span = tracing::info_span!("train", run_id = run.id);
-        let queued = metrics::gauge!("actuate_training_jobs", "state" => "queued");
-        let running = metrics::gauge!("actuate_training_jobs", "state" => "running");
-        queued.increment(1.0);
+        // Its own trace (the job outlives the call that queued it), following that call.
+        let span = tracing::info_span!(parent: None, "train", run_id = run.id);
+        span.follows_from(tracing::Span::current());
         tracing::info!(parent: &span, "queued");
         let work = async move {
-            let permit = jobs.inner.slots.clone().acquire_owned().await;
-            queued.decrement(1.0);
-            let Ok(_permit) = permit else {
+            let Ok(_permit) = jobs.inner.slots.clone().acquire_owned().await else {
                 return;
             };
             let id = run.id;
             let mut finished = None;
             if !flag.load(Ordering::Relaxed) {
-                running.increment(1.0);
+                jobs.inner.running.fetch_add(1, Ordering::Relaxed);
+                jobs.report_queue();
                 tracing::info!("started");
                 let outcome = jobs.train(run, flag.clone()).await;
-                running.decrement(1.0);
+                jobs.inner.running.fetch_sub(1, Ordering::Relaxed);
+                jobs.report_speed(id, None);
                 let (status, error) = match outcome {
                     Ok(true) => (RunStatus::Cancelled, None),
                     Ok(false) => (RunStatus::Succeeded, None),
@@ -489,6 +532,7 @@ impl Jobs {
         } else {
             events.get(&id).cloned()
         };
+        self.set_queue_gauges(live.len());
         if let (Some(tx), Some(run)) = (tx, finished) {
             let _ = tx.send(JobEvent::Finished(run));
         }
@@ -542,8 +586,7 @@ impl Jobs {
                 if failure.is_some() {
                     return;
                 }
-                metrics::gauge!("actuate_training_env_steps_per_second", "run_id" => id.to_string())
-                    .set(p.steps_per_s);
+                jobs.report_speed(id, Some(p.steps_per_s));
                 metrics::counter!("actuate_training_env_steps_total")
                     .increment(p.step.saturating_sub(last_step));
                 last_step = p.step;
@@ -687,6 +730,34 @@ mod tests {
             path: "/data/actuate.db".into(),
             source: std::io::Error::other("disk busy"),
         }
+    }
+
+    #[test]
+    fn a_run_recorded_with_env_and_region_resumes_with_them_as_overrides() {
+        let old = r#"{"name": "", "config_toml": "x", "seed": null, "total_steps": null,
+                      "env": "lshape2d", "region": "G", "group": ""}"#;
+        let spec: JobSpec = serde_json::from_str(old).unwrap();
+        assert_eq!(
+            spec.all_overrides(),
+            ["scenario.env=lshape2d", "scenario.region=G"]
+        );
+        let written = serde_json::to_string(&spec).unwrap();
+        assert!(!written.contains("region"), "{written}");
+    }
+
+    #[test]
+    fn the_last_override_of_a_key_takes_the_blame() {
+        let overrides = [
+            "ppo.learning_rate=1e-4".to_string(),
+            "ppo.learning_rate=-1".into(),
+        ];
+        let e = spec_error(
+            RlError::config("ppo.learning_rate", "must be positive"),
+            &overrides,
+        );
+        assert_eq!(e.field.as_deref(), Some("spec.overrides[1]"));
+        let e = spec_error(RlError::config("ppo.n_steps", "too small"), &overrides);
+        assert_eq!(e.field.as_deref(), Some("spec.config_toml.ppo.n_steps"));
     }
 
     #[tokio::test]

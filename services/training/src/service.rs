@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::pin::Pin;
 
-use actuate_proto::error::{rl_error, store_error};
+use actuate_proto::error::{checkpoint_error, rl_error, store_error};
 use actuate_proto::tonic::{Request, Response, Status};
 use actuate_proto::training::v1 as pb;
 use actuate_proto::training::v1::training_server::Training;
@@ -404,9 +404,8 @@ impl Training for TrainingService {
             let dir = checkpoint
                 .verify(&data_dir)
                 .map_err(|e| store_error(e, "checkpoint_id"))?;
-            // The checkpoint's own config and files: refusals name `checkpoint_id`.
-            let mut policy = Policy::load(&dir)
-                .map_err(|e| rl_error(e, "checkpoint_id").with_field("checkpoint_id"))?;
+            let mut policy =
+                Policy::load(&dir).map_err(|e| checkpoint_error(e, "checkpoint_id"))?;
             let task = policy.manifest.task;
             let scenario = if scenario_name.is_empty() {
                 policy.scenario()

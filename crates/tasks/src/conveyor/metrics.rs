@@ -271,10 +271,11 @@ impl EpisodeRecorder for ConveyorRecorder {
 
     fn values(&self) -> Vec<(&'static str, f64)> {
         let s = self.metrics.summary();
-        let mut v = vec![(self.rate, s.pass_rate), ("pph", s.pph)];
+        let mut v = vec![(self.rate, s.pass_rate)];
         if self.efficiency {
             v.push(("efficiency_pph", s.efficiency_pph));
         }
+        v.push(("pph", s.pph));
         v.extend([
             ("passed", s.passed as f64),
             ("parcels_out", s.parcels_out as f64),
