@@ -3,7 +3,10 @@
 FROM rust:1.88-bookworm AS build
 WORKDIR /src
 COPY . .
-# The store's queries are checked against the committed .sqlx/ data: no database at build.
+# Node.js and npm bundle the dashboard's browser code (crates/dashboard/build.rs); the
+# store's queries are checked against the committed .sqlx/ data: no database at build.
+RUN apt-get update && apt-get install -y --no-install-recommends nodejs npm && rm -rf /var/lib/apt/lists/*
+ENV ACTUATE_DASHBOARD_BUILD=require
 RUN cargo build --release -p actuate-cli && strip target/release/actuate
 
 FROM debian:bookworm-slim

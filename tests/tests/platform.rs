@@ -424,6 +424,72 @@ async fn grpc_creates_steps_and_renders_an_env_and_vision_finds_its_parcels() {
     assert!(!found.detections.is_empty(), "parcels in the frame");
 }
 
+/// `GET /api/v1/episodes`: a controller's episode as JSON lines, with frames when asked;
+/// the same query gives the same trace; bad queries are 400 naming the field.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_episode_streams_over_rest_as_json_lines() {
+    let p = start(4096).await;
+    let http = client();
+    let episode = |q: &str| {
+        let http = http.clone();
+        let url = format!("{}/api/v1/episodes?{q}", p.url);
+        async move {
+            let reply = http.get(url).send().await.unwrap();
+            let status = reply.status().as_u16();
+            let kind = reply
+                .headers()
+                .get("content-type")
+                .map(|v| v.to_str().unwrap().to_string());
+            (status, kind, reply.text().await.unwrap())
+        }
+    };
+    let q = "task=sorting&scenario=sorting-table1&seed=4&controller=zero&max_steps=25";
+    let (status, kind, body) = episode(q).await;
+    assert_eq!(status, 200, "{body}");
+    assert_eq!(kind.as_deref(), Some("application/x-ndjson"));
+    let steps: Vec<Value> = body
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(steps.len(), 25);
+    for (k, s) in steps.iter().enumerate() {
+        assert_eq!(s["step"], k + 1);
+        assert!(
+            s["action"].as_array().unwrap().iter().all(|a| a == 0.0),
+            "the zero controller"
+        );
+        assert!(s["info"]["parcels_in"].is_number(), "{s}");
+        assert!(s.get("png_base64").is_none(), "no frames unless asked");
+    }
+    assert_eq!(episode(q).await.2, body, "the same query, the same episode");
+    let (status, _, framed) = episode(&format!("{q}&frames=true&width=160&height=120")).await;
+    assert_eq!(status, 200);
+    let first: Value = serde_json::from_str(framed.lines().next().unwrap()).unwrap();
+    let png = first["png_base64"].as_str().expect("a frame");
+    assert!(png.starts_with("iVBORw0KGgo"), "a PNG");
+
+    for (query, field) in [
+        ("task=sorting", "controller"),
+        ("task=sorting&controller=zero&policy_id=p1", "policy_id"),
+        ("task=sorting&controller=juggle", "controller"),
+        ("task=sorting&controller=zero&scenario=nowhere", "scenario"),
+        ("task=juggling&controller=zero", "task"),
+        ("task=sorting&controller=zero&max_steps=100001", "max_steps"),
+        ("task=sorting&controller=zero&seed=-1", "seed"),
+        ("task=sorting&controller=zero&colour=red", "colour"),
+    ] {
+        let (status, _, body) = episode(query).await;
+        let e: Value = serde_json::from_str(&body).unwrap_or(Value::Null);
+        assert_eq!(
+            (status, e["field"].as_str()),
+            (400, Some(field)),
+            "{query}: {body}"
+        );
+    }
+    let (status, _, body) = episode("task=sorting&policy_id=nosuch").await;
+    assert_eq!(status, 404, "{body}");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     let p = start(4096).await;

@@ -23,6 +23,8 @@ pub enum BenchCommand {
     Physics(PhysicsArgs),
     /// Serving numbers of the platform over loopback (Act, Step, GET /runs).
     Platform(crate::bench_platform::PlatformArgs),
+    /// The dashboard's page times with thousands of runs and millions of points.
+    Dashboard(crate::bench_dashboard::DashboardArgs),
 }
 
 /// Flags of `actuate bench physics`.
@@ -186,6 +188,7 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Render(a) => render(a),
         BenchCommand::Physics(a) => physics(a),
         BenchCommand::Platform(a) => crate::bench_platform::run(a),
+        BenchCommand::Dashboard(a) => crate::bench_dashboard::run(a),
     }
 }
 

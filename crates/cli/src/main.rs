@@ -2,6 +2,7 @@
 //! only parses flags and dispatches.
 
 mod bench;
+mod bench_dashboard;
 mod bench_platform;
 mod common;
 mod rollout;

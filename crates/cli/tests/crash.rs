@@ -127,20 +127,20 @@ async fn a_job_killed_mid_run_completes_after_a_restart_with_clean_records() {
         .unwrap();
     for key in store.metric_keys(id).await.unwrap() {
         let steps: Vec<u64> = store
-            .metric_series(id, &key, 0)
+            .metric_envelope(id, &key, (None, None), 0)
             .await
             .unwrap()
             .iter()
-            .map(|p| p.0)
+            .map(|p| p.step)
             .collect();
         assert!(steps.windows(2).all(|w| w[0] < w[1]), "{key}: {steps:?}");
     }
     let steps: Vec<u64> = store
-        .metric_series(id, "steps_per_s", 0)
+        .metric_envelope(id, "steps_per_s", (None, None), 0)
         .await
         .unwrap()
         .iter()
-        .map(|p| p.0)
+        .map(|p| p.step)
         .collect();
     assert_eq!(
         steps,

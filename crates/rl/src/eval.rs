@@ -9,44 +9,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+pub use actuate_tasks::stats::Estimate;
+
 use crate::error::Result;
 use crate::learner::Learner;
-
-/// Mean and 95 % confidence half-width (Student's t over episodes).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Estimate {
-    /// Sample mean.
-    pub mean: f64,
-    /// Half-width of the 95 % interval: t₀.₉₇₅(n − 1)·s/√n (0 for one sample).
-    pub ci95: f64,
-}
-
-impl Estimate {
-    /// Of `xs` (at least one value).
-    pub fn of(xs: &[f64]) -> Self {
-        let n = xs.len() as f64;
-        let mean = xs.iter().sum::<f64>() / n;
-        if xs.len() < 2 {
-            return Self { mean, ci95: 0.0 };
-        }
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-        Self {
-            mean,
-            ci95: t_975(xs.len() - 1) * (var / n).sqrt(),
-        }
-    }
-}
-
-/// The 97.5 % quantile of Student's t with `df` degrees of freedom (table to 30, then the
-/// normal 1.96).
-fn t_975(df: usize) -> f64 {
-    const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    T.get(df.wrapping_sub(1)).copied().unwrap_or(1.96)
-}
 
 /// One evaluation episode.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -263,15 +229,6 @@ fn pooled(task: TaskKind, episodes: &[EpisodeResult]) -> BTreeMap<String, f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn confidence_interval_by_hand() {
-        // 1, 2, 3: mean 2, s = 1, t(2) = 4.303 → 4.303/√3 = 2.4843.
-        let e = Estimate::of(&[1.0, 2.0, 3.0]);
-        assert!((e.mean - 2.0).abs() < 1e-12);
-        assert!((e.ci95 - 2.4843).abs() < 1e-3, "{}", e.ci95);
-        assert_eq!(Estimate::of(&[5.0]).ci95, 0.0);
-    }
 
     #[test]
     fn the_pooled_rate_weights_parcels_not_episodes() {

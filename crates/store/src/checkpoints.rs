@@ -1,11 +1,12 @@
 //! Checkpoints: where a run's saved state lies and the hash it had when saved.
 
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::{Store, StoreError, checkpoint_digest, from_db, now_ms, to_db};
+use crate::{MetricSummary, Store, StoreError, checkpoint_digest, from_db, now_ms, to_db};
 
 /// A checkpoint to record.
 #[derive(Debug, Clone, PartialEq)]
@@ -195,7 +196,7 @@ impl Store {
     pub async fn best_checkpoint_ids(
         &self,
         run_ids: &[i64],
-    ) -> Result<std::collections::HashMap<i64, i64>, StoreError> {
+    ) -> Result<HashMap<i64, i64>, StoreError> {
         let ids = crate::json_ids(run_ids);
         let rows = sqlx::query!(
             r#"SELECT run_id AS "run_id!: i64", checkpoint_id AS "checkpoint_id!: i64"
@@ -208,6 +209,39 @@ impl Store {
             .into_iter()
             .map(|r| (r.run_id, r.checkpoint_id))
             .collect())
+    }
+
+    /// For each of `run_ids` whose best checkpoint has been evaluated, that checkpoint's
+    /// first evaluation's metrics (the one training made when it chose it): the runs list's
+    /// "best" column, in one query for a page.
+    pub async fn best_metrics(
+        &self,
+        run_ids: &[i64],
+    ) -> Result<HashMap<i64, BTreeMap<String, MetricSummary>>, StoreError> {
+        let ids = crate::json_ids(run_ids);
+        let rows = sqlx::query!(
+            r#"SELECT b.run_id AS "run_id!: i64", m.name AS "name!: String", m.mean AS "mean!: f64",
+                      m.ci95 AS "ci95!: f64", m.n AS "n!: i64"
+               FROM best_checkpoints b
+               JOIN evaluation_metrics m ON m.evaluation_id =
+                    (SELECT MIN(e.id) FROM evaluations e WHERE e.checkpoint_id = b.checkpoint_id)
+               WHERE b.run_id IN (SELECT value FROM json_each(?1))"#,
+            ids
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        let mut out: HashMap<i64, BTreeMap<String, MetricSummary>> = HashMap::new();
+        for r in rows {
+            out.entry(r.run_id).or_default().insert(
+                r.name,
+                MetricSummary {
+                    mean: r.mean,
+                    ci95: r.ci95,
+                    n: u32::try_from(r.n).unwrap_or(0),
+                },
+            );
+        }
+        Ok(out)
     }
 
     /// The run's checkpoint with the highest step, if any.

@@ -26,7 +26,7 @@ pub use checkpoints::{Checkpoint, NewCheckpoint};
 pub use digest::checkpoint_digest;
 pub use error::StoreError;
 pub use evaluations::{Evaluation, MetricSummary, NewEvaluation};
-pub use metrics::{MetricPoint, downsample};
+pub use metrics::{Bucket, MetricPoint, PointValues};
 pub use progress::{PointEvaluation, ProgressPoint};
 pub use runs::{NewRun, Run, RunFilter, RunPage, RunStatus};
 pub use sqlx;

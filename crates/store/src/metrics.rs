@@ -70,6 +70,9 @@ pub(crate) async fn insert_metrics(
     Ok(())
 }
 
+/// One progress point's `(step, wall_ms, values)`, for [`Store::record_metrics_many`].
+pub type PointValues<'a> = (u64, i64, Vec<(&'a str, f64)>);
+
 impl Store {
     /// Records `values` at `step` for run `run_id`, all or none. Non-finite values are refused
     /// (the key named); nothing is written then.
@@ -83,6 +86,25 @@ impl Store {
         check_metrics(step, values)?;
         let mut tx = self.pool.begin().await?;
         insert_metrics(&mut tx, run_id, step, wall_ms, values).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Records many progress points of a run in one transaction (an import, a benchmark's
+    /// history): all or none. Each is `(step, wall_ms, values)`, checked as
+    /// [`Store::record_metrics`] checks one.
+    pub async fn record_metrics_many(
+        &self,
+        run_id: i64,
+        points: &[PointValues<'_>],
+    ) -> Result<(), StoreError> {
+        for (step, _, values) in points {
+            check_metrics(*step, values)?;
+        }
+        let mut tx = self.pool.begin().await?;
+        for (step, wall_ms, values) in points {
+            insert_metrics(&mut tx, run_id, *step, *wall_ms, values).await?;
+        }
         tx.commit().await?;
         Ok(())
     }
@@ -157,109 +179,114 @@ impl Store {
             .collect())
     }
 
-    /// The keys the run has points for, sorted.
+    /// The keys the run has points for, sorted: a seek in the primary key per key (a loose
+    /// index scan), not a read of every point, so a run of millions of points answers at once.
     pub async fn metric_keys(&self, run_id: i64) -> Result<Vec<String>, StoreError> {
         Ok(sqlx::query_scalar!(
-            "SELECT DISTINCT key FROM metric_points WHERE run_id = ? ORDER BY key",
+            r#"WITH RECURSIVE k(key) AS (
+                   SELECT MIN(key) FROM metric_points WHERE run_id = ?1
+                   UNION ALL
+                   SELECT (SELECT MIN(key) FROM metric_points WHERE run_id = ?1 AND key > k.key)
+                   FROM k WHERE k.key IS NOT NULL)
+               SELECT key AS "key!: String" FROM k WHERE key IS NOT NULL"#,
             run_id
         )
         .fetch_all(&self.pool)
         .await?)
     }
 
-    /// The run's `(step, value)` series for `key`, by step, thinned to `max_points` (all
-    /// with 0) by [`downsample`].
-    pub async fn metric_series(
+    /// The run's series for `key` with `from ≤ step ≤ to` (either `None`: open), by step,
+    /// at most `max_points` long (all points with 0): a longer range is cut into `max_points`
+    /// buckets of equal step width, each given as its mean step, mean value, smallest and
+    /// largest value and mean wall time, in one aggregate query (the points stay in sqlite).
+    /// Where the mean hides a spike the envelope keeps it.
+    pub async fn metric_envelope(
         &self,
         run_id: i64,
         key: &str,
+        range: (Option<u64>, Option<u64>),
         max_points: usize,
-    ) -> Result<Vec<(u64, f64)>, StoreError> {
-        let rows = sqlx::query!(
-            "SELECT step, value FROM metric_points WHERE run_id = ? AND key = ? ORDER BY step",
+    ) -> Result<Vec<Bucket>, StoreError> {
+        let lo = range.0.map_or(0, to_db);
+        let hi = range.1.map_or(i64::MAX, to_db);
+        let span = sqlx::query!(
+            r#"SELECT MIN(step) AS "lo?: i64", MAX(step) AS "hi?: i64", COUNT(*) AS "n!: i64"
+               FROM metric_points WHERE run_id = ? AND key = ? AND step BETWEEN ? AND ?"#,
             run_id,
-            key
+            key,
+            lo,
+            hi
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        let (Some(first), Some(last)) = (span.lo, span.hi) else {
+            return Ok(Vec::new());
+        };
+        if max_points == 0 || span.n as usize <= max_points {
+            let rows = sqlx::query!(
+                r#"SELECT step, value, wall_ms FROM metric_points
+                   WHERE run_id = ? AND key = ? AND step BETWEEN ? AND ? ORDER BY step"#,
+                run_id,
+                key,
+                first,
+                last
+            )
+            .fetch_all(&self.pool)
+            .await?;
+            return Ok(rows
+                .into_iter()
+                .map(|r| Bucket {
+                    step: from_db(r.step),
+                    value: r.value,
+                    min: r.value,
+                    max: r.value,
+                    wall_ms: r.wall_ms,
+                })
+                .collect());
+        }
+        // Bucket b holds the steps with ⌊(step − first)·n / (last − first + 1)⌋ = b, in
+        // floating point so that no product overflows; buckets are disjoint step ranges, so
+        // their mean steps increase strictly.
+        let buckets = max_points as i64;
+        let rows = sqlx::query!(
+            r#"SELECT CAST(AVG(step) AS INTEGER) AS "step!: i64", AVG(value) AS "value!: f64",
+                      MIN(value) AS "min!: f64", MAX(value) AS "max!: f64",
+                      CAST(AVG(wall_ms) AS INTEGER) AS "wall_ms!: i64"
+               FROM metric_points WHERE run_id = ?1 AND key = ?2 AND step BETWEEN ?3 AND ?4
+               GROUP BY CAST((step - ?3) * CAST(?5 AS REAL) / (?4 - ?3 + 1) AS INTEGER)
+               ORDER BY 1"#,
+            run_id,
+            key,
+            first,
+            last,
+            buckets
         )
         .fetch_all(&self.pool)
         .await?;
-        let series: Vec<(u64, f64)> = rows
+        Ok(rows
             .into_iter()
-            .map(|r| (from_db(r.step), r.value))
-            .collect();
-        Ok(if max_points == 0 {
-            series
-        } else {
-            downsample(&series, max_points)
-        })
+            .map(|r| Bucket {
+                step: from_db(r.step),
+                value: r.value,
+                min: r.min,
+                max: r.max,
+                wall_ms: r.wall_ms,
+            })
+            .collect())
     }
 }
 
-/// At most `max_points` of `series` (sorted by step) for plotting a long run: the series is
-/// cut into `max_points` buckets of consecutive points and each bucket is represented by its
-/// mean step and mean value, except that the first and last points are kept exactly (a curve
-/// starts and ends where the run did). A series no longer than `max_points` comes back as is.
-pub fn downsample(series: &[(u64, f64)], max_points: usize) -> Vec<(u64, f64)> {
-    if series.len() <= max_points || max_points == 0 {
-        return series.to_vec();
-    }
-    if max_points < 3 {
-        let ends = [series[0], series[series.len() - 1]];
-        return ends[..max_points.max(1)].to_vec();
-    }
-    let (first, last) = (series[0], series[series.len() - 1]);
-    let inner = &series[1..series.len() - 1];
-    let buckets = max_points - 2;
-    let mut out = Vec::with_capacity(max_points);
-    out.push(first);
-    for b in 0..buckets {
-        let (lo, hi) = (b * inner.len() / buckets, (b + 1) * inner.len() / buckets);
-        let bucket = &inner[lo..hi];
-        if bucket.is_empty() {
-            continue;
-        }
-        let n = bucket.len() as f64;
-        // Mean of steps in u128 so no sum overflows; strictly between its neighbours'.
-        let step = bucket.iter().map(|p| u128::from(p.0)).sum::<u128>() / bucket.len() as u128;
-        let value = bucket.iter().map(|p| p.1).sum::<f64>() / n;
-        out.push((step as u64, value));
-    }
-    out.push(last);
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    #[test]
-    fn a_short_series_comes_back_whole_and_a_long_one_keeps_its_ends() {
-        let series: Vec<(u64, f64)> = (0..10).map(|i| (i * 100, i as f64)).collect();
-        assert_eq!(downsample(&series, 10), series);
-        let thin = downsample(&series, 4);
-        assert_eq!(thin.len(), 4);
-        assert_eq!(thin[0], (0, 0.0));
-        assert_eq!(thin[3], (900, 9.0));
-        // Inner points 1..=8 in two buckets of four: means 250/2.5 and 650/6.5.
-        assert_eq!(thin[1..3], [(250, 2.5), (650, 6.5)]);
-    }
-
-    proptest! {
-        #[test]
-        fn downsampled_series_are_short_increasing_and_within_the_range(
-            len in 1usize..500,
-            max in 1usize..50,
-            gaps in proptest::collection::vec(1u64..1000, 500),
-            values in proptest::collection::vec(-1e3f64..1e3, 500),
-        ) {
-            let mut step = 0;
-            let series: Vec<(u64, f64)> = (0..len).map(|i| { step += gaps[i]; (step, values[i]) }).collect();
-            let thin = downsample(&series, max);
-            prop_assert!(thin.len() <= max.max(1));
-            prop_assert!(thin.windows(2).all(|w| w[0].0 < w[1].0), "{thin:?}");
-            prop_assert_eq!(thin[0], series[0]);
-            let (lo, hi) = values[..len].iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-            prop_assert!(thin.iter().all(|p| p.1 >= lo - 1e-9 && p.1 <= hi + 1e-9));
-        }
-    }
+/// A point of a plotted series: one recorded point, or the summary of a bucket of them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bucket {
+    /// The step (a bucket's mean, rounded down).
+    pub step: u64,
+    /// The value (a bucket's mean).
+    pub value: f64,
+    /// The smallest value.
+    pub min: f64,
+    /// The largest value.
+    pub max: f64,
+    /// When measured, Unix ms (a bucket's mean).
+    pub wall_ms: i64,
 }

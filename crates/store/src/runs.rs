@@ -107,7 +107,7 @@ pub struct Run {
     pub error: Option<String>,
 }
 
-/// Which runs to list; `None` matches all.
+/// Which runs to list (`None` matches all), and in which order.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RunFilter {
     /// Only this status.
@@ -118,6 +118,26 @@ pub struct RunFilter {
     pub algorithm: Option<String>,
     /// Only this group.
     pub group: Option<String>,
+    /// Only runs whose name or group contains this (ASCII letters in either case), or
+    /// whose id it is.
+    pub text: Option<String>,
+    /// Oldest first (the default is newest first).
+    pub oldest_first: bool,
+}
+
+/// `text` as a LIKE pattern that matches it anywhere, its `%`, `_` and `\` literal (the
+/// queries say `ESCAPE '\'`).
+fn contains_pattern(text: &str) -> String {
+    let mut pattern = String::with_capacity(text.len() + 2);
+    pattern.push('%');
+    for c in text.chars() {
+        if matches!(c, '%' | '_' | '\\') {
+            pattern.push('\\');
+        }
+        pattern.push(c);
+    }
+    pattern.push('%');
+    pattern
 }
 
 /// One page of runs, newest first.
@@ -175,34 +195,60 @@ pub const MAX_PAGE: u32 = 1000;
 impl Store {
     /// Records a queued run.
     pub async fn create_run(&self, run: &NewRun) -> Result<Run, StoreError> {
-        if run.total_steps == 0 || run.total_steps > i64::MAX as u64 {
-            return Err(StoreError::invalid("total_steps", "must be in 1..=2^63-1"));
+        let mut runs = self.create_runs(std::slice::from_ref(run)).await?;
+        Ok(runs.remove(0))
+    }
+
+    /// Records queued runs, all or none (a group of seeds submitted at once); a bad one is
+    /// refused before anything is written, its field named `runs[i].<field>` when there
+    /// are several.
+    pub async fn create_runs(&self, runs: &[NewRun]) -> Result<Vec<Run>, StoreError> {
+        for (i, run) in runs.iter().enumerate() {
+            let field = |f: &str| {
+                if runs.len() == 1 {
+                    f.to_string()
+                } else {
+                    format!("runs[{i}].{f}")
+                }
+            };
+            if run.total_steps == 0 || run.total_steps > i64::MAX as u64 {
+                return Err(StoreError::invalid(
+                    &field("total_steps"),
+                    "must be in 1..=2^63-1",
+                ));
+            }
+            if run.name.trim().is_empty() {
+                return Err(StoreError::invalid(&field("name"), "must not be empty"));
+            }
         }
-        if run.name.trim().is_empty() {
-            return Err(StoreError::invalid("name", "must not be empty"));
-        }
-        let seed = to_db(run.seed);
-        let total_steps = to_db(run.total_steps);
         let now = now_ms();
-        let row = sqlx::query_as!(
-            RunRow,
-            r#"INSERT INTO runs (name, task, algorithm, spec_json, seed, run_group, status,
-                                 total_steps, created_ms)
-               VALUES (?, ?, ?, ?, ?, ?, 'queued', ?, ?)
-               RETURNING id AS "id!", name, task, algorithm, spec_json, seed, run_group,
-                         status, total_steps, created_ms, started_ms, finished_ms, error"#,
-            run.name,
-            run.task,
-            run.algorithm,
-            run.spec_json,
-            seed,
-            run.group,
-            total_steps,
-            now
-        )
-        .fetch_one(&self.pool)
-        .await?;
-        Ok(row.into())
+        let mut tx = self.pool.begin().await?;
+        let mut created = Vec::with_capacity(runs.len());
+        for run in runs {
+            let seed = to_db(run.seed);
+            let total_steps = to_db(run.total_steps);
+            let row = sqlx::query_as!(
+                RunRow,
+                r#"INSERT INTO runs (name, task, algorithm, spec_json, seed, run_group, status,
+                                     total_steps, created_ms)
+                   VALUES (?, ?, ?, ?, ?, ?, 'queued', ?, ?)
+                   RETURNING id AS "id!", name, task, algorithm, spec_json, seed, run_group,
+                             status, total_steps, created_ms, started_ms, finished_ms, error"#,
+                run.name,
+                run.task,
+                run.algorithm,
+                run.spec_json,
+                seed,
+                run.group,
+                total_steps,
+                now
+            )
+            .fetch_one(&mut *tx)
+            .await?;
+            created.push(Run::from(row));
+        }
+        tx.commit().await?;
+        Ok(created)
     }
 
     /// The run `id`.
@@ -220,8 +266,9 @@ impl Store {
         .ok_or(StoreError::NotFound { what: "run", id })
     }
 
-    /// Runs matching `filter`, newest first, `limit` (≤ [`MAX_PAGE`]) at most, older than
-    /// `before_id` when given.
+    /// Runs matching `filter`, newest first (or oldest, as it says), `limit` (≤
+    /// [`MAX_PAGE`]) at most, after the run `before_id` in that order when given (the previous
+    /// page's [`RunPage::next_before_id`]).
     pub async fn list_runs(
         &self,
         filter: &RunFilter,
@@ -236,38 +283,77 @@ impl Store {
         }
         let status = filter.status.map(RunStatus::as_str);
         let (task, algorithm, group) = (&filter.task, &filter.algorithm, &filter.group);
+        let text = filter.text.as_deref().map(contains_pattern);
+        let id = filter
+            .text
+            .as_deref()
+            .and_then(|t| t.trim().parse::<i64>().ok());
         // One more than asked, to know whether a next page exists.
         let fetch = i64::from(limit) + 1;
-        let mut runs: Vec<Run> = sqlx::query_as!(
-            RunRow,
-            r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
-                      created_ms, started_ms, finished_ms, error
-               FROM runs
+        // Two statements rather than a computed ORDER BY: each walks the primary key in its
+        // direction and stops after `fetch` rows.
+        let rows = if filter.oldest_first {
+            sqlx::query_as!(
+                RunRow,
+                r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
+                          created_ms, started_ms, finished_ms, error
+                   FROM runs
+                   WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
+                     AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
+                     AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
+                          OR id = ?6)
+                     AND (?7 IS NULL OR id > ?7)
+                   ORDER BY id ASC
+                   LIMIT ?8"#,
+                status,
+                task,
+                algorithm,
+                group,
+                text,
+                id,
+                before_id,
+                fetch
+            )
+            .fetch_all(&self.pool)
+            .await?
+        } else {
+            sqlx::query_as!(
+                RunRow,
+                r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
+                          created_ms, started_ms, finished_ms, error
+                   FROM runs
+                   WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
+                     AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
+                     AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
+                          OR id = ?6)
+                     AND (?7 IS NULL OR id < ?7)
+                   ORDER BY id DESC
+                   LIMIT ?8"#,
+                status,
+                task,
+                algorithm,
+                group,
+                text,
+                id,
+                before_id,
+                fetch
+            )
+            .fetch_all(&self.pool)
+            .await?
+        };
+        let mut runs: Vec<Run> = rows.into_iter().map(Run::from).collect();
+        let total = sqlx::query_scalar!(
+            r#"SELECT COUNT(*) AS "n!: i64" FROM runs
                WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
                  AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
-                 AND (?5 IS NULL OR id < ?5)
-               ORDER BY id DESC
-               LIMIT ?6"#,
+                 AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
+                      OR id = ?6)"#,
             status,
             task,
             algorithm,
             group,
-            before_id,
-            fetch
-        )
-        .fetch_all(&self.pool)
-        .await?
-        .into_iter()
-        .map(Run::from)
-        .collect();
-        let total = sqlx::query_scalar!(
-            r#"SELECT COUNT(*) AS "n!: i64" FROM runs
-               WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
-                 AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)"#,
-            status,
-            task,
-            algorithm,
-            group
+            text,
+            id
         )
         .fetch_one(&self.pool)
         .await?;

@@ -183,8 +183,18 @@ async fn a_replayed_step_overwrites_and_discarded_steps_go() {
         .record_metrics(run, 6144, 3, &[("mean_return", 6144.5)])
         .await
         .unwrap();
-    let series = store.metric_series(run, "mean_return", 0).await.unwrap();
-    assert_eq!(series, [(2048, 2048.0), (4096, 4096.0), (6144, 6144.5)]);
+    let series = store
+        .metric_envelope(run, "mean_return", (None, None), 0)
+        .await
+        .unwrap();
+    let points: Vec<(u64, f64, i64)> = series
+        .iter()
+        .map(|b| (b.step, b.value, b.wall_ms))
+        .collect();
+    assert_eq!(
+        points,
+        [(2048, 2048.0, 1), (4096, 4096.0, 1), (6144, 6144.5, 3)]
+    );
     assert_eq!(
         store.metric_keys(run).await.unwrap(),
         ["mean_return", "train/loss"]
@@ -642,4 +652,56 @@ async fn migration_0003_keeps_the_recorded_evaluations_as_rows() {
         !columns.iter().any(|c| c == "accuracy" || c == "pass_rate"),
         "{columns:?}"
     );
+}
+
+/// Downsampling keeps what a plot must show: at most `max_points` buckets with increasing
+/// steps inside the asked range, each bucket's mean between its envelope, the envelope of a
+/// single spike kept whatever the bucket count, and the range's ends honoured.
+#[tokio::test]
+async fn downsampled_series_keep_their_spikes_and_stay_in_the_range() {
+    let store = Store::open_in_memory().await.unwrap();
+    let run = store.create_run(&new_run("a", "sorting")).await.unwrap().id;
+    for step in 1..=10_000u64 {
+        let spike = if step == 7_777 { 1e6 } else { 0.0 };
+        let value = (step % 100) as f64 + spike;
+        store
+            .record_metrics(run, step * 10, step as i64, &[("loss", value)])
+            .await
+            .unwrap();
+    }
+    for (range, max_points) in [
+        ((None, None), 50),
+        ((Some(20_000), Some(90_000)), 7),
+        ((None, None), 1),
+    ] {
+        let series = store
+            .metric_envelope(run, "loss", range, max_points)
+            .await
+            .unwrap();
+        assert!(
+            !series.is_empty() && series.len() <= max_points,
+            "{}",
+            series.len()
+        );
+        assert!(series.windows(2).all(|w| w[0].step < w[1].step));
+        let (lo, hi) = (range.0.unwrap_or(10), range.1.unwrap_or(100_000));
+        assert!(series.iter().all(|b| b.step >= lo && b.step <= hi));
+        assert!(series.iter().all(|b| b.min <= b.value && b.value <= b.max));
+        let top = series.iter().map(|b| b.max).fold(f64::MIN, f64::max);
+        assert_eq!(top, 1e6, "the spike at step 77,770 survives in {range:?}");
+        assert_eq!(series.iter().map(|b| b.min).fold(f64::MAX, f64::min), 0.0);
+    }
+    let narrow = store
+        .metric_envelope(run, "loss", (Some(100), Some(130)), 0)
+        .await
+        .unwrap();
+    assert_eq!(
+        narrow.iter().map(|b| b.step).collect::<Vec<_>>(),
+        [100, 110, 120, 130]
+    );
+    let none = store
+        .metric_envelope(run, "loss", (Some(200_000), None), 10)
+        .await
+        .unwrap();
+    assert!(none.is_empty());
 }

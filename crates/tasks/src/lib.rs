@@ -19,7 +19,8 @@
 //! - [`scenario`]: TOML scenario parsing with key-named errors; [`task`]: the task registry
 //!   ([`TaskKind`], [`Task`]: every task named once); [`metrics`]: the episode metrics each
 //!   task reports ([`MetricDef`], [`EpisodeRecorder`]); [`catalog`]: scenarios by name (the
-//!   files of `configs/`).
+//!   files of `configs/`); [`stats`]: the interval estimators evaluations and the
+//!   dashboard share.
 //!
 //! Units are SI throughout (metres, seconds, m/s, radians, kilograms).
 
@@ -36,6 +37,7 @@ pub mod scenario;
 pub mod singulation;
 pub mod sorting;
 pub mod starts;
+pub mod stats;
 pub mod task;
 pub mod vec_env;
 

@@ -1,9 +1,11 @@
 //! The routes: one module per area, each with its `router()`; this file joins them, adds
 //! auth, the body limit, the request telemetry, `/metrics` and `/readyz`, the OpenAPI
-//! document and the index page.
+//! document, and the dashboard's pages.
 
 mod checkpoints;
+mod configs;
 mod envs;
+mod episodes;
 mod policies;
 mod runs;
 mod tasks;
@@ -14,7 +16,6 @@ use actuate_proto::common::v1::PageRequest;
 use axum::body::Bytes;
 use axum::extract::DefaultBodyLimit;
 use axum::http::header;
-use axum::response::Html;
 use axum::routing::get;
 use axum::{Router, middleware};
 use serde_json::{Value, json};
@@ -50,7 +51,9 @@ fn api() -> OpenApiRouter<AppState> {
     let v1 = OpenApiRouter::new()
         .merge(tasks::router())
         .merge(envs::router())
+        .merge(episodes::router())
         .merge(runs::router())
+        .merge(configs::router())
         .merge(checkpoints::router())
         .merge(policies::router())
         .merge(vision::router());
@@ -118,11 +121,23 @@ fn complete_bounds(doc: &mut Value) {
                     any.extend(runs::STATUS_NAMES);
                     p["schema"] = json!({"type": "string", "enum": any});
                 }
+                if path == "/api/v1/runs" && method == "get" && name == "order" {
+                    p["schema"] = json!({"type": "string", "enum": ["", "newest", "oldest"]});
+                }
                 if path.ends_with("/frame") && (name == "width" || name == "height") {
                     p["schema"] = json!({"oneOf": [
                         {"type": "integer", "enum": [0]},
                         {"type": "integer", "minimum": 16, "maximum": 4096}
                     ]});
+                }
+                if path == "/api/v1/episodes" && (name == "width" || name == "height") {
+                    p["schema"] = json!({"oneOf": [
+                        {"type": "integer", "enum": [0]},
+                        {"type": "integer", "minimum": 16, "maximum": 1024}
+                    ]});
+                }
+                if path == "/api/v1/episodes" && name == "task" {
+                    p["schema"]["enum"] = json!(actuate_tasks::TaskKind::names());
                 }
             }
         }
@@ -138,6 +153,7 @@ fn complete_bounds(doc: &mut Value) {
             .unwrap_or_else(|| panic!("the OpenAPI document has no {pointer}"))
     }
     at(schemas, "/CreateEnv/properties/task")["enum"] = json!(actuate_tasks::TaskKind::names());
+    at(schemas, "/SubmitGroup/properties/seeds")["uniqueItems"] = json!(true);
     for body in ["CreateEnv", "SubmitRun"] {
         let items = at(schemas, &format!("/{body}/properties/overrides/items"));
         items["pattern"] = json!("^[^=]+=");
@@ -239,14 +255,15 @@ pub fn openapi() -> Value {
     parts().1
 }
 
+/// The API at `/api/v1` (its document, routes and token check), the dashboard's pages
+/// over it, `/healthz`, `/metrics` and `/readyz`, with the body limit and the request
+/// telemetry around all.
 pub fn router(state: AppState) -> axum::Router {
     let (api, doc) = parts();
     // Serialised once: the document is the same for every request.
     let doc = Bytes::from(doc.to_string());
     let limit = state.limits.max_body_bytes;
-    Router::new()
-        .route("/", get(index))
-        .route("/healthz", get(|| async { "ok" }))
+    let api: axum::Router = Router::new()
         .route(
             "/api/v1/openapi.json",
             get(move || {
@@ -254,22 +271,24 @@ pub fn router(state: AppState) -> axum::Router {
                 async move { ([(header::CONTENT_TYPE, "application/json")], doc) }
             }),
         )
-        .merge(crate::observe::router())
         .merge(api)
-        // On the matched routes: the token, inside the route's label (a 401 is counted
-        // under its route too).
         .route_layer(middleware::from_fn_with_state(state.clone(), require_token))
+        .with_state(state.clone());
+    // The pages call the same router in process: they read what a REST client can.
+    let pages = actuate_dashboard::router(actuate_dashboard::Api::new(api.clone()));
+    Router::new()
+        .route("/healthz", get(|| async { "ok" }))
+        .merge(crate::observe::router().with_state(state))
+        .merge(api)
+        .merge(pages)
+        // On the matched routes, outside the token check: a 401 is counted under its
+        // route too.
         .route_layer(middleware::from_fn(crate::observe::mark_route))
         .fallback(|| async {
             AppError::new(actuate_proto::ServiceErrorCode::NotFound, "no such route")
         })
         .layer(DefaultBodyLimit::max(limit))
         .layer(middleware::from_fn(crate::observe::track))
-        .with_state(state)
-}
-
-async fn index() -> Html<&'static str> {
-    Html(include_str!("../../static/index.html"))
 }
 
 /// An id from a path segment; errors name `field`.

@@ -18,6 +18,7 @@ use utoipa_axum::routes;
 use actuate_proto::training::v1 as pb;
 
 use super::checkpoints::{Checkpoints, Evaluations, checkpoint_page, evaluations};
+use super::types::MetricSummary;
 use super::{next_page, page, page_error, parse_id};
 use crate::AppState;
 use crate::error::{ApiResult, AppError};
@@ -48,6 +49,65 @@ pub struct SubmitRun {
     #[serde(default)]
     #[schema(max_items = 64)]
     pub overrides: Vec<String>,
+    /// Stops the run (with a checkpoint and an evaluation, as at its end) at the first
+    /// progress point after this many minutes; counted again from a resume.
+    #[schema(exclusive_minimum = 0.0, maximum = 10080.0)]
+    pub max_minutes: Option<f64>,
+}
+
+impl From<SubmitRun> for pb::JobSpec {
+    fn from(r: SubmitRun) -> Self {
+        Self {
+            name: r.name,
+            config_toml: r.config_toml,
+            seed: r.seed,
+            total_steps: r.total_steps,
+            group: r.group,
+            overrides: r.overrides,
+            max_minutes: r.max_minutes,
+        }
+    }
+}
+
+/// What a job would train, checked as a submission is; nothing recorded.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ValidatedRun {
+    /// The config as it would train, overrides applied and every default written out
+    /// (what `actuate train --print-config` prints; `actuate train --config` reads it).
+    pub config_toml: String,
+    /// The scenario it would train on, overrides applied.
+    pub scenario_toml: String,
+    /// The run's name.
+    pub name: String,
+    /// Task.
+    pub task: String,
+    /// `ppo` or `sac`.
+    pub algorithm: String,
+    /// Seed.
+    pub seed: u64,
+    /// Step budget.
+    pub total_steps: u64,
+}
+
+/// A group of runs of one job, one per seed, submitted all or none.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SubmitGroup {
+    /// The job; its `seed` is replaced by each of `seeds`, its `group` (when empty) made
+    /// from its name and the time.
+    pub run: SubmitRun,
+    /// 1 to 64 distinct seeds (`uniqueItems` is written into the document).
+    #[schema(min_items = 1, max_items = 64)]
+    pub seeds: Vec<u64>,
+}
+
+/// The runs of a group.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct RunGroup {
+    /// Its label (`group` of each run).
+    pub group: String,
+    /// One per seed, in their order.
+    pub runs: Vec<Run>,
 }
 
 /// A run (a training job).
@@ -82,12 +142,18 @@ pub struct Run {
     /// The checkpoint of its best in-training evaluation so far (what the run's `best.json`
     /// names; the config's `eval.best_by` is the rule), when there is one.
     pub best_checkpoint_id: Option<i64>,
+    /// That checkpoint's first evaluation (the one training chose it by): every metric,
+    /// by name; empty while there is none.
+    pub best_metrics: Vec<MetricSummary>,
     /// The job as submitted (`config_toml` and the overrides): in `GET /runs/{run_id}`
     /// only, so that a run can be read back or submitted again.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]
     pub spec: Option<serde_json::Value>,
 }
+
+/// The longest text a run list is searched for.
+const MAX_TEXT: usize = 200;
 
 /// The run statuses' names in the API.
 pub(crate) const STATUS_NAMES: [&str; 5] =
@@ -127,6 +193,11 @@ impl From<pb::Job> for Run {
             finished_ms: some(j.finished_ms),
             error: (!j.error.is_empty()).then_some(j.error),
             best_checkpoint_id: some(j.best_checkpoint_id),
+            best_metrics: j
+                .best_metrics
+                .into_iter()
+                .map(MetricSummary::from)
+                .collect(),
             spec: None,
         }
     }
@@ -145,6 +216,12 @@ pub struct RunQuery {
     pub algorithm: Option<String>,
     /// Only this group.
     pub group: Option<String>,
+    /// Only runs whose name or group contains this (ASCII letters in either case), or whose
+    /// id it is.
+    #[param(max_length = 200)]
+    pub text: Option<String>,
+    /// `newest` first (the default) or `oldest` first.
+    pub order: Option<String>,
     /// Runs per page (default 50, at most 1000).
     #[param(minimum = 1, maximum = 1000)]
     pub page_size: Option<u32>,
@@ -170,8 +247,13 @@ pub struct RunPage {
 pub struct MetricsQuery {
     /// Comma-separated keys (default: all).
     pub keys: Option<String>,
-    /// Points per series at most, downsampled on the server (default 500; 0: all).
+    /// Points per series at most (default 500; 0: all): a longer range is cut into this
+    /// many equal step buckets, each its mean with its `min` and `max`, so spikes survive.
     pub max_points: Option<u32>,
+    /// Only points at or after this step (a zoomed view).
+    pub from_step: Option<u64>,
+    /// Only points at or before this step.
+    pub to_step: Option<u64>,
 }
 
 /// A metric's series.
@@ -181,8 +263,14 @@ pub struct Series {
     pub key: String,
     /// Env steps.
     pub steps: Vec<u64>,
-    /// Values.
+    /// Values (a bucket's mean where downsampled).
     pub values: Vec<f64>,
+    /// Each point's smallest value (its bucket's; the value itself where not downsampled).
+    pub min: Vec<f64>,
+    /// Each point's largest value.
+    pub max: Vec<f64>,
+    /// When each was measured, Unix ms (a bucket's mean).
+    pub wall_ms: Vec<i64>,
 }
 
 /// The series of a run.
@@ -195,10 +283,14 @@ pub struct Metrics {
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(submit_run, list_runs))
+        .routes(routes!(validate_run))
+        .routes(routes!(submit_group))
         .routes(routes!(get_run))
         .routes(routes!(cancel_run))
         .routes(routes!(run_events))
         .routes(routes!(run_metrics))
+        .routes(routes!(run_metrics_csv))
+        .routes(routes!(run_metric_keys))
         .routes(routes!(run_checkpoints))
         .routes(routes!(run_evaluations))
 }
@@ -212,14 +304,7 @@ async fn submit_run(
     State(state): State<AppState>,
     ApiJson(r): ApiJson<SubmitRun>,
 ) -> ApiResult<impl IntoResponse> {
-    let spec = pb::JobSpec {
-        name: r.name,
-        config_toml: r.config_toml,
-        seed: r.seed,
-        total_steps: r.total_steps,
-        group: r.group,
-        overrides: r.overrides,
-    };
+    let spec = pb::JobSpec::from(r);
     let reply = state
         .peers
         .training
@@ -233,6 +318,65 @@ async fn submit_run(
         AppError::new(actuate_proto::ServiceErrorCode::Internal, "no job returned")
     })?;
     Ok((StatusCode::CREATED, Json(Run::from(job))))
+}
+
+/// Checks a job as `POST /runs` does (its config, overrides, envs and networks) and answers
+/// what it would train; records nothing.
+#[utoipa::path(post, path = "/runs/validate", tag = "runs", request_body = SubmitRun,
+    responses((status = 200, body = ValidatedRun), (status = 400, body = crate::error::ErrorBody)),
+    security(("bearer" = [])))]
+async fn validate_run(
+    State(state): State<AppState>,
+    ApiJson(r): ApiJson<SubmitRun>,
+) -> ApiResult<Json<ValidatedRun>> {
+    let v = state
+        .peers
+        .training
+        .clone()
+        .validate_job(pb::SubmitJobRequest {
+            spec: Some(r.into()),
+        })
+        .await
+        .map_err(|s| AppError::from(s).rename_field("spec.", ""))?
+        .into_inner();
+    Ok(Json(ValidatedRun {
+        config_toml: v.config_toml,
+        scenario_toml: v.scenario_toml,
+        name: v.name,
+        task: v.task,
+        algorithm: v.algorithm,
+        seed: v.seed,
+        total_steps: v.total_steps,
+    }))
+}
+
+/// Submits one run of a job per seed in one group, all recorded or none.
+#[utoipa::path(post, path = "/run-groups", tag = "runs", request_body = SubmitGroup,
+    responses((status = 201, body = RunGroup), (status = 400, body = crate::error::ErrorBody)),
+    security(("bearer" = [])))]
+async fn submit_group(
+    State(state): State<AppState>,
+    ApiJson(r): ApiJson<SubmitGroup>,
+) -> ApiResult<impl IntoResponse> {
+    let reply = state
+        .peers
+        .training
+        .clone()
+        .submit_job_group(pb::SubmitJobGroupRequest {
+            spec: Some(r.run.into()),
+            seeds: r.seeds,
+        })
+        .await
+        // The body's job is `run`: `spec.config_toml.env.task` → `run.config_toml.env.task`.
+        .map_err(|s| AppError::from(s).rename_field("spec.", "run."))?
+        .into_inner();
+    Ok((
+        StatusCode::CREATED,
+        Json(RunGroup {
+            group: reply.group,
+            runs: reply.jobs.into_iter().map(Run::from).collect(),
+        }),
+    ))
 }
 
 /// Lists runs, newest first.
@@ -255,6 +399,23 @@ async fn list_runs(
             }
         },
     };
+    let oldest_first = match q.order.as_deref() {
+        None | Some("") | Some("newest") => false,
+        Some("oldest") => true,
+        Some(other) => {
+            return Err(AppError::bad_request(
+                "order",
+                format!("`{other}` is neither `newest` nor `oldest`"),
+            ));
+        }
+    };
+    let text = q.text.unwrap_or_default();
+    if text.chars().count() > MAX_TEXT {
+        return Err(AppError::bad_request(
+            "text",
+            format!("more than {MAX_TEXT} characters"),
+        ));
+    }
     let page = page(&state.limits, q.page_size, q.page_token)?;
     let reply = state
         .peers
@@ -266,6 +427,8 @@ async fn list_runs(
             task: q.task.unwrap_or_default(),
             algorithm: q.algorithm.unwrap_or_default(),
             group: q.group.unwrap_or_default(),
+            text,
+            oldest_first,
         })
         .await
         .map_err(page_error)?
@@ -407,7 +570,7 @@ async fn run_events(
         .into_response())
 }
 
-/// The run's metric series, downsampled on the server.
+/// The run's metric series, downsampled on the server to min/max envelopes.
 #[utoipa::path(get, path = "/runs/{run_id}/metrics", tag = "runs",
     params(("run_id" = i64, Path, description = "run id"), MetricsQuery),
     responses((status = 200, body = Metrics), (status = 404, body = crate::error::ErrorBody)))]
@@ -417,8 +580,20 @@ async fn run_metrics(
     ApiQuery(q): ApiQuery<MetricsQuery>,
 ) -> ApiResult<Json<Metrics>> {
     let run_id = parse_id(&id, "run_id")?;
-    let keys = q
-        .keys
+    let max_points = q.max_points.unwrap_or(state.limits.default_max_points);
+    let series =
+        metric_series(&state, run_id, q.keys, max_points, (q.from_step, q.to_step)).await?;
+    Ok(Json(Metrics { series }))
+}
+
+async fn metric_series(
+    state: &AppState,
+    run_id: i64,
+    keys: Option<String>,
+    max_points: u32,
+    (from_step, to_step): (Option<u64>, Option<u64>),
+) -> ApiResult<Vec<Series>> {
+    let keys = keys
         .map(|k| {
             k.split(',')
                 .filter(|s| !s.is_empty())
@@ -433,21 +608,105 @@ async fn run_metrics(
         .get_metrics(pb::GetMetricsRequest {
             run_id,
             keys,
-            max_points: q.max_points.unwrap_or(state.limits.default_max_points),
+            max_points,
+            from_step,
+            to_step,
+            keys_only: false,
         })
         .await?
         .into_inner();
-    Ok(Json(Metrics {
-        series: reply
-            .series
-            .into_iter()
-            .map(|s| Series {
-                key: s.key,
-                steps: s.steps,
-                values: s.values,
-            })
-            .collect(),
+    Ok(reply
+        .series
+        .into_iter()
+        .map(|s| Series {
+            key: s.key,
+            steps: s.steps,
+            values: s.values,
+            min: s.min,
+            max: s.max,
+            wall_ms: s.wall_ms,
+        })
+        .collect())
+}
+
+/// The keys a run has recorded.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct MetricKeys {
+    /// Sorted.
+    pub keys: Vec<String>,
+}
+
+/// The keys of the run's metric series (`mean_return`, `train/…`, `eval/…`), sorted.
+#[utoipa::path(get, path = "/runs/{run_id}/metric-keys", tag = "runs",
+    params(("run_id" = i64, Path, description = "run id")),
+    responses((status = 200, body = MetricKeys), (status = 404, body = crate::error::ErrorBody)))]
+async fn run_metric_keys(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<MetricKeys>> {
+    let run_id = parse_id(&id, "run_id")?;
+    let reply = state
+        .peers
+        .training
+        .clone()
+        .get_metrics(pb::GetMetricsRequest {
+            run_id,
+            keys_only: true,
+            ..Default::default()
+        })
+        .await?
+        .into_inner();
+    Ok(Json(MetricKeys {
+        keys: reply.series.into_iter().map(|s| s.key).collect(),
     }))
+}
+
+/// Which series to export.
+#[derive(Debug, Default, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct ExportQuery {
+    /// Comma-separated keys (default: all).
+    pub keys: Option<String>,
+}
+
+/// Every recorded point of the run's series (no downsampling) as CSV in long form, one
+/// point per row: `step,wall_ms,key,value`, by key then step; a download (`run-{id}-metrics.csv`).
+#[utoipa::path(get, path = "/runs/{run_id}/metrics.csv", tag = "runs",
+    params(("run_id" = i64, Path, description = "run id"), ExportQuery),
+    responses((status = 200, content_type = "text/csv", body = String),
+              (status = 404, body = crate::error::ErrorBody)))]
+async fn run_metrics_csv(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    ApiQuery(q): ApiQuery<ExportQuery>,
+) -> ApiResult<impl IntoResponse> {
+    use std::fmt::Write as _;
+    let run_id = parse_id(&id, "run_id")?;
+    let series = metric_series(&state, run_id, q.keys, 0, (None, None)).await?;
+    let mut csv = String::from("step,wall_ms,key,value\n");
+    for s in &series {
+        // Keys are `[A-Za-z0-9_/.]` by convention; quote any that is not, as RFC 4180 says.
+        let key = if s.key.contains([',', '"', '\n', '\r']) {
+            format!("\"{}\"", s.key.replace('"', "\"\""))
+        } else {
+            s.key.clone()
+        };
+        for ((step, wall_ms), value) in s.steps.iter().zip(&s.wall_ms).zip(&s.values) {
+            let _ = writeln!(csv, "{step},{wall_ms},{key},{value}");
+        }
+    }
+    let disposition = format!("attachment; filename=\"run-{run_id}-metrics.csv\"");
+    Ok((
+        [
+            (
+                axum::http::header::CONTENT_TYPE,
+                "text/csv; charset=utf-8".to_string(),
+            ),
+            (axum::http::header::CONTENT_DISPOSITION, disposition),
+        ],
+        csv,
+    ))
 }
 
 /// A page of a list.

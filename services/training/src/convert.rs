@@ -1,5 +1,7 @@
 //! Wire ↔ domain for the training service.
 
+use std::collections::BTreeMap;
+
 use actuate_proto::ServiceError;
 use actuate_proto::common::v1::MetricSummary as PbSummary;
 use actuate_proto::training::v1 as pb;
@@ -21,6 +23,7 @@ pub fn job_spec(spec: Option<pb::JobSpec>) -> Result<JobSpec, ServiceError> {
         total_steps: spec.total_steps,
         group: spec.group,
         overrides: spec.overrides,
+        max_minutes: spec.max_minutes,
         env: None,
         region: None,
     })
@@ -53,8 +56,14 @@ pub fn status_filter(value: i32) -> Result<Option<RunStatus>, ServiceError> {
     }
 }
 
-/// A run as a job, with its newest recorded step and its best checkpoint (0: none yet).
-pub fn job(run: &Run, step: u64, best_checkpoint_id: i64) -> pb::Job {
+/// A run as a job, with its newest recorded step, its best checkpoint (0: none yet) and
+/// that checkpoint's first evaluation.
+pub fn job(
+    run: &Run,
+    step: u64,
+    best_checkpoint_id: i64,
+    best_metrics: Option<&BTreeMap<String, MetricSummary>>,
+) -> pb::Job {
     pb::Job {
         run_id: run.id,
         name: run.name.clone(),
@@ -71,6 +80,11 @@ pub fn job(run: &Run, step: u64, best_checkpoint_id: i64) -> pb::Job {
         step,
         spec_json: run.spec_json.clone(),
         best_checkpoint_id,
+        best_metrics: best_metrics
+            .into_iter()
+            .flatten()
+            .map(|(k, m)| summary(k, m))
+            .collect(),
     }
 }
 

@@ -44,6 +44,10 @@ pub struct JobSpec {
     /// the scenario's).
     #[serde(default)]
     pub overrides: Vec<String>,
+    /// Stops the run (with a checkpoint and an evaluation) at the first progress point after
+    /// this many minutes of wall time, counted again from a resume.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_minutes: Option<f64>,
     /// Runs recorded before `overrides` existed named insertion's environment and start
     /// region here; read as `scenario.env` and `scenario.region` overrides, never written.
     #[serde(default, skip_serializing)]
@@ -125,10 +129,13 @@ pub struct Jobs {
 }
 
 /// A spec made ready to train.
-struct Prepared {
-    cfg: TrainConfig,
-    scenario: Scenario,
-    scenario_toml: String,
+pub struct Prepared {
+    /// The config, overrides applied.
+    pub cfg: TrainConfig,
+    /// Its scenario.
+    pub scenario: Scenario,
+    /// The scenario as TOML, overrides applied.
+    pub scenario_toml: String,
 }
 
 /// An error of a job's spec as the client sees it: a bad key set by an override is refused
@@ -151,6 +158,12 @@ fn spec_error(e: RlError, overrides: &[String]) -> ServiceError {
         _ => rl_error(e, TOML),
     }
 }
+
+/// The longest wall-time budget a job may ask for: a week.
+pub const MAX_MINUTES: f64 = 7.0 * 24.0 * 60.0;
+
+/// The most seeds one group submission holds.
+pub const MAX_GROUP: usize = 64;
 
 /// Checks `spec` and builds its config and scenario (refusals name `spec.<field>`; a bad
 /// override `spec.overrides[i]`).
@@ -181,6 +194,14 @@ fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError
     }
     if let Some(steps) = spec.total_steps {
         cfg.total_steps = steps;
+    }
+    if let Some(m) = spec.max_minutes
+        && !(m > 0.0 && m <= MAX_MINUTES)
+    {
+        return Err(ServiceError::bad_request(
+            "spec.max_minutes",
+            format!("{m} is outside (0, {MAX_MINUTES}]"),
+        ));
     }
     if cfg.total_steps == 0 || cfg.total_steps > config.max_total_steps {
         return Err(ServiceError::bad_request(
@@ -224,6 +245,26 @@ fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError
         cfg,
         scenario,
         scenario_toml,
+    })
+}
+
+/// The run to record for `spec`, trained with `cfg`.
+fn new_run(spec: &JobSpec, cfg: &TrainConfig) -> Result<NewRun, ServiceError> {
+    let name = match (spec.name.trim(), &cfg.name) {
+        ("", Some(n)) => n.clone(),
+        ("", None) => format!("{}-{}", cfg.env.task, algorithm_name(cfg)),
+        (n, _) => n.to_string(),
+    };
+    let spec_json = serde_json::to_string(spec)
+        .map_err(|e| ServiceError::internal_because("recording the job", e))?;
+    Ok(NewRun {
+        name,
+        task: cfg.env.task.name().to_string(),
+        algorithm: algorithm_name(cfg).into(),
+        spec_json,
+        seed: cfg.seed,
+        group: spec.group.clone(),
+        total_steps: cfg.total_steps,
     })
 }
 
@@ -339,9 +380,24 @@ impl Jobs {
     /// Checks `spec` (nothing is recorded when it is refused), records a queued run and
     /// puts it on the queue.
     pub async fn submit(&self, spec: JobSpec) -> Result<Run, ServiceError> {
+        let prepared = self.check(&spec).await?;
+        let new = new_run(&spec, &prepared.cfg)?;
+        let run = self
+            .inner
+            .store
+            .create_run(&new)
+            .await
+            .map_err(|e| store_error(e, "spec"))?;
+        self.enqueue(run.clone());
+        Ok(run)
+    }
+
+    /// Checks `spec` as [`submit`](Self::submit) does, building its envs and networks,
+    /// and records nothing: what it would train.
+    pub async fn check(&self, spec: &JobSpec) -> Result<Prepared, ServiceError> {
         let config = self.inner.config.clone();
         let checked = spec.clone();
-        let prepared = tokio::task::spawn_blocking(move || {
+        tokio::task::spawn_blocking(move || {
             let p = prepare(&checked, &config)?;
             // Building the envs and networks catches what the config alone cannot.
             Trainer::new(
@@ -354,31 +410,65 @@ impl Jobs {
             Ok::<_, ServiceError>(p)
         })
         .await
-        .map_err(|e| ServiceError::internal_because("checking the job", e))??;
-        let cfg = &prepared.cfg;
-        let name = match (spec.name.trim(), &cfg.name) {
-            ("", Some(n)) => n.clone(),
-            ("", None) => format!("{}-{}", cfg.env.task, algorithm_name(cfg)),
-            (n, _) => n.to_string(),
+        .map_err(|e| ServiceError::internal_because("checking the job", e))?
+    }
+
+    /// One run of `spec` per seed, in one group (`spec.group`, else `<name>-<Unix ms>`),
+    /// recorded all or none: the job is checked once (seeds change no shape), then every
+    /// run is written in one transaction and queued.
+    pub async fn submit_group(
+        &self,
+        spec: JobSpec,
+        seeds: &[u64],
+    ) -> Result<(String, Vec<Run>), ServiceError> {
+        if seeds.is_empty() || seeds.len() > MAX_GROUP {
+            return Err(ServiceError::bad_request(
+                "seeds",
+                format!("give 1 to {MAX_GROUP} seeds, not {}", seeds.len()),
+            ));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(twice) = seeds.iter().find(|s| !seen.insert(**s)) {
+            return Err(ServiceError::bad_request(
+                "seeds",
+                format!("seed {twice} is given twice"),
+            ));
+        }
+        let first = JobSpec {
+            seed: Some(seeds[0]),
+            ..spec.clone()
         };
-        let spec_json = serde_json::to_string(&spec)
-            .map_err(|e| ServiceError::internal_because("recording the job", e))?;
-        let run = self
+        let prepared = self.check(&first).await?;
+        let mut group = spec.group.trim().to_string();
+        let mut runs = Vec::with_capacity(seeds.len());
+        for &seed in seeds {
+            let one = JobSpec {
+                seed: Some(seed),
+                ..spec.clone()
+            };
+            let mut cfg = prepared.cfg.clone();
+            cfg.seed = seed;
+            let mut new = new_run(&one, &cfg)?;
+            if group.is_empty() {
+                group = format!("{}-{}", new.name, now_ms());
+            }
+            new.group.clone_from(&group);
+            let mut recorded = one;
+            recorded.group.clone_from(&group);
+            new.spec_json = serde_json::to_string(&recorded)
+                .map_err(|e| ServiceError::internal_because("recording the job", e))?;
+            runs.push(new);
+        }
+        let runs = self
             .inner
             .store
-            .create_run(&NewRun {
-                name,
-                task: cfg.env.task.name().to_string(),
-                algorithm: algorithm_name(cfg).into(),
-                spec_json,
-                seed: cfg.seed,
-                group: spec.group.clone(),
-                total_steps: cfg.total_steps,
-            })
+            .create_runs(&runs)
             .await
             .map_err(|e| store_error(e, "spec"))?;
-        self.enqueue(run.clone());
-        Ok(run)
+        for run in &runs {
+            self.enqueue(run.clone());
+        }
+        Ok((group, runs))
     }
 
     /// Puts the runs a stopped process left queued or running back on the queue (running
@@ -582,7 +672,8 @@ impl Jobs {
             let cfg = trainer.config().clone();
             let mut failure: Option<ServiceError> = None;
             let mut last_step = resume_from;
-            let result = trainer.run_until(None, None, &cancel, |p| {
+            let max_wall_s = spec.max_minutes.map(|m| m * 60.0);
+            let result = trainer.run_until(None, max_wall_s, &cancel, |p| {
                 if failure.is_some() {
                     return;
                 }
@@ -656,7 +747,7 @@ fn transient(e: &StoreError) -> bool {
     matches!(e, StoreError::Database(_) | StoreError::Io { .. })
 }
 
-fn algorithm_name(cfg: &TrainConfig) -> &'static str {
+pub(crate) fn algorithm_name(cfg: &TrainConfig) -> &'static str {
     match cfg.algorithm {
         actuate_rl::config::Algorithm::Ppo => "ppo",
         actuate_rl::config::Algorithm::Sac => "sac",

@@ -8,7 +8,7 @@ use actuate_proto::tonic::{Request, Response, Status};
 use actuate_proto::training::v1 as pb;
 use actuate_proto::training::v1::training_server::Training;
 use actuate_proto::{ServiceError, ServiceErrorCode};
-use actuate_rl::Policy;
+use actuate_rl::{Policy, TrainConfig};
 use actuate_store::{MetricSummary, NewEvaluation, Run, RunFilter};
 use actuate_tasks::{ScenarioCatalog, TaskKind};
 use tokio::sync::broadcast;
@@ -16,7 +16,7 @@ use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 
 use crate::convert::{self, job, job_spec, page_token, status_filter};
-use crate::jobs::{JobEvent, Jobs};
+use crate::jobs::{JobEvent, Jobs, algorithm_name};
 
 /// Page size when a request leaves it at 0.
 const DEFAULT_PAGE: u32 = 50;
@@ -47,7 +47,16 @@ impl TrainingService {
             .best_checkpoint(run.id)
             .await
             .map_err(|e| store_error(e, "run_id"))?;
-        Ok(job(run, step.unwrap_or(0), best.map_or(0, |c| c.id)))
+        let metrics = store
+            .best_metrics(&[run.id])
+            .await
+            .map_err(|e| store_error(e, "run_id"))?;
+        Ok(job(
+            run,
+            step.unwrap_or(0),
+            best.map_or(0, |c| c.id),
+            metrics.get(&run.id),
+        ))
     }
 
     async fn get(&self, id: i64) -> Result<pb::Job, ServiceError> {
@@ -135,6 +144,8 @@ impl Training for TrainingService {
             task: text(r.task),
             algorithm: text(r.algorithm),
             group: text(r.group),
+            text: text(r.text.trim().to_string()),
+            oldest_first: r.oldest_first,
         };
         let (size, token) = page_size(&r.page);
         let before = page_token(&token)?;
@@ -152,12 +163,17 @@ impl Training for TrainingService {
             .best_checkpoint_ids(&ids)
             .await
             .map_err(|e| store_error(e, "page"))?;
+        let metrics = store
+            .best_metrics(&ids)
+            .await
+            .map_err(|e| store_error(e, "page"))?;
         let jobs = page
             .runs
             .iter()
             .map(|run| {
                 let step = steps.get(&run.id).copied().unwrap_or(0);
-                job(run, step, best.get(&run.id).copied().unwrap_or(0))
+                let best_id = best.get(&run.id).copied().unwrap_or(0);
+                job(run, step, best_id, metrics.get(&run.id))
             })
             .collect();
         Ok(Response::new(pb::ListJobsResponse {
@@ -277,16 +293,43 @@ impl Training for TrainingService {
         } else {
             r.keys
         };
+        if let (Some(from), Some(to)) = (r.from_step, r.to_step)
+            && from > to
+        {
+            return Err(ServiceError::bad_request(
+                "from_step",
+                format!("{from} is after to_step {to}"),
+            )
+            .into());
+        }
+        if r.keys_only {
+            let series = keys
+                .into_iter()
+                .map(|key| pb::MetricSeries {
+                    key,
+                    ..Default::default()
+                })
+                .collect();
+            return Ok(Response::new(pb::GetMetricsResponse { series }));
+        }
         let mut series = Vec::with_capacity(keys.len());
         for key in keys {
             let points = store
-                .metric_series(r.run_id, &key, r.max_points as usize)
+                .metric_envelope(
+                    r.run_id,
+                    &key,
+                    (r.from_step, r.to_step),
+                    r.max_points as usize,
+                )
                 .await
                 .map_err(|e| store_error(e, "keys"))?;
             series.push(pb::MetricSeries {
                 key,
-                steps: points.iter().map(|p| p.0).collect(),
-                values: points.iter().map(|p| p.1).collect(),
+                steps: points.iter().map(|p| p.step).collect(),
+                values: points.iter().map(|p| p.value).collect(),
+                min: points.iter().map(|p| p.min).collect(),
+                max: points.iter().map(|p| p.max).collect(),
+                wall_ms: points.iter().map(|p| p.wall_ms).collect(),
             });
         }
         Ok(Response::new(pb::GetMetricsResponse { series }))
@@ -447,6 +490,84 @@ impl Training for TrainingService {
             .map_err(|e| store_error(e, "checkpoint_id"))?;
         Ok(Response::new(convert::evaluation(&evaluation, Some(task))))
     }
+
+    async fn validate_job(
+        &self,
+        request: Request<pb::SubmitJobRequest>,
+    ) -> Result<Response<pb::ValidateJobResponse>, Status> {
+        let spec = job_spec(request.into_inner().spec)?;
+        let p = self.jobs.check(&spec).await?;
+        let config_toml = toml::to_string(&p.cfg)
+            .map_err(|e| ServiceError::internal_because("writing the config as TOML", e))?;
+        let name = match (spec.name.trim(), &p.cfg.name) {
+            ("", Some(n)) => n.clone(),
+            ("", None) => format!("{}-{}", p.cfg.env.task, algorithm_name(&p.cfg)),
+            (n, _) => n.to_string(),
+        };
+        Ok(Response::new(pb::ValidateJobResponse {
+            config_toml,
+            scenario_toml: p.scenario_toml,
+            name,
+            task: p.cfg.env.task.name().into(),
+            algorithm: algorithm_name(&p.cfg).into(),
+            seed: p.cfg.seed,
+            total_steps: p.cfg.total_steps,
+        }))
+    }
+
+    async fn submit_job_group(
+        &self,
+        request: Request<pb::SubmitJobGroupRequest>,
+    ) -> Result<Response<pb::SubmitJobGroupResponse>, Status> {
+        let r = request.into_inner();
+        let spec = job_spec(r.spec)?;
+        let (group, runs) = self.jobs.submit_group(spec, &r.seeds).await?;
+        let mut jobs = Vec::with_capacity(runs.len());
+        for run in &runs {
+            jobs.push(self.job_of(run).await?);
+        }
+        Ok(Response::new(pb::SubmitJobGroupResponse { group, jobs }))
+    }
+
+    async fn list_configs(
+        &self,
+        _request: Request<pb::ListConfigsRequest>,
+    ) -> Result<Response<pb::ListConfigsResponse>, Status> {
+        let dir = self.jobs.config().scenarios.clone();
+        let configs = tokio::task::spawn_blocking(move || training_configs(&dir))
+            .await
+            .map_err(|e| ServiceError::internal_because("listing the configs", e))??;
+        Ok(Response::new(pb::ListConfigsResponse { configs }))
+    }
+}
+
+/// The training configs among the `.toml` files of `dir` (the others are scenarios), by
+/// name, each with its `extends` chain resolved.
+fn training_configs(dir: &std::path::Path) -> Result<Vec<pb::TrainingConfig>, ServiceError> {
+    let entries = std::fs::read_dir(dir).map_err(|e| {
+        tracing::error!(error = %e, dir = %dir.display(), "the configs directory does not read");
+        ServiceError::internal("the server's configs directory does not read")
+    })?;
+    let mut configs: Vec<pb::TrainingConfig> = entries
+        .filter_map(|entry| {
+            let path = entry.ok()?.path();
+            if path.extension()? != "toml" {
+                return None;
+            }
+            let text = TrainConfig::read_file(&path).ok()?;
+            let cfg = TrainConfig::from_toml(&text).ok()?;
+            Some(pb::TrainingConfig {
+                name: path.file_stem()?.to_string_lossy().into_owned(),
+                task: cfg.env.task.name().into(),
+                algorithm: algorithm_name(&cfg).into(),
+                seed: cfg.seed,
+                total_steps: cfg.total_steps,
+                config_toml: text,
+            })
+        })
+        .collect();
+    configs.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(configs)
 }
 
 /// An error of the scenario an evaluation was asked for (it does not resolve, or its spaces

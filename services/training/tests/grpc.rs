@@ -131,6 +131,7 @@ async fn a_job_trains_to_the_end_and_leaves_its_records() {
             run_id: job.run_id,
             keys: vec![],
             max_points: 0,
+            ..Default::default()
         })
         .await
         .unwrap()
