@@ -2,8 +2,8 @@
 //! chromedriver by thirtyfour, against a whole platform. A user sets the token, has a bad
 //! override refused beside its field, submits a group of two seeds of a short config
 //! through the form and watches both finish with their curves drawn, compares them with a
-//! band, evaluates and deploys a checkpoint and tries an Act, and replays an episode of it
-//! frame by frame. Every page is screenshotted
+//! band, evaluates and deploys a checkpoint and tries an Act, replays an episode of it
+//! frame by frame, and fills a baseline's cell of a paper's table. Every page is screenshotted
 //! (under `target/browser-screenshots/`), checked by axe-core (no serious or critical
 //! violation) and walked with Tab (every visible control reachable from the keyboard).
 //!
@@ -650,6 +650,22 @@ async fn a_user_submits_watches_compares_evaluates_deploys_and_replays_in_the_br
     d.screenshot(&shots().join("compare-seeds.png"))
         .await
         .unwrap();
+
+    // The papers' tables: a baseline evaluated on demand fills its cell.
+    d.goto(url("/evaluations?task=insertion")).await.unwrap();
+    let buttons = "document.querySelectorAll('button.evaluate[data-controller=scripted]').length";
+    let before = js(&d, &format!("return {buttons};")).await;
+    assert_eq!(before, Value::from(10), "every column of the scripted row is empty");
+    d.find(By::Css("button.evaluate[data-controller=scripted]"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    until(&d, &format!("{buttons} === 9"), 120, "the baseline's cell").await;
+    let cell = text(&d, "tr.baseline td.num:not(.muted)").await;
+    assert!(cell.contains('['), "a rate with its interval: {cell}");
+    check_page(&d, "evaluations").await;
 
     // Errors are pages with their status, reachable too.
     d.goto(url("/runs/999999")).await.unwrap();

@@ -621,3 +621,80 @@ async fn compare_draws_a_group_as_a_band_across_seeds_and_tabulates_intervals() 
     let (status, _) = page(&http, format!("{}/compare?runs=999999", p.url)).await;
     assert_eq!(status, 404);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_evaluations_page_tabulates_a_policy_beside_its_baseline_with_links_and_intervals() {
+    let p = start(8 << 20).await;
+    let http = reqwest::Client::new();
+    let (status, empty) = page(&http, format!("{}/evaluations", p.url)).await;
+    assert_eq!(status, 200, "{empty}");
+    // The first task with tables is the default; none of its policies is evaluated yet.
+    assert!(empty.contains("No policy of singulation has been evaluated"), "{empty}");
+    assert!(empty.contains(r#"data-controller="greedy""#), "a baseline to evaluate");
+
+    // A sorting PPO run of the committed config, its checkpoint evaluated on Table 1's setting.
+    let config = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/sorting-ppo.toml"
+    ))
+    .unwrap();
+    let run = p
+        .store
+        .create_run(&NewRun {
+            name: "sorting-ppo".into(),
+            task: "sorting".into(),
+            algorithm: "ppo".into(),
+            spec_json: serde_json::json!({"config_toml": config}).to_string(),
+            seed: 0,
+            group: String::new(),
+            total_steps: 100,
+        })
+        .await
+        .unwrap();
+    let summary = |mean, ci95| MetricSummary { mean, ci95, n: 10 };
+    let point = ProgressPoint {
+        step: 100,
+        wall_ms: 2_000,
+        values: &[("mean_return", 3.0)],
+        checkpoint: Some(NewCheckpoint {
+            run_id: run.id,
+            step: 100,
+            path: "checkpoints/sorting/100".into(),
+            sha256: "cd".repeat(32),
+            bytes: 10,
+        }),
+        evaluation: Some(PointEvaluation {
+            scenario: "sorting-table1".into(),
+            episodes: 10,
+            seed: 0,
+            metrics: [
+                ("mean_return".to_string(), summary(3.0, 0.5)),
+                ("accuracy".to_string(), summary(0.8, 0.05)),
+                ("pph".to_string(), summary(5_234.0, 120.0)),
+            ]
+            .into(),
+        }),
+        best: true,
+    };
+    let recorded = p.store.record_progress(run.id, &point).await.unwrap();
+    let checkpoint = recorded.0.unwrap().id;
+
+    let (status, html) = page(&http, format!("{}/evaluations?task=sorting", p.url)).await;
+    assert_eq!(status, 200, "{html}");
+    assert!(html.contains("Accuracy and throughput per scenario"), "{html}");
+    // Accuracy with Wilson's interval over 10 episodes, linked to its run and checkpoint;
+    // throughput ± its recorded half-width.
+    let href = href_of(&html, "0.8000 [0.4902, 0.9433]").expect("the policy's cell");
+    assert_eq!(href, format!("/runs/{}#checkpoint-{checkpoint}", run.id));
+    assert!(html.contains("5,234 ± 120.0"), "{html}");
+    // The other columns offer the policy's checkpoint, the heuristic its baseline, each on
+    // the episodes of the column.
+    assert!(html.contains(&format!(">Evaluate checkpoint {checkpoint}<")), "{html}");
+    assert!(
+        html.contains(r#"data-controller="heuristic" data-scenario="sorting-table1" data-episodes="10" data-seed="0""#),
+        "{html}"
+    );
+    let (status, bad) = page(&http, format!("{}/evaluations?task=juggling", p.url)).await;
+    assert_eq!(status, 200);
+    assert!(bad.contains("The tables could not be read"), "{bad}");
+}

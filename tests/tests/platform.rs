@@ -491,6 +491,82 @@ async fn an_episode_streams_over_rest_as_json_lines() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_baseline_evaluated_over_rest_fills_its_cell_of_the_papers_table() {
+    let p = start(4096).await;
+    let http = client();
+    let tables = |task: &str| get(&http, format!("{}/api/v1/evaluations?task={task}", p.url));
+    let (status, body) = tables("insertion").await;
+    assert_eq!(status, 200, "{body}");
+    let table = &body["tables"][0];
+    assert_eq!(table["id"], "insertion-generalisation");
+    let column = &table["columns"][0];
+    assert_eq!((&column["label"], &column["scenario"]), (&json!("Box2D 𝒯"), &json!("box2d")));
+    let scripted = |t: &Value| {
+        t["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["controller"] == "scripted")
+            .cloned()
+            .unwrap()
+    };
+    assert!(scripted(table)["cells"].as_array().unwrap().iter().all(Value::is_null));
+
+    // The column's own episodes, as the page's button sends them.
+    let request = json!({
+        "task": "insertion",
+        "controller": "scripted",
+        "scenario": column["scenario"],
+        "episodes": column["episodes"],
+        "seed": column["seed"],
+    });
+    let (status, baseline) = post(&http, format!("{}/api/v1/baselines", p.url), request.clone()).await;
+    assert_eq!(status, 201, "{baseline}");
+    let success = baseline["metrics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "success_rate")
+        .cloned()
+        .unwrap();
+    assert_eq!(success["n"], column["episodes"]);
+    let (_, body) = tables("insertion").await;
+    let cells = scripted(&body["tables"][0])["cells"].clone();
+    assert_eq!(cells[0]["baseline_id"], baseline["baseline_id"]);
+    assert_eq!(cells[0]["metrics"][0], success);
+    assert!(cells[0]["run_id"].is_null());
+    assert!(cells[1].is_null(), "𝒢 is another scenario");
+    // Again on the same episodes: the same numbers, the same row.
+    let (_, again) = post(&http, format!("{}/api/v1/baselines", p.url), request.clone()).await;
+    assert_eq!(again["baseline_id"], baseline["baseline_id"]);
+    assert_eq!(again["metrics"], baseline["metrics"]);
+    // The tasks say which have tables; pendulum has none.
+    let (_, pendulum) = tables("pendulum").await;
+    assert_eq!(pendulum["tables"], json!([]));
+
+    let bad = |change: Value| {
+        let mut body = request.clone();
+        body.as_object_mut()
+            .unwrap()
+            .extend(change.as_object().unwrap().clone());
+        post(&http, format!("{}/api/v1/baselines", p.url), body)
+    };
+    refused(bad(json!({"controller": "greedy"})).await, 400, "controller");
+    refused(bad(json!({"task": "juggling"})).await, 400, "task");
+    refused(bad(json!({"episodes": 0})).await, 400, "episodes");
+    refused(bad(json!({"scenario": "nowhere"})).await, 400, "scenario");
+    refused(bad(json!({"colour": "red"})).await, 400, "colour");
+    refused(tables("juggling").await, 400, "task");
+    let unauthorised = http
+        .post(format!("{}/api/v1/baselines", p.url))
+        .json(&request)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(unauthorised.status().as_u16(), 401);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     let p = start(4096).await;
     let http = client();

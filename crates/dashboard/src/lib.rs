@@ -9,6 +9,7 @@
 mod api;
 pub mod assets;
 mod compare;
+mod evaluations;
 mod format;
 mod replay;
 mod run;
@@ -23,7 +24,7 @@ use axum::routing::get;
 
 pub use api::{Api, ApiFailure};
 
-/// The pages: `/` (to `/runs`), `/runs`, `/runs/{run_id}`, `/submit`, `/compare`, `/replay` and the bundle at
+/// The pages: `/` (to `/runs`), `/runs`, `/runs/{run_id}`, `/submit`, `/compare`, `/evaluations`, `/replay` and the bundle at
 /// `/assets/…`.
 pub fn router(api: Api) -> Router {
     Router::new()
@@ -32,6 +33,7 @@ pub fn router(api: Api) -> Router {
         .route("/runs/{run_id}", get(run::page))
         .route("/submit", get(submit::page))
         .route("/compare", get(compare::page))
+        .route("/evaluations", get(evaluations::page))
         .route("/replay", get(replay::page))
         .route("/assets/{name}", get(assets::serve))
         .with_state(api)

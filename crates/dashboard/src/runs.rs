@@ -74,6 +74,9 @@ pub(crate) struct Task {
     pub name: String,
     #[serde(default)]
     pub metrics: Vec<TaskMetric>,
+    /// Its paper's tables, by title.
+    #[serde(default)]
+    pub tables: Vec<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -12,6 +12,7 @@ use crate::error::{Result, RlError};
 use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
 use crate::state::StateConfig;
+use crate::structure::StructureConfig;
 
 /// The learning algorithm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -152,6 +153,34 @@ fn flat() -> StateConfig {
 }
 
 impl TrainConfig {
+    /// The policy as the papers' tables name it: the state module where the observation is a
+    /// set (seed 000: `S3`, `DeepSet`, `Zero-padding`), the mean's structure (seed 002: `MLP`,
+    /// `Residual`, `MSVF`; left out after a state module when it is the plain MLP) and the
+    /// algorithm: `S3-SAC`, `MSVF-PPO`, `MLP-PPO`.
+    pub fn policy_label(&self) -> String {
+        let (algorithm, structure) = match self.algorithm {
+            Algorithm::Ppo => ("PPO", &self.ppo.structure),
+            Algorithm::Sac => ("SAC", &self.sac.structure),
+        };
+        let state = match self.state {
+            StateConfig::Flat => None,
+            StateConfig::ZeroPad { .. } => Some("Zero-padding"),
+            StateConfig::S3 { .. } => Some("S3"),
+            StateConfig::DeepSet { .. } => Some("DeepSet"),
+        };
+        let structure = match structure {
+            StructureConfig::Mlp if state.is_some() => None,
+            StructureConfig::Mlp => Some("MLP"),
+            StructureConfig::Residual { .. } => Some("Residual"),
+            StructureConfig::Msvf(_) => Some("MSVF"),
+        };
+        [state, structure, Some(algorithm)]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>()
+            .join("-")
+    }
+
     /// Parses and checks `text`.
     pub fn from_toml(text: &str) -> Result<Self> {
         Self::from_toml_with_overrides(text, &[])
@@ -250,6 +279,24 @@ mod tests {
     use super::*;
 
     const OK: &str = "algorithm = \"ppo\"\ntotal_steps = 1000\n[env]\ntask = \"pendulum\"\n";
+
+    #[test]
+    fn policies_are_labelled_as_the_papers_tables_name_them() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        for (file, label) in [
+            ("singulation-s3-sac", "S3-SAC"),
+            ("singulation-deepset-sac", "DeepSet-SAC"),
+            ("singulation-zeropad-sac", "Zero-padding-SAC"),
+            ("singulation-s3-residual-sac", "S3-Residual-SAC"),
+            ("insertion-box2d-mlp-ppo", "MLP-PPO"),
+            ("insertion-box2d-residual-sac", "Residual-SAC"),
+            ("insertion-box2d-msvf-ppo", "MSVF-PPO"),
+            ("pendulum-sac", "MLP-SAC"),
+        ] {
+            let cfg = TrainConfig::from_file(&dir.join(format!("{file}.toml"))).unwrap();
+            assert_eq!(cfg.policy_label(), label, "{file}");
+        }
+    }
 
     #[test]
     fn defaults_are_sb3s() {

@@ -4,7 +4,8 @@
 use std::collections::BTreeMap;
 
 use actuate_tasks::vec_env::episode_seed;
-use actuate_tasks::{Aggregate, Env, Scenario, Step, TaskKind};
+use actuate_tasks::controllers::make_controller;
+use actuate_tasks::{Aggregate, Env, Observation, Scenario, Step, TaskKind};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -120,10 +121,51 @@ pub fn evaluate_watched(
 /// acts with samples of the policy's distribution instead of its mean.
 pub fn evaluate_env_watched(
     learner: &mut dyn Learner,
-    mut env: Box<dyn Env>,
+    env: Box<dyn Env>,
     episodes: u64,
     seed: u64,
     deterministic: bool,
+    watch: impl FnMut(Moment<'_>) -> Result<()>,
+) -> Result<EvalReport> {
+    let mut act = |obs: &Observation, env: &dyn Env, rng: &mut ChaCha8Rng| {
+        let row = learner.observer().observe_one(obs, env, rng)?;
+        learner.act_observed(std::slice::from_ref(obs), &row, deterministic)
+    };
+    run_episodes(&mut act, env, episodes, seed, watch)
+}
+
+/// The baseline controller `name` (`actuate rollout --controller`: the task's own, `random`,
+/// `zero`) on `scenario` for the same episodes as [`evaluate`] with `seed` (episode e from
+/// `episode_seed(seed, 0, e)`), summarised the same way: the floor a policy's evaluation is
+/// read against. An unknown name is refused naming `controller`.
+pub fn evaluate_controller(
+    name: &str,
+    scenario: &Scenario,
+    episodes: u64,
+    seed: u64,
+) -> Result<EvalReport> {
+    let env = scenario.build(seed)?;
+    let spec = env.spec().clone();
+    let mut controller = make_controller(name, scenario, &spec, seed)?;
+    let dim = spec.action.dim();
+    let mut act = |obs: &Observation, _: &dyn Env, _: &mut ChaCha8Rng| {
+        let mut action = vec![0.0f32; dim];
+        controller.act(obs, &mut action);
+        Ok(action)
+    };
+    run_episodes(&mut act, env, episodes, seed, |_| Ok(()))
+}
+
+/// What acts in [`run_episodes`]: the action for an observation of the env (with the
+/// evaluation's generator, for observers that sample).
+type Actor<'a> = dyn FnMut(&Observation, &dyn Env, &mut ChaCha8Rng) -> Result<Vec<f32>> + 'a;
+
+/// `episodes` episodes of `env` acting with `act`, each metric summarised over them.
+fn run_episodes(
+    act: &mut Actor<'_>,
+    mut env: Box<dyn Env>,
+    episodes: u64,
+    seed: u64,
     mut watch: impl FnMut(Moment<'_>) -> Result<()>,
 ) -> Result<EvalReport> {
     let spec = env.spec().clone();
@@ -148,10 +190,7 @@ pub fn evaluate_env_watched(
             reward: 0.0,
         })?;
         loop {
-            let row = learner
-                .observer()
-                .observe_one(&obs, env.as_ref(), &mut rng)?;
-            let action = learner.act_observed(std::slice::from_ref(&obs), &row, deterministic)?;
+            let action = act(&obs, env.as_ref(), &mut rng)?;
             env.step_into(&action, &mut step)?;
             t += 1;
             watch(Moment {
@@ -287,5 +326,31 @@ mod tests {
                 .selection_metrics()
                 .contains_key("pooled_accuracy")
         );
+    }
+
+    #[test]
+    fn a_controller_is_evaluated_on_the_episodes_a_rollout_of_it_runs() {
+        let scenario = TaskKind::Pendulum.default_scenario();
+        let report = evaluate_controller("zero", &scenario, 3, 11).unwrap();
+        assert_eq!(report, evaluate_controller("zero", &scenario, 3, 11).unwrap());
+        assert_eq!(report.per_episode.len(), 3);
+        // The rollout's loop by hand: the same seeds give the same returns.
+        let mut env = scenario.build(11).unwrap();
+        let mut step = Step::empty();
+        for (e, episode) in report.per_episode.iter().enumerate() {
+            assert_eq!(episode.seed, episode_seed(11, 0, e as u64));
+            env.reset(episode.seed);
+            let mut return_ = 0.0f64;
+            loop {
+                env.step_into(&[0.0], &mut step).unwrap();
+                return_ += step.reward as f64;
+                if step.done() {
+                    break;
+                }
+            }
+            assert_eq!(episode.return_, return_);
+        }
+        let error = evaluate_controller("greedy", &scenario, 1, 0).unwrap_err();
+        assert_eq!(error.field(), "controller", "{error}");
     }
 }

@@ -85,14 +85,22 @@ impl TryFrom<EvaluationRow> for Evaluation {
 
 /// Refuses zero episodes, a missing `mean_return` and non-finite values, naming the field.
 pub(crate) fn check_evaluation(new: &NewEvaluation) -> Result<(), StoreError> {
-    if new.episodes == 0 {
+    check_summaries(new.episodes, &new.metrics)
+}
+
+/// Refuses zero `episodes`, `metrics` without `mean_return` and non-finite values, naming
+/// the field: what every evaluation, a checkpoint's or a controller's, must hold.
+pub(crate) fn check_summaries(
+    episodes: u32,
+    metrics: &BTreeMap<String, MetricSummary>,
+) -> Result<(), StoreError> {
+    if episodes == 0 {
         return Err(StoreError::invalid("episodes", "must be at least 1"));
     }
-    if !new.metrics.contains_key("mean_return") {
+    if !metrics.contains_key("mean_return") {
         return Err(StoreError::invalid("metrics", "must hold mean_return"));
     }
-    if let Some((name, _)) = new
-        .metrics
+    if let Some((name, _)) = metrics
         .iter()
         .find(|(_, m)| !m.mean.is_finite() || !m.ci95.is_finite())
     {
@@ -187,6 +195,39 @@ impl Store {
         .into_iter()
         .map(Evaluation::try_from)
         .collect()
+    }
+
+    /// Every evaluation of the checkpoints of `task`'s runs with the run it belongs to, oldest
+    /// first: what the papers' tables are filled from.
+    pub async fn evaluations_of_task(
+        &self,
+        task: &str,
+    ) -> Result<Vec<(i64, Evaluation)>, StoreError> {
+        let rows = sqlx::query!(
+            r#"SELECT e.id AS "id!", e.checkpoint_id, e.scenario, e.episodes, e.seed,
+                      e.metrics_json, e.created_ms, c.run_id
+               FROM evaluations e
+               JOIN checkpoints c ON c.id = e.checkpoint_id
+               JOIN runs r ON r.id = c.run_id
+               WHERE r.task = ? ORDER BY e.id"#,
+            task
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                let evaluation = EvaluationRow {
+                    id: r.id,
+                    checkpoint_id: r.checkpoint_id,
+                    scenario: r.scenario,
+                    episodes: r.episodes,
+                    seed: r.seed,
+                    metrics_json: r.metrics_json,
+                    created_ms: r.created_ms,
+                };
+                Ok((r.run_id, evaluation.try_into()?))
+            })
+            .collect()
     }
 
     /// The evaluations of checkpoint `checkpoint_id`, oldest first.

@@ -6,6 +6,7 @@
 //! in compose; `actuate up` in one process); others open it [read-only](Store::open_read_only).
 //! Journal mode WAL, so readers never block the writer.
 
+mod baselines;
 mod checkpoints;
 mod digest;
 mod error;
@@ -22,6 +23,7 @@ use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
 };
 
+pub use baselines::{Baseline, NewBaseline};
 pub use checkpoints::{Checkpoint, NewCheckpoint};
 pub use digest::checkpoint_digest;
 pub use error::StoreError;

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use actuate_store::{
-    MetricSummary, NewCheckpoint, NewEvaluation, NewRun, RunFilter, RunStatus, Store, StoreError,
+    MetricSummary, NewBaseline, NewCheckpoint, NewEvaluation, NewRun, RunFilter, RunStatus, Store, StoreError,
     checkpoint_digest,
 };
 
@@ -416,6 +416,9 @@ async fn evaluations_keep_every_metric_as_a_row_to_sort_by() {
             .unwrap()
             .is_empty()
     );
+    let of_task = store.evaluations_of_task("sorting").await.unwrap();
+    assert_eq!(of_task, [(run, evaluation.clone()), (run, better.clone())]);
+    assert!(store.evaluations_of_task("insertion").await.unwrap().is_empty());
 
     let mut missing = new.clone();
     missing.metrics.remove("mean_return");
@@ -704,4 +707,69 @@ async fn downsampled_series_keep_their_spikes_and_stay_in_the_range() {
         .await
         .unwrap();
     assert!(none.is_empty());
+}
+
+#[tokio::test]
+async fn a_controller_evaluated_again_on_the_same_episodes_replaces_its_row() {
+    let store = Store::open_in_memory().await.unwrap();
+    let summary = |mean| MetricSummary {
+        mean,
+        ci95: 0.0,
+        n: 5,
+    };
+    let new = NewBaseline {
+        task: "singulation".into(),
+        controller: "greedy".into(),
+        scenario: "singulation-s05-paper-code".into(),
+        episodes: 5,
+        seed: u64::MAX,
+        metrics: [
+            ("mean_return".to_string(), summary(1.0)),
+            ("pass_rate".to_string(), summary(0.8)),
+        ]
+        .into(),
+    };
+    let first = store.record_baseline(&new).await.unwrap();
+    assert_eq!(first.seed, u64::MAX);
+    let mut again = new.clone();
+    again.metrics.insert("pass_rate".into(), summary(0.9));
+    let replaced = store.record_baseline(&again).await.unwrap();
+    assert_eq!(replaced.id, first.id);
+    let other_seed = store
+        .record_baseline(&NewBaseline { seed: 1, ..new.clone() })
+        .await
+        .unwrap();
+    assert_eq!(
+        store.baselines_of_task("singulation").await.unwrap(),
+        [replaced.clone(), other_seed]
+    );
+    assert_eq!(replaced.metrics["pass_rate"], summary(0.9));
+    assert!(store.baselines_of_task("sorting").await.unwrap().is_empty());
+
+    // Refused by field, nothing written.
+    for (bad, field) in [
+        (NewBaseline { controller: " ".into(), ..new.clone() }, "controller"),
+        (NewBaseline { episodes: 0, ..new.clone() }, "episodes"),
+        (
+            NewBaseline {
+                metrics: [("pass_rate".to_string(), summary(0.5))].into(),
+                ..new.clone()
+            },
+            "metrics",
+        ),
+        (
+            NewBaseline {
+                metrics: [("mean_return".to_string(), summary(f64::NAN))].into(),
+                ..new.clone()
+            },
+            "metrics.mean_return",
+        ),
+    ] {
+        let error = store.record_baseline(&bad).await.unwrap_err();
+        assert!(
+            matches!(&error, StoreError::Invalid { field: f, .. } if f == field),
+            "{field}: {error:?}"
+        );
+    }
+    assert_eq!(store.baselines_of_task("singulation").await.unwrap().len(), 2);
 }

@@ -155,4 +155,35 @@ mod tests {
             "scenario"
         );
     }
+
+    #[test]
+    fn every_papers_table_names_scenarios_metrics_and_controllers_of_its_task() {
+        let c = catalog();
+        for &task in TaskKind::ALL {
+            for table in task.tables() {
+                let mut scenarios = Vec::new();
+                for column in table.columns {
+                    let overrides: Vec<String> =
+                        column.overrides.iter().map(|o| o.to_string()).collect();
+                    let (_, text) = c.resolve(task, column.scenario).unwrap();
+                    let text = crate::scenario::with_overrides(&text, &overrides).unwrap();
+                    let scenario = task.scenario_from_toml(&text).unwrap();
+                    assert!(!scenarios.contains(&scenario), "{}: {}", table.id, column.label);
+                    scenarios.push(scenario);
+                }
+                for metric in table.metrics {
+                    assert!(
+                        task.metrics().iter().any(|m| m.name == *metric),
+                        "{}: {metric}",
+                        table.id
+                    );
+                }
+                for baseline in table.baselines {
+                    assert!(task.own_controllers().contains(baseline), "{baseline}");
+                }
+            }
+        }
+        assert_eq!(TaskKind::Singulation.tables()[0].columns.len(), 6);
+        assert_eq!(TaskKind::Insertion.tables()[0].columns.len(), 10);
+    }
 }

@@ -38,6 +38,7 @@ pub mod singulation;
 pub mod sorting;
 pub mod starts;
 pub mod stats;
+pub mod tables;
 pub mod task;
 pub mod vec_env;
 
@@ -48,5 +49,6 @@ pub use env::{
 };
 pub use error::TaskError;
 pub use metrics::{Aggregate, EpisodeRecorder, MetricDef};
+pub use tables::{PaperColumn, PaperTable};
 pub use task::{Scenario, Task, TaskKind};
 pub use vec_env::{VecEnv, VecEnvSnapshot};

@@ -17,6 +17,7 @@ use crate::controllers::Controller;
 use crate::env::{Env, EnvSpec};
 use crate::error::TaskError;
 use crate::metrics::{EpisodeRecorder, MetricDef};
+use crate::tables::PaperTable;
 
 /// What a task is. Implemented once per task, in its folder; [`TaskKind`] and [`Scenario`]
 /// dispatch to it.
@@ -38,6 +39,8 @@ pub trait Task {
     /// Whether the first observation of an episode says where it started (insertion: the
     /// peg's pose), so evaluations report it per episode.
     const REPORTS_START: bool = false;
+    /// Its paper's result tables ([`PaperTable`]), for the dashboard's `/evaluations`.
+    const TABLES: &'static [PaperTable] = &[];
 
     /// The paper's default scenario.
     fn default_config() -> Self::Config;
@@ -103,6 +106,11 @@ macro_rules! registry {
             /// Whether evaluations report each episode's first observation as its start.
             pub fn reports_start(self) -> bool {
                 match self { $(Self::$kind => <$task as Task>::REPORTS_START,)+ }
+            }
+
+            /// Its paper's result tables.
+            pub fn tables(self) -> &'static [PaperTable] {
+                match self { $(Self::$kind => <$task as Task>::TABLES,)+ }
             }
 
             /// Its built-in scenario variants.

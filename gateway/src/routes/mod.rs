@@ -6,6 +6,7 @@ mod checkpoints;
 mod configs;
 mod envs;
 mod episodes;
+mod evaluations;
 mod policies;
 mod runs;
 mod tasks;
@@ -55,6 +56,7 @@ fn api() -> OpenApiRouter<AppState> {
         .merge(runs::router())
         .merge(configs::router())
         .merge(checkpoints::router())
+        .merge(evaluations::router())
         .merge(policies::router())
         .merge(vision::router());
     OpenApiRouter::with_openapi(ApiDoc::openapi()).nest("/api/v1", v1)
@@ -136,7 +138,7 @@ fn complete_bounds(doc: &mut Value) {
                         {"type": "integer", "minimum": 16, "maximum": 1024}
                     ]});
                 }
-                if path == "/api/v1/episodes" && name == "task" {
+                if (path == "/api/v1/episodes" || path == "/api/v1/evaluations") && name == "task" {
                     p["schema"]["enum"] = json!(actuate_tasks::TaskKind::names());
                 }
             }
@@ -152,7 +154,10 @@ fn complete_bounds(doc: &mut Value) {
             .pointer_mut(pointer)
             .unwrap_or_else(|| panic!("the OpenAPI document has no {pointer}"))
     }
-    at(schemas, "/CreateEnv/properties/task")["enum"] = json!(actuate_tasks::TaskKind::names());
+    for body in ["CreateEnv", "BaselineRequest"] {
+        at(schemas, &format!("/{body}/properties/task"))["enum"] =
+            json!(actuate_tasks::TaskKind::names());
+    }
     at(schemas, "/SubmitGroup/properties/seeds")["uniqueItems"] = json!(true);
     for body in ["CreateEnv", "SubmitRun"] {
         let items = at(schemas, &format!("/{body}/properties/overrides/items"));

@@ -30,6 +30,8 @@ pub struct Task {
     pub scenarios: Vec<String>,
     /// The metrics its evaluations report, the main one first.
     pub metrics: Vec<Metric>,
+    /// Its paper's result tables by title (`GET /evaluations?task=` fills them).
+    pub tables: Vec<String>,
 }
 
 /// A metric a task reports.
@@ -75,6 +77,9 @@ async fn list_tasks(State(state): State<AppState>) -> ApiResult<Json<Tasks>> {
             .tasks
             .into_iter()
             .map(|t| Task {
+                tables: actuate_tasks::TaskKind::from_name(&t.name)
+                    .map(|k| k.tables().iter().map(|t| t.title.to_string()).collect())
+                    .unwrap_or_default(),
                 name: t.name,
                 summary: t.summary,
                 fidelities: t.fidelities,

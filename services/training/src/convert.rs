@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use actuate_proto::ServiceError;
 use actuate_proto::common::v1::MetricSummary as PbSummary;
 use actuate_proto::training::v1 as pb;
-use actuate_store::{Checkpoint, Evaluation, MetricSummary, Run, RunStatus};
+use actuate_store::{Baseline, Checkpoint, Evaluation, MetricSummary, Run, RunStatus};
 use actuate_tasks::TaskKind;
 
 use crate::jobs::JobSpec;
@@ -135,6 +135,20 @@ pub fn evaluation(e: &Evaluation, task: Option<TaskKind>) -> pb::Evaluation {
             .map(|m| summary("mean_return", m)),
         metrics: e.metrics.iter().map(|(k, m)| summary(k, m)).collect(),
         created_ms: e.created_ms,
+    }
+}
+
+/// A controller's evaluation on the wire.
+pub fn baseline(b: &Baseline) -> pb::ControllerEvaluation {
+    pb::ControllerEvaluation {
+        baseline_id: b.id,
+        task: b.task.clone(),
+        controller: b.controller.clone(),
+        scenario: b.scenario.clone(),
+        episodes: b.episodes,
+        seed: b.seed,
+        metrics: b.metrics.iter().map(|(k, m)| summary(k, m)).collect(),
+        created_ms: b.created_ms,
     }
 }
 

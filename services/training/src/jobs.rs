@@ -167,7 +167,7 @@ pub const MAX_GROUP: usize = 64;
 
 /// Checks `spec` and builds its config and scenario (refusals name `spec.<field>`; a bad
 /// override `spec.overrides[i]`).
-fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError> {
+pub(crate) fn prepare(spec: &JobSpec, config: &JobsConfig) -> Result<Prepared, ServiceError> {
     const TOML: &str = "spec.config_toml";
     if spec.config_toml.len() > 256 * 1024 {
         return Err(ServiceError::bad_request(TOML, "more than 256 kB"));

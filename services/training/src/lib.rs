@@ -6,6 +6,7 @@
 mod convert;
 pub mod jobs;
 mod service;
+mod tables;
 
 use std::future::Future;
 

@@ -1,6 +1,6 @@
 //! The tonic implementation of `actuate.training.v1.Training`.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::pin::Pin;
 
 use actuate_proto::error::{checkpoint_error, rl_error, store_error};
@@ -9,7 +9,7 @@ use actuate_proto::training::v1 as pb;
 use actuate_proto::training::v1::training_server::Training;
 use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::{Policy, TrainConfig};
-use actuate_store::{MetricSummary, NewEvaluation, Run, RunFilter};
+use actuate_store::{MetricSummary, NewBaseline, NewEvaluation, Run, RunFilter};
 use actuate_tasks::{ScenarioCatalog, TaskKind};
 use tokio::sync::broadcast;
 use tokio_stream::Stream;
@@ -17,6 +17,7 @@ use tokio_stream::wrappers::ReceiverStream;
 
 use crate::convert::{self, job, job_spec, page_token, status_filter};
 use crate::jobs::{JobEvent, Jobs, algorithm_name};
+use crate::tables;
 
 /// Page size when a request leaves it at 0.
 const DEFAULT_PAGE: u32 = 50;
@@ -467,17 +468,7 @@ impl Training for TrainingService {
         .await
         .map_err(|e| ServiceError::internal_because("evaluating", e))??;
         let (report, task) = report;
-        let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
-            mean: m.mean,
-            ci95: m.ci95,
-            n: episodes,
-        };
-        let mut metrics: BTreeMap<String, MetricSummary> = report
-            .metrics
-            .iter()
-            .map(|(k, m)| (k.clone(), summary(m)))
-            .collect();
-        metrics.insert("mean_return".into(), summary(&report.mean_return));
+        let metrics = summaries(&report, episodes);
         let evaluation = store
             .record_evaluation(&NewEvaluation {
                 checkpoint_id: r.checkpoint_id,
@@ -539,6 +530,118 @@ impl Training for TrainingService {
             .map_err(|e| ServiceError::internal_because("listing the configs", e))??;
         Ok(Response::new(pb::ListConfigsResponse { configs }))
     }
+
+    async fn get_paper_tables(
+        &self,
+        request: Request<pb::GetPaperTablesRequest>,
+    ) -> Result<Response<pb::GetPaperTablesResponse>, Status> {
+        let task = task_named(&request.into_inner().task)?;
+        let store = self.jobs.store();
+        let evaluations = store
+            .evaluations_of_task(task.name())
+            .await
+            .map_err(|e| store_error(e, "task"))?;
+        let mut runs = HashMap::new();
+        for (run_id, _) in &evaluations {
+            if !runs.contains_key(run_id) {
+                let run = store
+                    .get_run(*run_id)
+                    .await
+                    .map_err(|e| store_error(e, "task"))?;
+                runs.insert(*run_id, run);
+            }
+        }
+        let baselines = store
+            .baselines_of_task(task.name())
+            .await
+            .map_err(|e| store_error(e, "task"))?;
+        let records = tables::Records {
+            evaluations,
+            runs,
+            baselines,
+        };
+        let (catalog, config) = (self.catalog.clone(), self.jobs.config().clone());
+        let tables = tokio::task::spawn_blocking(move || {
+            tables::tables(task, &catalog, &config, &records)
+        })
+        .await
+        .map_err(|e| ServiceError::internal_because("filling the papers' tables", e))?;
+        Ok(Response::new(pb::GetPaperTablesResponse { tables }))
+    }
+
+    async fn evaluate_controller(
+        &self,
+        request: Request<pb::EvaluateControllerRequest>,
+    ) -> Result<Response<pb::ControllerEvaluation>, Status> {
+        let r = request.into_inner();
+        let task = task_named(&r.task)?;
+        let controllers = actuate_tasks::controllers::controller_names(task);
+        if !controllers.contains(&r.controller.as_str()) {
+            return Err(ServiceError::bad_request(
+                "controller",
+                format!(
+                    "{:?} is not a controller of {task}; expected one of {}",
+                    r.controller,
+                    controllers.join(", ")
+                ),
+            )
+            .into());
+        }
+        if !(1..=MAX_EVAL_EPISODES).contains(&r.episodes) {
+            return Err(ServiceError::bad_request(
+                "episodes",
+                format!("must be in 1..={MAX_EVAL_EPISODES}"),
+            )
+            .into());
+        }
+        let (scenario, _) = self
+            .catalog
+            .resolve(task, &r.scenario)
+            .map_err(|e| scenario_error(e.into()))?;
+        let (controller, episodes, seed) = (r.controller.clone(), r.episodes, r.seed);
+        let report = tokio::task::spawn_blocking(move || {
+            actuate_rl::eval::evaluate_controller(&controller, &scenario, episodes.into(), seed)
+        })
+        .await
+        .map_err(|e| ServiceError::internal_because("evaluating a controller", e))?
+        .map_err(scenario_error)?;
+        let baseline = self
+            .jobs
+            .store()
+            .record_baseline(&NewBaseline {
+                task: task.name().into(),
+                controller: r.controller,
+                scenario: r.scenario,
+                episodes,
+                seed,
+                metrics: summaries(&report, episodes),
+            })
+            .await
+            .map_err(|e| store_error(e, "controller"))?;
+        Ok(Response::new(convert::baseline(&baseline)))
+    }
+}
+
+/// The task named `name`, or 400 naming `task` with the registry's names.
+fn task_named(name: &str) -> Result<TaskKind, ServiceError> {
+    TaskKind::from_name(name).map_err(|e| ServiceError::bad_request("task", e.to_string()))
+}
+
+/// An evaluation's metrics as recorded: each of the task's with `mean_return`, over
+/// `episodes`.
+fn summaries(report: &actuate_rl::eval::EvalReport, episodes: u32) -> BTreeMap<String, MetricSummary> {
+    let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
+        mean: m.mean,
+        ci95: m.ci95,
+        n: episodes,
+    };
+    let mut metrics: BTreeMap<String, MetricSummary> = report
+        .metrics
+        .iter()
+        .map(|(k, m)| (k.clone(), summary(m)))
+        .collect();
+    metrics.insert("mean_return".into(), summary(&report.mean_return));
+    metrics
 }
 
 /// The training configs among the `.toml` files of `dir` (the others are scenarios), by

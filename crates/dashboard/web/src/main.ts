@@ -6,6 +6,7 @@ import "uplot/dist/uPlot.min.css";
 import "./style.css";
 import { api, authHeaders, setToken, token } from "./api";
 import { comparePage } from "./compare";
+import { evaluationsPage } from "./evaluations";
 import { replayPage } from "./replay";
 import { runPage } from "./run";
 import { submitPage } from "./submit";
@@ -125,6 +126,9 @@ switch (main?.dataset.page) {
     break;
   case "replay":
     replayPage();
+    break;
+  case "evaluations":
+    evaluationsPage(main);
     break;
 }
 document.documentElement.dataset.js = "ready";

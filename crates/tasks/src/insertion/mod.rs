@@ -65,6 +65,7 @@ use crate::controllers::Controller;
 use crate::env::{Env, EnvSpec, Step};
 use crate::error::TaskError;
 use crate::metrics::{EpisodeRecorder, MetricDef, Returns};
+use crate::tables::{PaperColumn, PaperTable};
 use crate::task::Task;
 use controllers::{LinearAttractor, ScriptedInsertion};
 
@@ -120,6 +121,49 @@ impl Task for Insertion {
     ];
     const VARIANTS: &'static [&'static str] = &ENV_NAMES;
     const REPORTS_START: bool = true;
+
+    /// Seed 002 §5.4 Table 1: the success rate from the training region 𝒯 and the
+    /// generalisation region 𝒢 per environment, for each policy structure, beside the scripted
+    /// controller and the linear attractor (π_BASE of §4.2).
+    const TABLES: &'static [PaperTable] = &[PaperTable {
+        id: "insertion-generalisation",
+        title: "Success rate from 𝒯 and 𝒢 per environment",
+        source: "seed 002 §5.4, Table 1",
+        metrics: &["success_rate"],
+        columns: &[
+            PaperColumn::of("Box2D 𝒯", "box2d"),
+            PaperColumn {
+                label: "Box2D 𝒢",
+                scenario: "box2d",
+                overrides: &["region=G"],
+            },
+            PaperColumn::of("LShape2D 𝒯", "lshape2d"),
+            PaperColumn {
+                label: "LShape2D 𝒢",
+                scenario: "lshape2d",
+                overrides: &["region=G"],
+            },
+            PaperColumn::of("Box3D 𝒯", "box3d"),
+            PaperColumn {
+                label: "Box3D 𝒢",
+                scenario: "box3d",
+                overrides: &["region=G"],
+            },
+            PaperColumn::of("PandaStick 𝒯", "panda_stick"),
+            PaperColumn {
+                label: "PandaStick 𝒢",
+                scenario: "panda_stick",
+                overrides: &["region=G"],
+            },
+            PaperColumn::of("PandaLShape 𝒯", "panda_lshape"),
+            PaperColumn {
+                label: "PandaLShape 𝒢",
+                scenario: "panda_lshape",
+                overrides: &["region=G"],
+            },
+        ],
+        baselines: &["scripted", "linear_attractor"],
+    }];
 
     fn default_config() -> InsertionConfig {
         InsertionConfig::new(InsertionKind::Box2d, Region::T)

@@ -22,6 +22,7 @@ use crate::conveyor::ConveyorRecorder;
 use crate::env::{Env, EnvSpec};
 use crate::error::TaskError;
 use crate::metrics::{Aggregate, EpisodeRecorder, MetricDef};
+use crate::tables::{PaperColumn, PaperTable};
 use crate::task::Task;
 
 /// The registry's entry.
@@ -85,6 +86,24 @@ impl Task for Singulation {
             "parcels that crossed the goal line",
         ),
     ];
+
+    /// Seed 000 Tables 1–2: pass rate η, throughput N_p and efficiency E per scenario (at most
+    /// 5, 7, 9, 12, 15 and 20 parcels present), each policy beside the greedy controller.
+    const TABLES: &'static [PaperTable] = &[PaperTable {
+        id: "singulation-scenarios",
+        title: "Pass rate, throughput and efficiency per scenario",
+        source: "seed 000 Tables 1–2",
+        metrics: &["pass_rate", "pph", "efficiency_pph"],
+        columns: &[
+            PaperColumn::of("5", "singulation-s05-paper-code"),
+            PaperColumn::of("7", "singulation-s07-paper-code"),
+            PaperColumn::of("9", "singulation-s09-paper-code"),
+            PaperColumn::of("12", "singulation-s12-paper-code"),
+            PaperColumn::of("15", "singulation-s15-paper-code"),
+            PaperColumn::of("20", "singulation-s20-paper-code"),
+        ],
+        baselines: &["greedy"],
+    }];
 
     fn default_config() -> SingulationConfig {
         SingulationConfig::default()

@@ -25,6 +25,7 @@ use crate::conveyor::ConveyorRecorder;
 use crate::env::{Env, EnvSpec};
 use crate::error::TaskError;
 use crate::metrics::{Aggregate, EpisodeRecorder, MetricDef};
+use crate::tables::{PaperColumn, PaperTable};
 use crate::task::Task;
 
 /// The registry's entry.
@@ -81,6 +82,23 @@ impl Task for Sorting {
             "parcels that left the module",
         ),
     ];
+
+    /// Seed 001: accuracy and throughput on the training setting (its Table 1), the 6,000 pph
+    /// stream of the line's specification (§3.1, §4.1.7), the dynamic model (§6) and the
+    /// mixed flow with envelopes (§5.2), each policy beside the heuristic.
+    const TABLES: &'static [PaperTable] = &[PaperTable {
+        id: "sorting-scenarios",
+        title: "Accuracy and throughput per scenario",
+        source: "seed 001 §4.1.7, §5.2, §6",
+        metrics: &["accuracy", "pph"],
+        columns: &[
+            PaperColumn::of("6,000 pph stream", "sorting-stream-6000pph"),
+            PaperColumn::of("Table 1 setting", "sorting-table1"),
+            PaperColumn::of("Dynamic model", "sorting-dynamic"),
+            PaperColumn::of("Envelopes", "sorting-envelopes-mixed"),
+        ],
+        baselines: &["heuristic"],
+    }];
 
     fn default_config() -> SortingConfig {
         SortingConfig::default()
