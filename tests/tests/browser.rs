@@ -655,7 +655,11 @@ async fn a_user_submits_watches_compares_evaluates_deploys_and_replays_in_the_br
     d.goto(url("/evaluations?task=insertion")).await.unwrap();
     let buttons = "document.querySelectorAll('button.evaluate[data-controller=scripted]').length";
     let before = js(&d, &format!("return {buttons};")).await;
-    assert_eq!(before, Value::from(10), "every column of the scripted row is empty");
+    assert_eq!(
+        before,
+        Value::from(10),
+        "every column of the scripted row is empty"
+    );
     d.find(By::Css("button.evaluate[data-controller=scripted]"))
         .await
         .unwrap()

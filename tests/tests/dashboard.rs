@@ -629,8 +629,14 @@ async fn the_evaluations_page_tabulates_a_policy_beside_its_baseline_with_links_
     let (status, empty) = page(&http, format!("{}/evaluations", p.url)).await;
     assert_eq!(status, 200, "{empty}");
     // The first task with tables is the default; none of its policies is evaluated yet.
-    assert!(empty.contains("No policy of singulation has been evaluated"), "{empty}");
-    assert!(empty.contains(r#"data-controller="greedy""#), "a baseline to evaluate");
+    assert!(
+        empty.contains("No policy of singulation has been evaluated"),
+        "{empty}"
+    );
+    assert!(
+        empty.contains(r#"data-controller="greedy""#),
+        "a baseline to evaluate"
+    );
 
     // A sorting PPO run of the committed config, its checkpoint evaluated on Table 1's setting.
     let config = std::fs::read_to_string(concat!(
@@ -644,7 +650,8 @@ async fn the_evaluations_page_tabulates_a_policy_beside_its_baseline_with_links_
             name: "sorting-ppo".into(),
             task: "sorting".into(),
             algorithm: "ppo".into(),
-            spec_json: serde_json::json!({"config_toml": config}).to_string(),
+            spec_json: serde_json::json!({"name": "", "config_toml": config, "group": ""})
+                .to_string(),
             seed: 0,
             group: String::new(),
             total_steps: 100,
@@ -681,20 +688,26 @@ async fn the_evaluations_page_tabulates_a_policy_beside_its_baseline_with_links_
 
     let (status, html) = page(&http, format!("{}/evaluations?task=sorting", p.url)).await;
     assert_eq!(status, 200, "{html}");
-    assert!(html.contains("Accuracy and throughput per scenario"), "{html}");
+    assert!(
+        html.contains("Accuracy and throughput per scenario"),
+        "{html}"
+    );
     // Accuracy with Wilson's interval over 10 episodes, linked to its run and checkpoint;
     // throughput ± its recorded half-width.
-    let href = href_of(&html, "0.8000 [0.4902, 0.9433]").expect("the policy's cell");
+    let href = href_of(&html, "0.800 [0.490, 0.943]").unwrap_or_else(|| panic!("{html}"));
     assert_eq!(href, format!("/runs/{}#checkpoint-{checkpoint}", run.id));
     assert!(html.contains("5,234 ± 120.0"), "{html}");
     // The other columns offer the policy's checkpoint, the heuristic its baseline, each on
     // the episodes of the column.
-    assert!(html.contains(&format!(">Evaluate checkpoint {checkpoint}<")), "{html}");
+    assert!(
+        html.contains(&format!(">Evaluate checkpoint {checkpoint}<")),
+        "{html}"
+    );
     assert!(
         html.contains(r#"data-controller="heuristic" data-scenario="sorting-table1" data-episodes="10" data-seed="0""#),
         "{html}"
     );
     let (status, bad) = page(&http, format!("{}/evaluations?task=juggling", p.url)).await;
-    assert_eq!(status, 200);
+    assert_eq!(status, 400);
     assert!(bad.contains("The tables could not be read"), "{bad}");
 }

@@ -500,7 +500,10 @@ async fn a_baseline_evaluated_over_rest_fills_its_cell_of_the_papers_table() {
     let table = &body["tables"][0];
     assert_eq!(table["id"], "insertion-generalisation");
     let column = &table["columns"][0];
-    assert_eq!((&column["label"], &column["scenario"]), (&json!("Box2D 𝒯"), &json!("box2d")));
+    assert_eq!(
+        (&column["label"], &column["scenario"]),
+        (&json!("Box2D 𝒯"), &json!("box2d"))
+    );
     let scripted = |t: &Value| {
         t["rows"]
             .as_array()
@@ -510,7 +513,13 @@ async fn a_baseline_evaluated_over_rest_fills_its_cell_of_the_papers_table() {
             .cloned()
             .unwrap()
     };
-    assert!(scripted(table)["cells"].as_array().unwrap().iter().all(Value::is_null));
+    assert!(
+        scripted(table)["cells"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(Value::is_null)
+    );
 
     // The column's own episodes, as the page's button sends them.
     let request = json!({
@@ -520,7 +529,12 @@ async fn a_baseline_evaluated_over_rest_fills_its_cell_of_the_papers_table() {
         "episodes": column["episodes"],
         "seed": column["seed"],
     });
-    let (status, baseline) = post(&http, format!("{}/api/v1/baselines", p.url), request.clone()).await;
+    let (status, baseline) = post(
+        &http,
+        format!("{}/api/v1/baselines", p.url),
+        request.clone(),
+    )
+    .await;
     assert_eq!(status, 201, "{baseline}");
     let success = baseline["metrics"]
         .as_array()
@@ -537,7 +551,12 @@ async fn a_baseline_evaluated_over_rest_fills_its_cell_of_the_papers_table() {
     assert!(cells[0]["run_id"].is_null());
     assert!(cells[1].is_null(), "𝒢 is another scenario");
     // Again on the same episodes: the same numbers, the same row.
-    let (_, again) = post(&http, format!("{}/api/v1/baselines", p.url), request.clone()).await;
+    let (_, again) = post(
+        &http,
+        format!("{}/api/v1/baselines", p.url),
+        request.clone(),
+    )
+    .await;
     assert_eq!(again["baseline_id"], baseline["baseline_id"]);
     assert_eq!(again["metrics"], baseline["metrics"]);
     // The tasks say which have tables; pendulum has none.
@@ -551,7 +570,11 @@ async fn a_baseline_evaluated_over_rest_fills_its_cell_of_the_papers_table() {
             .extend(change.as_object().unwrap().clone());
         post(&http, format!("{}/api/v1/baselines", p.url), body)
     };
-    refused(bad(json!({"controller": "greedy"})).await, 400, "controller");
+    refused(
+        bad(json!({"controller": "greedy"})).await,
+        400,
+        "controller",
+    );
     refused(bad(json!({"task": "juggling"})).await, 400, "task");
     refused(bad(json!({"episodes": 0})).await, 400, "episodes");
     refused(bad(json!({"scenario": "nowhere"})).await, 400, "scenario");

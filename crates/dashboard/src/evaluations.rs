@@ -109,12 +109,8 @@ fn interval(m: &Summary, unit: &str) -> String {
     if unit == "1"
         && let Some((lo, hi)) = actuate_tasks::stats::wilson(m.mean, m.n.into())
     {
-        return format!(
-            "{} [{}, {}]",
-            format::value(m.mean),
-            format::value(lo),
-            format::value(hi)
-        );
+        // Three decimals for all three: a rate and its bounds read alike.
+        return format!("{:.3} [{lo:.3}, {hi:.3}]", m.mean);
     }
     format!("{} ± {}", format::value(m.mean), format::value(m.ci95))
 }
@@ -189,6 +185,9 @@ fn view(table: PaperTable, defs: &[TaskMetric]) -> TableView {
 
 /// The checkpoint of `row`'s cell with the highest `main` metric (none for a baseline).
 fn best_checkpoint(row: &PaperRow, main: Option<&String>) -> Option<i64> {
+    if row.controller.is_some() {
+        return None;
+    }
     let score = |c: &PaperCell| {
         c.metrics
             .iter()
@@ -223,20 +222,29 @@ pub(crate) async fn page(State(api): State<Api>, Query(q): Query<EvaluationsQuer
         .find(|t| t.name == task)
         .map(|t| t.metrics.as_slice())
         .unwrap_or_default();
-    let (tables, error) = match api
+    let (tables, error, status) = match api
         .get::<PaperTables>(&format!("/evaluations{}", query(&[("task", &task)])))
         .await
     {
-        Ok(t) => (t.tables.into_iter().map(|t| view(t, defs)).collect(), String::new()),
-        Err(e) => (Vec::new(), e.message),
+        Ok(t) => (
+            t.tables.into_iter().map(|t| view(t, defs)).collect(),
+            String::new(),
+            None,
+        ),
+        // The form stays, with the API's refusal and its status.
+        Err(e) => (Vec::new(), e.message, Some(e.status)),
     };
-    render(EvaluationsPage {
+    let mut response = render(EvaluationsPage {
         layout: Layout::new(format!("Evaluations · {task}"), "evaluations"),
         tasks: choices(&names, &task),
         task,
         tables,
         error,
-    })
+    });
+    if let Some(status) = status {
+        *response.status_mut() = status;
+    }
+    response
 }
 
 #[cfg(test)]
@@ -257,7 +265,7 @@ mod tests {
         // 8 of 10: [0.4902, 0.9433] (actuate_tasks::stats::wilson).
         assert_eq!(
             interval(&summary("pass_rate", 0.8, 0.3, 10), "1"),
-            "0.8000 [0.4902, 0.9433]"
+            "0.800 [0.490, 0.943]"
         );
         assert_eq!(
             interval(&summary("pph", 5234.0, 120.0, 10), "parcels/h"),
@@ -304,7 +312,10 @@ mod tests {
         assert!(v.empty, "a baseline alone is no policy");
         assert_eq!(v.rows[0].checkpoint, None, "a baseline has no checkpoint");
         assert_eq!(v.metrics[0], ("Success rate".into(), "1".into()));
-        assert_eq!(v.metrics[1].0, "steps_to_goal", "unknown metrics keep their key");
+        assert_eq!(
+            v.metrics[1].0, "steps_to_goal",
+            "unknown metrics keep their key"
+        );
         let policy = PaperRow {
             label: "MSVF-PPO".into(),
             controller: None,
@@ -314,10 +325,14 @@ mod tests {
         assert!(!v.empty);
         let c = v.rows[0].cells[1].as_ref().unwrap();
         // 20 of 20 is not [1, 1]: Wilson's lower bound is 0.8389.
-        assert_eq!(c.values, ["1.000 [0.8389, 1.000]", "–"]);
+        assert_eq!(c.values, ["1.000 [0.839, 1.000]", "–"]);
         assert_eq!(c.note, "20 episodes from seed 0, best of 3 runs");
         assert_eq!((c.run_id, c.checkpoint_id), (Some(3), Some(9)));
         assert!(v.rows[0].cells[0].is_none());
-        assert_eq!(v.rows[0].checkpoint, Some(9), "the empty cell offers the best checkpoint");
+        assert_eq!(
+            v.rows[0].checkpoint,
+            Some(9),
+            "the empty cell offers the best checkpoint"
+        );
     }
 }

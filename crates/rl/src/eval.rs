@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use actuate_tasks::vec_env::episode_seed;
 use actuate_tasks::controllers::make_controller;
+use actuate_tasks::vec_env::episode_seed;
 use actuate_tasks::{Aggregate, Env, Observation, Scenario, Step, TaskKind};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -332,7 +332,10 @@ mod tests {
     fn a_controller_is_evaluated_on_the_episodes_a_rollout_of_it_runs() {
         let scenario = TaskKind::Pendulum.default_scenario();
         let report = evaluate_controller("zero", &scenario, 3, 11).unwrap();
-        assert_eq!(report, evaluate_controller("zero", &scenario, 3, 11).unwrap());
+        assert_eq!(
+            report,
+            evaluate_controller("zero", &scenario, 3, 11).unwrap()
+        );
         assert_eq!(report.per_episode.len(), 3);
         // The rollout's loop by hand: the same seeds give the same returns.
         let mut env = scenario.build(11).unwrap();

@@ -168,7 +168,12 @@ mod tests {
                     let (_, text) = c.resolve(task, column.scenario).unwrap();
                     let text = crate::scenario::with_overrides(&text, &overrides).unwrap();
                     let scenario = task.scenario_from_toml(&text).unwrap();
-                    assert!(!scenarios.contains(&scenario), "{}: {}", table.id, column.label);
+                    assert!(
+                        !scenarios.contains(&scenario),
+                        "{}: {}",
+                        table.id,
+                        column.label
+                    );
                     scenarios.push(scenario);
                 }
                 for metric in table.metrics {

@@ -561,11 +561,10 @@ impl Training for TrainingService {
             baselines,
         };
         let (catalog, config) = (self.catalog.clone(), self.jobs.config().clone());
-        let tables = tokio::task::spawn_blocking(move || {
-            tables::tables(task, &catalog, &config, &records)
-        })
-        .await
-        .map_err(|e| ServiceError::internal_because("filling the papers' tables", e))?;
+        let tables =
+            tokio::task::spawn_blocking(move || tables::tables(task, &catalog, &config, &records))
+                .await
+                .map_err(|e| ServiceError::internal_because("filling the papers' tables", e))?;
         Ok(Response::new(pb::GetPaperTablesResponse { tables }))
     }
 
@@ -629,7 +628,10 @@ fn task_named(name: &str) -> Result<TaskKind, ServiceError> {
 
 /// An evaluation's metrics as recorded: each of the task's with `mean_return`, over
 /// `episodes`.
-fn summaries(report: &actuate_rl::eval::EvalReport, episodes: u32) -> BTreeMap<String, MetricSummary> {
+fn summaries(
+    report: &actuate_rl::eval::EvalReport,
+    episodes: u32,
+) -> BTreeMap<String, MetricSummary> {
     let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
         mean: m.mean,
         ci95: m.ci95,

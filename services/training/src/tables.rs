@@ -78,8 +78,16 @@ pub fn tables(
 }
 
 fn run_info(run: &Run, config: &JobsConfig) -> Option<RunInfo> {
-    let spec: JobSpec = serde_json::from_str(&run.spec_json).ok()?;
-    let p = prepare(&spec, config).ok()?;
+    let prepared = serde_json::from_str::<JobSpec>(&run.spec_json)
+        .map_err(|e| e.to_string())
+        .and_then(|spec| prepare(&spec, config).map_err(|e| e.message));
+    let p = match prepared {
+        Ok(p) => p,
+        Err(why) => {
+            tracing::debug!(run_id = run.id, %why, "a run's spec does not resolve: left out of the tables");
+            return None;
+        }
+    };
     Some(RunInfo {
         label: p.cfg.policy_label(),
         scenario: p.scenario,
@@ -260,8 +268,7 @@ mod tests {
 
     fn run(id: i64, config: &str, overrides: &[&str]) -> Run {
         let spec = JobSpec {
-            config_toml: std::fs::read_to_string(configs().join(format!("{config}.toml")))
-                .unwrap(),
+            config_toml: std::fs::read_to_string(configs().join(format!("{config}.toml"))).unwrap(),
             overrides: overrides.iter().map(|o| o.to_string()).collect(),
             ..Default::default()
         };
@@ -317,7 +324,10 @@ mod tests {
         // Two MSVF-PPO runs on Box2D (one on 𝒢 by override) and an MLP-PPO run on Box3D.
         let runs: HashMap<i64, Run> = [
             (1, run(1, "insertion-box2d-msvf-ppo", &[])),
-            (2, run(2, "insertion-box2d-msvf-ppo", &["scenario.region=G"])),
+            (
+                2,
+                run(2, "insertion-box2d-msvf-ppo", &["scenario.region=G"]),
+            ),
             (3, run(3, "insertion-box3d-mlp-ppo", &[])),
         ]
         .into();
@@ -335,8 +345,9 @@ mod tests {
             (1, evaluation(12, 101, &g_toml, 0.7)),
             (2, evaluation(13, 200, "", 0.8)),
             (3, evaluation(14, 300, "", 1.0)),
-            // A scenario of no column.
+            // A built-in variant's name, and a scenario that no longer resolves (skipped).
             (3, evaluation(15, 301, "lshape2d", 0.2)),
+            (3, evaluation(16, 301, "nowhere", 0.3)),
         ];
         let baseline = |id, scenario: &str, episodes, seed| Baseline {
             id,
@@ -364,24 +375,41 @@ mod tests {
         assert_eq!(t.columns[1].scenario, g_toml);
         assert_eq!(t.columns[0].scenario, "box2d");
         let labels: Vec<&str> = t.rows.iter().map(|r| r.label.as_str()).collect();
-        assert_eq!(labels, ["MLP-PPO", "MSVF-PPO", "scripted", "linear_attractor"]);
+        assert_eq!(
+            labels,
+            ["MLP-PPO", "MSVF-PPO", "scripted", "linear_attractor"]
+        );
         let msvf = &t.rows[1].cells;
         // Box2D 𝒯: the better of the in-training and the named evaluation, one run.
         assert_eq!((msvf[0].evaluation_id, msvf[0].runs), (11, 1));
         assert_eq!(msvf[0].metrics[0].mean, 0.9);
         // Box2D 𝒢: run 2's own scenario and run 1's TOML one, the best (0.8) of two runs.
-        assert_eq!((msvf[1].evaluation_id, msvf[1].run_id, msvf[1].runs), (13, 2, 2));
+        assert_eq!(
+            (msvf[1].evaluation_id, msvf[1].run_id, msvf[1].runs),
+            (13, 2, 2)
+        );
         assert_eq!(msvf[1].checkpoint_id, 200);
         let mlp = &t.rows[0].cells;
         assert_eq!(mlp[4].evaluation_id, 14, "Box3D 𝒯");
-        assert!(mlp.iter().enumerate().all(|(i, c)| i == 4 || c.evaluation_id == 0));
+        assert_eq!(mlp[2].evaluation_id, 15, "LShape2D 𝒯");
+        assert!(
+            mlp.iter()
+                .enumerate()
+                .all(|(i, c)| i == 2 || i == 4 || c.evaluation_id == 0)
+        );
         // The columns' episodes are their policies'; the baselines' cells match them.
         assert_eq!((t.columns[0].episodes, t.columns[0].seed), (10, 3));
-        assert_eq!((t.columns[2].episodes, t.columns[2].seed), (DEFAULT_EPISODES, 0));
+        assert_eq!(
+            (t.columns[3].episodes, t.columns[3].seed),
+            (DEFAULT_EPISODES, 0)
+        );
         let scripted = &t.rows[2];
         assert_eq!(scripted.controller, "scripted");
         assert_eq!(scripted.cells[0].evaluation_id, 1);
-        assert_eq!(scripted.cells[4].evaluation_id, 0, "box3d at 20 episodes ≠ 10");
+        assert_eq!(
+            scripted.cells[4].evaluation_id, 0,
+            "box3d at 20 episodes ≠ 10"
+        );
         assert!(t.rows[3].cells.iter().all(|c| c.evaluation_id == 0));
     }
 }

@@ -433,7 +433,7 @@ async fn a_run_left_running_by_a_dead_process_is_resumed_and_what_it_wrote_past_
     }
     let finished = store.get_run(run.id).await.unwrap();
     assert_eq!(finished.status, RunStatus::Succeeded);
-    let reference = store.metric_series(run.id, "mean_return", 0).await.unwrap();
+    let reference = steps_and_values(&store, run.id).await;
 
     // Rewind the records to "died after step 192 with the checkpoint of 128 recorded".
     sqlx_reset(&store, run.id).await;
@@ -450,7 +450,7 @@ async fn a_run_left_running_by_a_dead_process_is_resumed_and_what_it_wrote_past_
     }
     let resumed = store.get_run(run.id).await.unwrap();
     assert_eq!(resumed.status, RunStatus::Succeeded, "{resumed:?}");
-    let series = store.metric_series(run.id, "mean_return", 0).await.unwrap();
+    let series = steps_and_values(&store, run.id).await;
     assert_eq!(
         series, reference,
         "the replay recorded exactly what the first run did"
@@ -478,4 +478,15 @@ async fn sqlx_reset(store: &Store, id: i64) {
             .await
             .unwrap();
     }
+}
+
+/// The run's `mean_return` points as (step, value), all of them.
+async fn steps_and_values(store: &Store, run_id: i64) -> Vec<(u64, f64)> {
+    store
+        .metric_envelope(run_id, "mean_return", (None, None), 0)
+        .await
+        .unwrap()
+        .iter()
+        .map(|b| (b.step, b.value))
+        .collect()
 }
