@@ -697,6 +697,9 @@ async fn the_evaluations_page_tabulates_a_policy_beside_its_baseline_with_links_
     let href = href_of(&html, "0.800 [0.490, 0.943]").unwrap_or_else(|| panic!("{html}"));
     assert_eq!(href, format!("/runs/{}#checkpoint-{checkpoint}", run.id));
     assert!(html.contains("5,234 ± 120.0"), "{html}");
+    // Beside the seed's own numbers (≈ 97 % at 6,000 pph in simulation, §4.1.7).
+    assert!(html.contains("As the paper reports them"), "{html}");
+    assert!(html.contains(r#"<td class="num">0.970</td>"#), "{html}");
     // The other columns offer the policy's checkpoint, the heuristic its baseline, each on
     // the episodes of the column.
     assert!(

@@ -499,6 +499,12 @@ async fn a_baseline_evaluated_over_rest_fills_its_cell_of_the_papers_table() {
     assert_eq!(status, 200, "{body}");
     let table = &body["tables"][0];
     assert_eq!(table["id"], "insertion-generalisation");
+    // Seed 002 Table 1 beside it: MSVF from 𝒢 in PandaLShape, 0.94.
+    let msvf = &table["reported"][2];
+    assert_eq!(
+        (&msvf["label"], &msvf["values"][9]),
+        (&json!("MSVF"), &json!(0.94))
+    );
     let column = &table["columns"][0];
     assert_eq!(
         (&column["label"], &column["scenario"]),

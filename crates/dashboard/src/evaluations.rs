@@ -34,6 +34,15 @@ struct PaperTable {
     metrics: Vec<String>,
     columns: Vec<PaperColumn>,
     rows: Vec<PaperRow>,
+    #[serde(default)]
+    reported: Vec<ReportedRow>,
+}
+
+#[derive(Debug, Deserialize)]
+struct ReportedRow {
+    label: String,
+    metric: String,
+    values: Vec<Option<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -70,6 +79,9 @@ struct TableView {
     metrics: Vec<(String, String)>,
     columns: Vec<PaperColumn>,
     rows: Vec<RowView>,
+    /// The paper's own numbers: a method, then per column a value per metric ("" where the
+    /// paper gives none).
+    reported: Vec<(String, Vec<Vec<String>>)>,
     /// No policy has an evaluation on any column's scenario.
     empty: bool,
 }
@@ -172,7 +184,32 @@ fn view(table: PaperTable, defs: &[TaskMetric]) -> TableView {
             controller: row.controller,
         })
         .collect();
+    // The paper's rows, a method each, in the order it lists them.
+    let mut reported: Vec<(String, Vec<Vec<String>>)> = Vec::new();
+    for r in &table.reported {
+        let Some(m) = table.metrics.iter().position(|name| name == &r.metric) else {
+            continue;
+        };
+        let at = match reported.iter().position(|(label, _)| label == &r.label) {
+            Some(at) => at,
+            None => {
+                let empty = vec![vec![String::new(); table.metrics.len()]; table.columns.len()];
+                reported.push((r.label.clone(), empty));
+                reported.len() - 1
+            }
+        };
+        for (col, value) in r.values.iter().enumerate().take(table.columns.len()) {
+            if let Some(v) = value {
+                reported[at].1[col][m] = if unit(&r.metric) == "1" {
+                    format!("{v:.3}")
+                } else {
+                    format::value(*v)
+                };
+            }
+        }
+    }
     TableView {
+        reported,
         id: table.id,
         title: table.title,
         source: table.source,
@@ -302,6 +339,11 @@ mod tests {
             metrics: vec!["success_rate".into(), "steps_to_goal".into()],
             columns: vec![column("Box2D 𝒯"), column("Box2D 𝒢")],
             rows,
+            reported: vec![ReportedRow {
+                label: "MSVF".into(),
+                metric: "success_rate".into(),
+                values: vec![Some(1.0), Some(0.97)],
+            }],
         };
         let baseline = PaperRow {
             label: "scripted".into(),
@@ -329,6 +371,16 @@ mod tests {
         assert_eq!(c.note, "20 episodes from seed 0, best of 3 runs");
         assert_eq!((c.run_id, c.checkpoint_id), (Some(3), Some(9)));
         assert!(v.rows[0].cells[0].is_none());
+        assert_eq!(
+            v.reported,
+            [(
+                "MSVF".to_string(),
+                vec![
+                    vec!["1.000".to_string(), String::new()],
+                    vec!["0.970".into(), String::new()]
+                ]
+            )]
+        );
         assert_eq!(
             v.rows[0].checkpoint,
             Some(9),

@@ -183,6 +183,10 @@ mod tests {
                         table.id
                     );
                 }
+                for r in table.reported {
+                    assert_eq!(r.values.len(), table.columns.len(), "{}", r.label);
+                    assert!(table.metrics.contains(&r.metric), "{}", r.metric);
+                }
                 for baseline in table.baselines {
                     assert!(task.own_controllers().contains(baseline), "{baseline}");
                 }

@@ -49,6 +49,6 @@ pub use env::{
 };
 pub use error::TaskError;
 pub use metrics::{Aggregate, EpisodeRecorder, MetricDef};
-pub use tables::{PaperColumn, PaperTable};
+pub use tables::{PaperColumn, PaperTable, Reported};
 pub use task::{Scenario, Task, TaskKind};
 pub use vec_env::{VecEnv, VecEnvSnapshot};

@@ -7,7 +7,7 @@
 use serde::Serialize;
 
 /// One table of a paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PaperTable {
     /// Its key in URLs (`singulation-scenarios`).
     pub id: &'static str,
@@ -21,6 +21,20 @@ pub struct PaperTable {
     pub columns: &'static [PaperColumn],
     /// The controllers beside the policies (the task's own).
     pub baselines: &'static [&'static str],
+    /// What the paper reports in it, to read the records against.
+    pub reported: &'static [Reported],
+}
+
+/// A row of numbers as the paper prints them: one metric of one method, per column (none
+/// where the paper gives no number for that column).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Reported {
+    /// The method as the paper names it.
+    pub label: &'static str,
+    /// The metric (one of the table's).
+    pub metric: &'static str,
+    /// One per column.
+    pub values: &'static [Option<f64>],
 }
 
 /// A column: a scenario by name, as the scenario catalog resolves it (a file of `configs/`

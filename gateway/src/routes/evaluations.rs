@@ -50,6 +50,19 @@ pub struct PaperTable {
     pub columns: Vec<PaperColumn>,
     /// The policies (labelled as the papers name them), then the baseline controllers.
     pub rows: Vec<PaperRow>,
+    /// The numbers the paper prints in it, to read the rows against.
+    pub reported: Vec<ReportedRow>,
+}
+
+/// One metric of one method as the paper reports it.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ReportedRow {
+    /// The method, as the paper names it.
+    pub label: String,
+    /// The metric (one of the table's).
+    pub metric: String,
+    /// One per column; null where the paper gives none.
+    pub values: Vec<Option<f64>>,
 }
 
 /// A column of a table.
@@ -163,15 +176,37 @@ async fn paper_tables(
         })
         .await?
         .into_inner();
-    let tables = reply.tables.into_iter().map(table).collect();
+    let registry = actuate_tasks::TaskKind::from_name(&q.task)
+        .map(|t| t.tables())
+        .unwrap_or_default();
+    let tables = reply
+        .tables
+        .into_iter()
+        .map(|t| {
+            let reported = registry
+                .iter()
+                .find(|r| r.id == t.id)
+                .map(|r| r.reported)
+                .unwrap_or_default();
+            table(t, reported)
+        })
+        .collect();
     Ok(Json(PaperTables {
         task: q.task,
         tables,
     }))
 }
 
-fn table(t: pb::PaperTable) -> PaperTable {
+fn table(t: pb::PaperTable, reported: &[actuate_tasks::Reported]) -> PaperTable {
     PaperTable {
+        reported: reported
+            .iter()
+            .map(|r| ReportedRow {
+                label: r.label.into(),
+                metric: r.metric.into(),
+                values: r.values.to_vec(),
+            })
+            .collect(),
         id: t.id,
         title: t.title,
         source: t.source,

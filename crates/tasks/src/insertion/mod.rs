@@ -65,7 +65,7 @@ use crate::controllers::Controller;
 use crate::env::{Env, EnvSpec, Step};
 use crate::error::TaskError;
 use crate::metrics::{EpisodeRecorder, MetricDef, Returns};
-use crate::tables::{PaperColumn, PaperTable};
+use crate::tables::{PaperColumn, PaperTable, Reported};
 use crate::task::Task;
 use controllers::{LinearAttractor, ScriptedInsertion};
 
@@ -163,6 +163,57 @@ impl Task for Insertion {
             },
         ],
         baselines: &["scripted", "linear_attractor"],
+        // Seed 002 Table 1, verbatim (100 epochs of training per setup).
+        reported: &[
+            Reported {
+                label: "MLP",
+                metric: "success_rate",
+                values: &[
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(0.99),
+                    Some(1.00),
+                    Some(0.97),
+                ],
+            },
+            Reported {
+                label: "residual",
+                metric: "success_rate",
+                values: &[
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(0.99),
+                    Some(1.00),
+                    Some(0.98),
+                ],
+            },
+            Reported {
+                label: "MSVF",
+                metric: "success_rate",
+                values: &[
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(1.00),
+                    Some(0.97),
+                    Some(1.00),
+                    Some(0.94),
+                ],
+            },
+        ],
     }];
 
     fn default_config() -> InsertionConfig {

@@ -22,7 +22,7 @@ use crate::conveyor::ConveyorRecorder;
 use crate::env::{Env, EnvSpec};
 use crate::error::TaskError;
 use crate::metrics::{Aggregate, EpisodeRecorder, MetricDef};
-use crate::tables::{PaperColumn, PaperTable};
+use crate::tables::{PaperColumn, PaperTable, Reported};
 use crate::task::Task;
 
 /// The registry's entry.
@@ -103,6 +103,105 @@ impl Task for Singulation {
             PaperColumn::of("20", "singulation-s20-paper-code"),
         ],
         baselines: &["greedy"],
+        // Seed 000 Table 1 (pass rate) and Table 2 (efficiency, pph), verbatim.
+        reported: &[
+            Reported {
+                label: "Greedy method",
+                metric: "pass_rate",
+                values: &[
+                    Some(0.8558),
+                    Some(0.8528),
+                    Some(0.8503),
+                    Some(0.8709),
+                    Some(0.8627),
+                    Some(0.8531),
+                ],
+            },
+            Reported {
+                label: "Greedy method",
+                metric: "efficiency_pph",
+                values: &[
+                    Some(3590.0),
+                    Some(3600.0),
+                    Some(3600.0),
+                    Some(3691.0),
+                    Some(3619.0),
+                    Some(3653.0),
+                ],
+            },
+            Reported {
+                label: "Zero-padding-SAC",
+                metric: "pass_rate",
+                values: &[
+                    Some(0.9682),
+                    Some(0.9627),
+                    Some(0.9738),
+                    Some(0.9646),
+                    Some(0.9797),
+                    Some(0.9677),
+                ],
+            },
+            Reported {
+                label: "Zero-padding-SAC",
+                metric: "efficiency_pph",
+                values: &[
+                    Some(4136.0),
+                    Some(4279.0),
+                    Some(4242.0),
+                    Some(4374.0),
+                    Some(4222.0),
+                    Some(4398.0),
+                ],
+            },
+            Reported {
+                label: "Deep set-SAC",
+                metric: "pass_rate",
+                values: &[
+                    Some(0.9712),
+                    Some(0.9713),
+                    Some(0.9757),
+                    Some(0.9875),
+                    Some(0.9750),
+                    Some(0.9792),
+                ],
+            },
+            Reported {
+                label: "Deep set-SAC",
+                metric: "efficiency_pph",
+                values: &[
+                    Some(4363.0),
+                    Some(4392.0),
+                    Some(4435.0),
+                    Some(4550.0),
+                    Some(4483.0),
+                    Some(4512.0),
+                ],
+            },
+            Reported {
+                label: "S3-SAC",
+                metric: "pass_rate",
+                values: &[
+                    Some(0.9873),
+                    Some(0.9915),
+                    Some(0.9871),
+                    Some(0.9924),
+                    Some(0.9902),
+                    Some(0.9913),
+                ],
+            },
+            Reported {
+                label: "S3-SAC",
+                metric: "efficiency_pph",
+                values: &[
+                    Some(4997.0),
+                    Some(5045.0),
+                    Some(5026.0),
+                    Some(4992.0),
+                    Some(5011.0),
+                    Some(5040.0),
+                ],
+            },
+        ],
     }];
 
     fn default_config() -> SingulationConfig {

@@ -25,7 +25,7 @@ use crate::conveyor::ConveyorRecorder;
 use crate::env::{Env, EnvSpec};
 use crate::error::TaskError;
 use crate::metrics::{Aggregate, EpisodeRecorder, MetricDef};
-use crate::tables::{PaperColumn, PaperTable};
+use crate::tables::{PaperColumn, PaperTable, Reported};
 use crate::task::Task;
 
 /// The registry's entry.
@@ -98,6 +98,20 @@ impl Task for Sorting {
             PaperColumn::of("Envelopes", "sorting-envelopes-mixed"),
         ],
         baselines: &["heuristic"],
+        // Seed 001: ≈ 97 % in simulation at ≈ 6,000 pph (§4.1.7), ≈ 94 % with envelopes on the
+        // real line (§5.2; in simulation it gives none); no number for the other two.
+        reported: &[
+            Reported {
+                label: "PPO",
+                metric: "accuracy",
+                values: &[Some(0.97), None, None, Some(0.94)],
+            },
+            Reported {
+                label: "PPO",
+                metric: "pph",
+                values: &[Some(6000.0), None, None, Some(6000.0)],
+            },
+        ],
     }];
 
     fn default_config() -> SortingConfig {
