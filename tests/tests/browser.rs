@@ -675,5 +675,26 @@ async fn a_user_submits_watches_compares_evaluates_deploys_and_replays_in_the_br
     d.goto(url("/runs/999999")).await.unwrap();
     check_page(&d, "not-found").await;
 
+    // Dark mode (prefers-color-scheme): the same checks, contrast included.
+    let devtools = thirtyfour::extensions::cdp::ChromeDevTools::new(d.handle.clone());
+    devtools
+        .execute_cdp_with_params(
+            "Emulation.setEmulatedMedia",
+            serde_json::json!({"features": [{"name": "prefers-color-scheme", "value": "dark"}]}),
+        )
+        .await
+        .unwrap();
+    d.goto(url("/evaluations?task=singulation")).await.unwrap();
+    let dark = js(
+        &d,
+        "return matchMedia('(prefers-color-scheme: dark)').matches \
+         && getComputedStyle(document.body).backgroundColor;",
+    )
+    .await;
+    assert_eq!(dark, Value::from("rgb(21, 24, 28)"), "the dark palette");
+    check_page(&d, "evaluations-dark").await;
+    d.goto(url(&format!("/runs?group={group}"))).await.unwrap();
+    check_page(&d, "runs-dark").await;
+
     d.quit().await.unwrap();
 }

@@ -1,14 +1,18 @@
 //! `actuate bench dashboard`: the dashboard's pages timed over loopback against a whole
 //! platform started in this process, its store filled directly: `/runs` with 5,000 runs
-//! (first page, a filtered one, a text search), a run page whose series hold 1,000,000 points each (the
-//! page, then the chart's call for ≤ 2,000 points per series), `/compare` of 20 runs × 10
-//! metrics (two seed groups of ten), and the bundle's gzipped size.
+//! (first page, a filtered one, a text search, ranked by the best evaluation), a run page
+//! whose series hold 1,000,000 points each (the page, then the chart's call for ≤ 2,000
+//! points per series), `/compare` of 20 runs × 10 metrics (two seed groups of ten), and the
+//! bundle's gzipped size.
 
 use std::io::Write as _;
 use std::time::Instant;
 
 use actuate_platform::{PlatformOptions, start};
-use actuate_store::{NewRun, PointValues};
+use actuate_store::{
+    MetricSummary, NewCheckpoint, NewRun, PointEvaluation, PointValues, ProgressPoint,
+};
+use actuate_tasks::TaskKind;
 use anyhow::Context;
 use clap::Args;
 use serde_json::{Value, json};
@@ -107,30 +111,64 @@ async fn bench(args: DashboardArgs) -> anyhow::Result<()> {
 
     // /runs over `runs` runs of three tasks.
     progress("recording runs");
-    let tasks = ["sorting", "singulation", "pendulum"];
+    let tasks = TaskKind::ALL;
     let all: Vec<NewRun> = (0..args.runs)
         .map(|i| {
             run_of(
                 format!("run-{i}"),
-                tasks[i % 3],
+                tasks[i % tasks.len()].name(),
                 i as u64,
                 &format!("g{}", i / 10),
             )
         })
         .collect();
+    let mut created = Vec::with_capacity(all.len());
     for chunk in all.chunks(1000) {
-        store.create_runs(chunk).await?;
+        created.extend(store.create_runs(chunk).await?);
+    }
+    // Every tenth run has an evaluated best checkpoint, for the order by best.
+    for (i, run) in created.iter().enumerate().step_by(10) {
+        let metric = TaskKind::from_name(&run.task)?
+            .main_metric()
+            .map_or("mean_return", |m| m.name);
+        let summary = |mean| MetricSummary { mean, ci95: 0.01, n: 10 };
+        let point = ProgressPoint {
+            step: 100,
+            wall_ms: 1,
+            values: &[("mean_return", 1.0)],
+            checkpoint: Some(NewCheckpoint {
+                run_id: run.id,
+                step: 100,
+                path: format!("checkpoints/{}/100", run.id),
+                sha256: "0".repeat(64),
+                bytes: 0,
+            }),
+            evaluation: Some(PointEvaluation {
+                scenario: String::new(),
+                episodes: 10,
+                seed: 0,
+                metrics: [
+                    ("mean_return".to_string(), summary(1.0)),
+                    (metric.to_string(), summary((i % 97) as f64 / 97.0)),
+                ]
+                .into(),
+            }),
+            best: true,
+        };
+        store.record_progress(run.id, &point).await?;
     }
     progress("timing /runs");
     let runs_page = timed(&http, &url("/runs"), args.calls).await?;
     let runs_filtered = timed(&http, &url("/runs?task=sorting&page_size=100"), args.calls).await?;
     // A search scans every name and group.
     let runs_text = timed(&http, &url("/runs?text=un-49&order=oldest"), args.calls).await?;
+    // Ranking reads every run's best evaluation.
+    let runs_best = timed(&http, &url("/runs?order=best"), args.calls).await?;
 
     // A run whose series hold `points` points each.
     progress("recording the long run");
     let long = store
-        .create_run(&run_of("long".into(), "sorting", 0, ""))
+        .create_run(&run_of("long".into(), TaskKind::Sorting.name(), 0, ""))
         .await?;
     let keys: Vec<String> = (0..args.series)
         .map(|k| {
@@ -181,7 +219,7 @@ async fn bench(args: DashboardArgs) -> anyhow::Result<()> {
         let made = store
             .create_runs(
                 &(0..10)
-                    .map(|s| run_of(format!("{g}-{s}"), "sorting", s, g))
+                    .map(|s| run_of(format!("{g}-{s}"), TaskKind::Sorting.name(), s, g))
                     .collect::<Vec<_>>(),
             )
             .await?;
@@ -230,7 +268,7 @@ async fn bench(args: DashboardArgs) -> anyhow::Result<()> {
     }
     let report = json!({
         "machine": machine(),
-        "runs": {"count": args.runs, "first_page": summary(runs_page), "filtered_page": summary(runs_filtered), "text_search": summary(runs_text)},
+        "runs": {"count": args.runs, "first_page": summary(runs_page), "filtered_page": summary(runs_filtered), "text_search": summary(runs_text), "by_best": summary(runs_best)},
         "long_run": {
             "points_per_series": args.points, "series": args.series, "record_s": record_s,
             "page": summary(run_page), "chart_call": summary(chart), "page_and_chart": summary(served),

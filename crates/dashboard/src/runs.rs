@@ -24,7 +24,7 @@ pub(crate) struct RunsQuery {
     /// Part of a name or group, or a run id.
     #[serde(default)]
     text: String,
-    /// `newest` (the default) or `oldest` first.
+    /// `newest` (the default), `oldest`, `name` or `best`.
     #[serde(default)]
     order: String,
     #[serde(default)]
@@ -207,9 +207,22 @@ struct RunsPage {
     live: bool,
     /// Any filter is set.
     filtered: bool,
-    /// Oldest first.
-    oldest: bool,
+    /// The orders (value, label, chosen), for the form.
+    orders: Vec<(&'static str, &'static str, bool)>,
+    /// What the caption says of the order chosen.
+    order_caption: &'static str,
+    /// This page's filters in the orders the column headings sort by (run: newest, name,
+    /// best), each with its `aria-sort` when it is the one chosen.
+    sorts: [(String, &'static str); 3],
 }
+
+/// The orders of `GET /api/v1/runs` (value, how the form says it, how the caption does).
+const ORDERS: [(&str, &str, &str); 4] = [
+    ("newest", "newest first", "Newest first"),
+    ("oldest", "oldest first", "Oldest first"),
+    ("name", "name, A to Z", "By name, A to Z"),
+    ("best", "best first", "Best first (runs without an evaluated best checkpoint last)"),
+];
 
 pub(crate) fn now_ms() -> i64 {
     std::time::SystemTime::now()
@@ -266,6 +279,11 @@ pub(crate) async fn page(State(api): State<Api>, Query(q): Query<RunsQuery>) -> 
         format!("/runs{}", query(&pairs))
     });
     let first = (!q.page_token.is_empty()).then(|| format!("/runs{}", query(&kept)));
+    let chosen = if q.order.is_empty() {
+        "newest"
+    } else {
+        q.order.as_str()
+    };
     let mut here = kept.clone();
     here.push(("page_token", q.page_token.as_str()));
     render(RunsPage {
@@ -276,7 +294,23 @@ pub(crate) async fn page(State(api): State<Api>, Query(q): Query<RunsQuery>) -> 
         tasks: choices(&tasks, &q.task),
         statuses: choices(&STATUSES, &q.status),
         filtered: filters[..5].iter().any(|(_, v)| !v.is_empty()),
-        oldest: q.order == "oldest",
+        orders: ORDERS
+            .iter()
+            .map(|(value, label, _)| (*value, *label, *value == chosen))
+            .collect(),
+        order_caption: ORDERS
+            .iter()
+            .find(|(value, ..)| *value == chosen)
+            .map_or("", |o| o.2),
+        sorts: [("newest", "descending"), ("name", "ascending"), ("best", "descending")].map(
+            |(order, direction)| {
+                let mut pairs = filters[..5].to_vec();
+                pairs.push(("order", order));
+                pairs.push(("page_size", q.page_size.as_str()));
+                let sort = if order == chosen { direction } else { "" };
+                (format!("/runs{}", query(&pairs)), sort)
+            },
+        ),
         algorithms: choices(&["ppo", "sac"], &q.algorithm),
         q,
         rows,

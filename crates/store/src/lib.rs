@@ -30,7 +30,7 @@ pub use error::StoreError;
 pub use evaluations::{Evaluation, MetricSummary, NewEvaluation};
 pub use metrics::{Bucket, MetricPoint, PointValues};
 pub use progress::{PointEvaluation, ProgressPoint};
-pub use runs::{NewRun, Run, RunFilter, RunPage, RunStatus};
+pub use runs::{NewRun, Run, RunFilter, RunOrder, RunPage, RunStatus};
 pub use sqlx;
 
 /// The schema, from `migrations/` at the workspace root.

@@ -1,5 +1,7 @@
 //! Runs: one per training job, from queued to a final status.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::{Store, StoreError, from_db, now_ms, to_db};
@@ -121,8 +123,35 @@ pub struct RunFilter {
     /// Only runs whose name or group contains this (ASCII letters in either case), or
     /// whose id it is.
     pub text: Option<String>,
-    /// Oldest first (the default is newest first).
-    pub oldest_first: bool,
+    /// The order.
+    pub order: RunOrder,
+    /// For [`RunOrder::Best`]: the metric each task's runs are ranked by, task → metric (the
+    /// task registry's main metric; the store knows no task). A run of a task not named, or
+    /// without an evaluated best checkpoint, ranks last.
+    pub rank_by: BTreeMap<String, String>,
+}
+
+/// How a run list is ordered. Ties, and runs without the value, go newest first.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum RunOrder {
+    /// Newest first.
+    #[default]
+    Newest,
+    /// Oldest first.
+    Oldest,
+    /// By name, A to Z (bytewise).
+    Name,
+    /// By the best checkpoint's first evaluation of the task's ranking metric
+    /// ([`RunFilter::rank_by`]), highest first.
+    Best,
+}
+
+impl RunOrder {
+    /// Whether pages of this order are cut by id (the cursor is the last id seen) rather
+    /// than by position (the cursor is the rows already seen).
+    fn by_id(self) -> bool {
+        matches!(self, Self::Newest | Self::Oldest)
+    }
 }
 
 /// `text` as a LIKE pattern that matches it anywhere, its `%`, `_` and `\` literal (the
@@ -145,8 +174,8 @@ fn contains_pattern(text: &str) -> String {
 pub struct RunPage {
     /// The runs.
     pub runs: Vec<Run>,
-    /// Pass as `before_id` for the next page; `None` on the last.
-    pub next_before_id: Option<i64>,
+    /// Pass as `cursor` for the next page; `None` on the last.
+    pub next_cursor: Option<i64>,
     /// How many runs match the filter in all.
     pub total: u64,
 }
@@ -266,13 +295,14 @@ impl Store {
         .ok_or(StoreError::NotFound { what: "run", id })
     }
 
-    /// Runs matching `filter`, newest first (or oldest, as it says), `limit` (≤
-    /// [`MAX_PAGE`]) at most, after the run `before_id` in that order when given (the previous
-    /// page's [`RunPage::next_before_id`]).
+    /// Runs matching `filter` in its order, `limit` (≤ [`MAX_PAGE`]) at most, after
+    /// `cursor`: the previous page's [`RunPage::next_cursor`] (for the newest and oldest
+    /// orders the last id it held, so a page stays put while runs are added; for the others
+    /// the runs it and the pages before it held).
     pub async fn list_runs(
         &self,
         filter: &RunFilter,
-        before_id: Option<i64>,
+        cursor: Option<i64>,
         limit: u32,
     ) -> Result<RunPage, StoreError> {
         if limit == 0 || limit > MAX_PAGE {
@@ -290,56 +320,125 @@ impl Store {
             .and_then(|t| t.trim().parse::<i64>().ok());
         // One more than asked, to know whether a next page exists.
         let fetch = i64::from(limit) + 1;
-        // Two statements rather than a computed ORDER BY: each walks the primary key in its
-        // direction and stops after `fetch` rows.
-        let rows = if filter.oldest_first {
-            sqlx::query_as!(
-                RunRow,
-                r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
-                          created_ms, started_ms, finished_ms, error
-                   FROM runs
-                   WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
-                     AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
-                     AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
-                          OR id = ?6)
-                     AND (?7 IS NULL OR id > ?7)
-                   ORDER BY id ASC
-                   LIMIT ?8"#,
-                status,
-                task,
-                algorithm,
-                group,
-                text,
-                id,
-                before_id,
-                fetch
-            )
-            .fetch_all(&self.pool)
-            .await?
+        let offset = if filter.order.by_id() {
+            0
         } else {
-            sqlx::query_as!(
-                RunRow,
-                r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status, total_steps,
-                          created_ms, started_ms, finished_ms, error
-                   FROM runs
-                   WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
-                     AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
-                     AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
-                          OR id = ?6)
-                     AND (?7 IS NULL OR id < ?7)
-                   ORDER BY id DESC
-                   LIMIT ?8"#,
-                status,
-                task,
-                algorithm,
-                group,
-                text,
-                id,
-                before_id,
-                fetch
-            )
-            .fetch_all(&self.pool)
-            .await?
+            cursor.unwrap_or(0).max(0)
+        };
+        let rank_by = serde_json::to_string(&filter.rank_by)
+            .map_err(|e| StoreError::invalid("rank_by", e.to_string()))?;
+        // A statement per order rather than a computed ORDER BY: the id orders walk the
+        // primary key in their direction and stop after `fetch` rows.
+        let rows = match filter.order {
+            RunOrder::Oldest => {
+                sqlx::query_as!(
+                    RunRow,
+                    r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status,
+                              total_steps, created_ms, started_ms, finished_ms, error
+                       FROM runs
+                       WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
+                         AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
+                         AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
+                              OR id = ?6)
+                         AND (?7 IS NULL OR id > ?7)
+                       ORDER BY id ASC
+                       LIMIT ?8"#,
+                    status,
+                    task,
+                    algorithm,
+                    group,
+                    text,
+                    id,
+                    cursor,
+                    fetch
+                )
+                .fetch_all(&self.pool)
+                .await?
+            }
+            RunOrder::Newest => {
+                sqlx::query_as!(
+                    RunRow,
+                    r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status,
+                              total_steps, created_ms, started_ms, finished_ms, error
+                       FROM runs
+                       WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
+                         AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
+                         AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
+                              OR id = ?6)
+                         AND (?7 IS NULL OR id < ?7)
+                       ORDER BY id DESC
+                       LIMIT ?8"#,
+                    status,
+                    task,
+                    algorithm,
+                    group,
+                    text,
+                    id,
+                    cursor,
+                    fetch
+                )
+                .fetch_all(&self.pool)
+                .await?
+            }
+            RunOrder::Name => {
+                sqlx::query_as!(
+                    RunRow,
+                    r#"SELECT id, name, task, algorithm, spec_json, seed, run_group, status,
+                              total_steps, created_ms, started_ms, finished_ms, error
+                       FROM runs
+                       WHERE (?1 IS NULL OR status = ?1) AND (?2 IS NULL OR task = ?2)
+                         AND (?3 IS NULL OR algorithm = ?3) AND (?4 IS NULL OR run_group = ?4)
+                         AND (?5 IS NULL OR name LIKE ?5 ESCAPE '\' OR run_group LIKE ?5 ESCAPE '\'
+                              OR id = ?6)
+                       ORDER BY name ASC, id DESC
+                       LIMIT ?7 OFFSET ?8"#,
+                    status,
+                    task,
+                    algorithm,
+                    group,
+                    text,
+                    id,
+                    fetch,
+                    offset
+                )
+                .fetch_all(&self.pool)
+                .await?
+            }
+            RunOrder::Best => {
+                // The value of a run: its best checkpoint's first evaluation of its task's
+                // ranking metric (what `best_metrics` shows), NULL (last) without one.
+                sqlx::query_as!(
+                    RunRow,
+                    r#"SELECT r.id AS "id!", r.name, r.task, r.algorithm, r.spec_json, r.seed,
+                              r.run_group, r.status, r.total_steps, r.created_ms, r.started_ms,
+                              r.finished_ms, r.error
+                       FROM runs r
+                       WHERE (?1 IS NULL OR r.status = ?1) AND (?2 IS NULL OR r.task = ?2)
+                         AND (?3 IS NULL OR r.algorithm = ?3) AND (?4 IS NULL OR r.run_group = ?4)
+                         AND (?5 IS NULL OR r.name LIKE ?5 ESCAPE '\'
+                              OR r.run_group LIKE ?5 ESCAPE '\' OR r.id = ?6)
+                       ORDER BY (
+                           SELECT m.mean FROM best_checkpoints b
+                           JOIN evaluations e ON e.checkpoint_id = b.checkpoint_id
+                           JOIN evaluation_metrics m ON m.evaluation_id = e.id
+                           WHERE b.run_id = r.id
+                             AND m.name = json_extract(?9, '$."' || r.task || '"')
+                           ORDER BY e.id LIMIT 1
+                       ) DESC NULLS LAST, r.id DESC
+                       LIMIT ?7 OFFSET ?8"#,
+                    status,
+                    task,
+                    algorithm,
+                    group,
+                    text,
+                    id,
+                    fetch,
+                    offset,
+                    rank_by
+                )
+                .fetch_all(&self.pool)
+                .await?
+            }
         };
         let mut runs: Vec<Run> = rows.into_iter().map(Run::from).collect();
         let total = sqlx::query_scalar!(
@@ -357,15 +456,19 @@ impl Store {
         )
         .fetch_one(&self.pool)
         .await?;
-        let next_before_id = if runs.len() > limit as usize {
+        let next_cursor = if runs.len() > limit as usize {
             runs.truncate(limit as usize);
-            runs.last().map(|r| r.id)
+            if filter.order.by_id() {
+                runs.last().map(|r| r.id)
+            } else {
+                Some(offset + i64::from(limit))
+            }
         } else {
             None
         };
         Ok(RunPage {
             runs,
-            next_before_id,
+            next_cursor,
             total: from_db(total),
         })
     }

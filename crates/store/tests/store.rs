@@ -121,7 +121,7 @@ async fn runs_page_newest_first_with_filters_and_totals() {
         [ids[6], ids[5], ids[4]]
     );
     let second = store
-        .list_runs(&all, first.next_before_id, 3)
+        .list_runs(&all, first.next_cursor, 3)
         .await
         .unwrap();
     assert_eq!(
@@ -129,14 +129,14 @@ async fn runs_page_newest_first_with_filters_and_totals() {
         [ids[3], ids[2], ids[1]]
     );
     let third = store
-        .list_runs(&all, second.next_before_id, 3)
+        .list_runs(&all, second.next_cursor, 3)
         .await
         .unwrap();
     assert_eq!(
         third.runs.iter().map(|r| r.id).collect::<Vec<_>>(),
         [ids[0]]
     );
-    assert_eq!(third.next_before_id, None);
+    assert_eq!(third.next_cursor, None);
 
     let sorting = RunFilter {
         task: Some("sorting".into()),
@@ -800,4 +800,62 @@ async fn a_controller_evaluated_again_on_the_same_episodes_replaces_its_row() {
         store.baselines_of_task("singulation").await.unwrap().len(),
         2
     );
+}
+
+#[tokio::test]
+async fn runs_list_by_name_and_by_their_best_evaluation_page_by_page() {
+    use actuate_store::{PointEvaluation, ProgressPoint, RunOrder};
+    let store = Store::open_in_memory().await.unwrap();
+    let mut ids = Vec::new();
+    for name in ["b", "c", "a", "d"] {
+        ids.push(store.create_run(&new_run(name, "sorting")).await.unwrap().id);
+    }
+    // b: accuracy 0.5 at its best; c: 0.9; a: no evaluation; d: 0.9 of another metric only.
+    for (run, metric, value) in [(ids[0], "accuracy", 0.5), (ids[1], "accuracy", 0.9), (ids[3], "pph", 0.9)] {
+        let point = ProgressPoint {
+            step: 10,
+            wall_ms: 1,
+            values: &[("mean_return", 1.0)],
+            checkpoint: Some(NewCheckpoint {
+                run_id: run,
+                step: 10,
+                path: format!("ckpt/{run}"),
+                sha256: "0".repeat(64),
+                bytes: 0,
+            }),
+            evaluation: Some(PointEvaluation {
+                scenario: String::new(),
+                episodes: 2,
+                seed: 0,
+                metrics: [
+                    ("mean_return".to_string(), MetricSummary { mean: 1.0, ci95: 0.0, n: 2 }),
+                    (metric.to_string(), MetricSummary { mean: value, ci95: 0.0, n: 2 }),
+                ]
+                .into(),
+            }),
+            best: true,
+        };
+        store.record_progress(run, &point).await.unwrap();
+    }
+    let list = |order, cursor, limit| {
+        let filter = RunFilter {
+            order,
+            rank_by: [("sorting".to_string(), "accuracy".to_string())].into(),
+            ..RunFilter::default()
+        };
+        let store = store.clone();
+        async move { store.list_runs(&filter, cursor, limit).await.unwrap() }
+    };
+    let names = |page: &actuate_store::RunPage| {
+        page.runs.iter().map(|r| r.name.clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(names(&list(RunOrder::Name, None, 10).await), ["a", "b", "c", "d"]);
+    // Highest first; without the metric, last and newest first.
+    assert_eq!(names(&list(RunOrder::Best, None, 10).await), ["c", "b", "d", "a"]);
+    assert_eq!(names(&list(RunOrder::Oldest, None, 10).await), ["b", "c", "a", "d"]);
+    // Paged by position: three pages of at most two, each cursor the runs seen.
+    let first = list(RunOrder::Best, None, 2).await;
+    assert_eq!((names(&first), first.next_cursor, first.total), (vec!["c".into(), "b".into()], Some(2), 4));
+    let second = list(RunOrder::Best, first.next_cursor, 2).await;
+    assert_eq!((names(&second), second.next_cursor), (vec!["d".to_string(), "a".to_string()], None));
 }

@@ -220,7 +220,9 @@ pub struct RunQuery {
     /// id it is.
     #[param(max_length = 200)]
     pub text: Option<String>,
-    /// `newest` first (the default) or `oldest` first.
+    /// `newest` first (the default), `oldest` first, `name` (A to Z) or `best` (the best
+    /// checkpoint's evaluation of the task's main metric, highest first; runs without one
+    /// last).
     pub order: Option<String>,
     /// Runs per page (default 50, at most 1000).
     #[param(minimum = 1, maximum = 1000)]
@@ -379,7 +381,7 @@ async fn submit_group(
     ))
 }
 
-/// Lists runs, newest first.
+/// Lists runs, newest first unless `order` says otherwise.
 #[utoipa::path(get, path = "/runs", tag = "runs", params(RunQuery),
     responses((status = 200, body = RunPage), (status = 400, body = crate::error::ErrorBody)))]
 async fn list_runs(
@@ -398,16 +400,6 @@ async fn list_runs(
                 ));
             }
         },
-    };
-    let oldest_first = match q.order.as_deref() {
-        None | Some("") | Some("newest") => false,
-        Some("oldest") => true,
-        Some(other) => {
-            return Err(AppError::bad_request(
-                "order",
-                format!("`{other}` is neither `newest` nor `oldest`"),
-            ));
-        }
     };
     let text = q.text.unwrap_or_default();
     if text.chars().count() > MAX_TEXT {
@@ -428,7 +420,7 @@ async fn list_runs(
             algorithm: q.algorithm.unwrap_or_default(),
             group: q.group.unwrap_or_default(),
             text,
-            oldest_first,
+            order: q.order.unwrap_or_default(),
         })
         .await
         .map_err(page_error)?

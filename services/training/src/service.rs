@@ -9,7 +9,7 @@ use actuate_proto::training::v1 as pb;
 use actuate_proto::training::v1::training_server::Training;
 use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::{Policy, TrainConfig};
-use actuate_store::{MetricSummary, NewBaseline, NewEvaluation, Run, RunFilter};
+use actuate_store::{MetricSummary, NewBaseline, NewEvaluation, Run, RunFilter, RunOrder};
 use actuate_tasks::{ScenarioCatalog, TaskKind};
 use tokio::sync::broadcast;
 use tokio_stream::Stream;
@@ -146,7 +146,12 @@ impl Training for TrainingService {
             algorithm: text(r.algorithm),
             group: text(r.group),
             text: text(r.text.trim().to_string()),
-            oldest_first: r.oldest_first,
+            order: run_order(&r.order)?,
+            // The order `best` ranks each task's runs by its main metric.
+            rank_by: TaskKind::ALL
+                .iter()
+                .filter_map(|t| Some((t.name().to_string(), t.main_metric()?.name.to_string())))
+                .collect(),
         };
         let (size, token) = page_size(&r.page);
         let before = page_token(&token)?;
@@ -180,7 +185,7 @@ impl Training for TrainingService {
         Ok(Response::new(pb::ListJobsResponse {
             jobs,
             next_page_token: page
-                .next_before_id
+                .next_cursor
                 .map(|id| id.to_string())
                 .unwrap_or_default(),
             total: page.total,
@@ -619,6 +624,32 @@ impl Training for TrainingService {
             .map_err(|e| store_error(e, "controller"))?;
         Ok(Response::new(convert::baseline(&baseline)))
     }
+}
+
+/// The orders of `ListJobs`, by name.
+const RUN_ORDERS: [(&str, RunOrder); 4] = [
+    ("newest", RunOrder::Newest),
+    ("oldest", RunOrder::Oldest),
+    ("name", RunOrder::Name),
+    ("best", RunOrder::Best),
+];
+
+/// The order named `name` (empty: newest first), or 400 naming `order`.
+fn run_order(name: &str) -> Result<RunOrder, ServiceError> {
+    if name.is_empty() {
+        return Ok(RunOrder::Newest);
+    }
+    RUN_ORDERS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, o)| *o)
+        .ok_or_else(|| {
+            let names: Vec<&str> = RUN_ORDERS.iter().map(|(n, _)| *n).collect();
+            ServiceError::bad_request(
+                "order",
+                format!("`{name}` is not an order ({})", names.join(", ")),
+            )
+        })
 }
 
 /// The task named `name`, or 400 naming `task` with the registry's names.
