@@ -676,9 +676,8 @@ async fn a_user_submits_watches_compares_evaluates_deploys_and_replays_in_the_br
     check_page(&d, "not-found").await;
 
     // Dark mode (prefers-color-scheme): the same checks, contrast included.
-    let devtools = thirtyfour::extensions::cdp::ChromeDevTools::new(d.handle.clone());
-    devtools
-        .execute_cdp_with_params(
+    d.cdp()
+        .send_raw(
             "Emulation.setEmulatedMedia",
             serde_json::json!({"features": [{"name": "prefers-color-scheme", "value": "dark"}]}),
         )

@@ -140,6 +140,22 @@ async fn pages_list_filter_and_page_runs_and_show_a_run_with_its_curves() {
     let next = href_of(&oldest, "Next page").expect("a next page");
     let (_, rest) = page(&http, format!("{}{next}", p.url)).await;
     assert_eq!(run_links(&rest), [pendulum]);
+    // By name; by the best evaluation (only seed1 has one), the rest newest first, paged by
+    // position; the headings sort too, the chosen one marked.
+    let (_, by_name) = page(&http, format!("{}/runs?order=name", p.url)).await;
+    assert_eq!(run_links(&by_name), [long, other, pendulum]);
+    assert!(by_name.contains(r#"aria-sort="ascending""#), "{by_name}");
+    let (_, best) = page(&http, format!("{}/runs?order=best&page_size=2", p.url)).await;
+    assert_eq!(run_links(&best), [other, pendulum]);
+    let next = href_of(&best, "Next page").expect("a next page");
+    let (_, rest) = page(&http, format!("{}{next}", p.url)).await;
+    assert_eq!(run_links(&rest), [long]);
+    let heading = href_of(
+        &all,
+        "Best<span class=\"visually-hidden\">, sort best first</span>",
+    )
+    .expect("a sorting heading");
+    assert_eq!(heading, "/runs?order=best");
     let (status, bad) = page(&http, format!("{}/runs?order=sideways", p.url)).await;
     assert_eq!(status, 400);
     assert!(bad.contains("order:"), "{bad}");

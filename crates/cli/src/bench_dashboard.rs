@@ -131,7 +131,11 @@ async fn bench(args: DashboardArgs) -> anyhow::Result<()> {
         let metric = TaskKind::from_name(&run.task)?
             .main_metric()
             .map_or("mean_return", |m| m.name);
-        let summary = |mean| MetricSummary { mean, ci95: 0.01, n: 10 };
+        let summary = |mean| MetricSummary {
+            mean,
+            ci95: 0.01,
+            n: 10,
+        };
         let point = ProgressPoint {
             step: 100,
             wall_ms: 1,

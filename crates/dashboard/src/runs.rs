@@ -221,7 +221,11 @@ const ORDERS: [(&str, &str, &str); 4] = [
     ("newest", "newest first", "Newest first"),
     ("oldest", "oldest first", "Oldest first"),
     ("name", "name, A to Z", "By name, A to Z"),
-    ("best", "best first", "Best first (runs without an evaluated best checkpoint last)"),
+    (
+        "best",
+        "best first",
+        "Best first (runs without an evaluated best checkpoint last)",
+    ),
 ];
 
 pub(crate) fn now_ms() -> i64 {
@@ -302,15 +306,18 @@ pub(crate) async fn page(State(api): State<Api>, Query(q): Query<RunsQuery>) -> 
             .iter()
             .find(|(value, ..)| *value == chosen)
             .map_or("", |o| o.2),
-        sorts: [("newest", "descending"), ("name", "ascending"), ("best", "descending")].map(
-            |(order, direction)| {
-                let mut pairs = filters[..5].to_vec();
-                pairs.push(("order", order));
-                pairs.push(("page_size", q.page_size.as_str()));
-                let sort = if order == chosen { direction } else { "" };
-                (format!("/runs{}", query(&pairs)), sort)
-            },
-        ),
+        sorts: [
+            ("newest", "descending"),
+            ("name", "ascending"),
+            ("best", "descending"),
+        ]
+        .map(|(order, direction)| {
+            let mut pairs = filters[..5].to_vec();
+            pairs.push(("order", order));
+            pairs.push(("page_size", q.page_size.as_str()));
+            let sort = if order == chosen { direction } else { "" };
+            (format!("/runs{}", query(&pairs)), sort)
+        }),
         algorithms: choices(&["ppo", "sac"], &q.algorithm),
         q,
         rows,

@@ -120,18 +120,12 @@ async fn runs_page_newest_first_with_filters_and_totals() {
         first.runs.iter().map(|r| r.id).collect::<Vec<_>>(),
         [ids[6], ids[5], ids[4]]
     );
-    let second = store
-        .list_runs(&all, first.next_cursor, 3)
-        .await
-        .unwrap();
+    let second = store.list_runs(&all, first.next_cursor, 3).await.unwrap();
     assert_eq!(
         second.runs.iter().map(|r| r.id).collect::<Vec<_>>(),
         [ids[3], ids[2], ids[1]]
     );
-    let third = store
-        .list_runs(&all, second.next_cursor, 3)
-        .await
-        .unwrap();
+    let third = store.list_runs(&all, second.next_cursor, 3).await.unwrap();
     assert_eq!(
         third.runs.iter().map(|r| r.id).collect::<Vec<_>>(),
         [ids[0]]
@@ -808,10 +802,20 @@ async fn runs_list_by_name_and_by_their_best_evaluation_page_by_page() {
     let store = Store::open_in_memory().await.unwrap();
     let mut ids = Vec::new();
     for name in ["b", "c", "a", "d"] {
-        ids.push(store.create_run(&new_run(name, "sorting")).await.unwrap().id);
+        ids.push(
+            store
+                .create_run(&new_run(name, "sorting"))
+                .await
+                .unwrap()
+                .id,
+        );
     }
     // b: accuracy 0.5 at its best; c: 0.9; a: no evaluation; d: 0.9 of another metric only.
-    for (run, metric, value) in [(ids[0], "accuracy", 0.5), (ids[1], "accuracy", 0.9), (ids[3], "pph", 0.9)] {
+    for (run, metric, value) in [
+        (ids[0], "accuracy", 0.5),
+        (ids[1], "accuracy", 0.9),
+        (ids[3], "pph", 0.9),
+    ] {
         let point = ProgressPoint {
             step: 10,
             wall_ms: 1,
@@ -828,8 +832,22 @@ async fn runs_list_by_name_and_by_their_best_evaluation_page_by_page() {
                 episodes: 2,
                 seed: 0,
                 metrics: [
-                    ("mean_return".to_string(), MetricSummary { mean: 1.0, ci95: 0.0, n: 2 }),
-                    (metric.to_string(), MetricSummary { mean: value, ci95: 0.0, n: 2 }),
+                    (
+                        "mean_return".to_string(),
+                        MetricSummary {
+                            mean: 1.0,
+                            ci95: 0.0,
+                            n: 2,
+                        },
+                    ),
+                    (
+                        metric.to_string(),
+                        MetricSummary {
+                            mean: value,
+                            ci95: 0.0,
+                            n: 2,
+                        },
+                    ),
                 ]
                 .into(),
             }),
@@ -849,13 +867,28 @@ async fn runs_list_by_name_and_by_their_best_evaluation_page_by_page() {
     let names = |page: &actuate_store::RunPage| {
         page.runs.iter().map(|r| r.name.clone()).collect::<Vec<_>>()
     };
-    assert_eq!(names(&list(RunOrder::Name, None, 10).await), ["a", "b", "c", "d"]);
+    assert_eq!(
+        names(&list(RunOrder::Name, None, 10).await),
+        ["a", "b", "c", "d"]
+    );
     // Highest first; without the metric, last and newest first.
-    assert_eq!(names(&list(RunOrder::Best, None, 10).await), ["c", "b", "d", "a"]);
-    assert_eq!(names(&list(RunOrder::Oldest, None, 10).await), ["b", "c", "a", "d"]);
+    assert_eq!(
+        names(&list(RunOrder::Best, None, 10).await),
+        ["c", "b", "d", "a"]
+    );
+    assert_eq!(
+        names(&list(RunOrder::Oldest, None, 10).await),
+        ["b", "c", "a", "d"]
+    );
     // Paged by position: three pages of at most two, each cursor the runs seen.
     let first = list(RunOrder::Best, None, 2).await;
-    assert_eq!((names(&first), first.next_cursor, first.total), (vec!["c".into(), "b".into()], Some(2), 4));
+    assert_eq!(
+        (names(&first), first.next_cursor, first.total),
+        (vec!["c".into(), "b".into()], Some(2), 4)
+    );
     let second = list(RunOrder::Best, first.next_cursor, 2).await;
-    assert_eq!((names(&second), second.next_cursor), (vec!["d".to_string(), "a".to_string()], None));
+    assert_eq!(
+        (names(&second), second.next_cursor),
+        (vec!["d".to_string(), "a".to_string()], None)
+    );
 }

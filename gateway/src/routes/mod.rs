@@ -124,7 +124,8 @@ fn complete_bounds(doc: &mut Value) {
                     p["schema"] = json!({"type": "string", "enum": any});
                 }
                 if path == "/api/v1/runs" && method == "get" && name == "order" {
-                    p["schema"] = json!({"type": "string", "enum": ["", "newest", "oldest", "name", "best"]});
+                    p["schema"] =
+                        json!({"type": "string", "enum": ["", "newest", "oldest", "name", "best"]});
                 }
                 if path.ends_with("/frame") && (name == "width" || name == "height") {
                     p["schema"] = json!({"oneOf": [
