@@ -145,6 +145,16 @@ fn complete_bounds(doc: &mut Value) {
             }
         }
     }
+    // A run's event stream carries progress points, then the run (its final state), or an
+    // error: each event's data is one of the three.
+    let events = doc
+        .pointer_mut("/paths/~1api~1v1~1runs~1{run_id}~1events/get/responses/200/content/text~1event-stream/schema")
+        .expect("the run events route is documented");
+    *events = json!({"anyOf": [
+        {"$ref": "#/components/schemas/ProgressEvent"},
+        {"$ref": "#/components/schemas/Run"},
+        {"$ref": "#/components/schemas/ErrorBody"},
+    ]});
     let schemas = doc
         .pointer_mut("/components/schemas")
         .expect("the document has schemas");
@@ -299,9 +309,16 @@ pub fn router(state: AppState) -> axum::Router {
 
 /// An id from a path segment; errors name `field`.
 pub(crate) fn parse_id(value: &str, field: &str) -> ApiResult<i64> {
+    // The document's ids are JSON Schema integers, of which `1.0` is one (bodies read it so
+    // too): a whole number written with a fraction or exponent names the same id.
+    let whole = || {
+        let x = value.parse::<f64>().ok()?;
+        (x.fract() == 0.0 && (1.0..=9_007_199_254_740_992.0).contains(&x)).then_some(x as i64)
+    };
     value
         .parse::<i64>()
         .ok()
+        .or_else(whole)
         .filter(|id| *id > 0)
         .ok_or_else(|| AppError::bad_request(field, format!("`{value}` is not an id")))
 }
@@ -390,6 +407,41 @@ mod tests {
 
     /// The bounds the server checks are in the document: positive ids, u64 without the
     /// int64 format, the registry's tasks, one policy source.
+    #[test]
+    fn ids_are_whole_positive_numbers_however_written() {
+        for (text, id) in [("7", 7), ("1.0", 1), ("2e1", 20)] {
+            assert_eq!(super::parse_id(text, "run_id").unwrap(), id, "{text}");
+        }
+        for text in ["0", "-3", "1.5", "x", "", "1e300", "NaN"] {
+            assert!(super::parse_id(text, "run_id").is_err(), "{text}");
+        }
+    }
+
+    #[test]
+    fn a_runs_event_stream_is_documented_as_each_kind_of_event_it_sends() {
+        let doc = super::openapi();
+        let schema = &doc["paths"]["/api/v1/runs/{run_id}/events"]["get"]["responses"]["200"]["content"]
+            ["text/event-stream"]["schema"];
+        let kinds: Vec<&str> = schema["anyOf"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["$ref"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            kinds,
+            [
+                "#/components/schemas/ProgressEvent",
+                "#/components/schemas/Run",
+                "#/components/schemas/ErrorBody"
+            ]
+        );
+        for kind in kinds {
+            let name = kind.rsplit('/').next().unwrap();
+            assert!(doc["components"]["schemas"][name].is_object(), "{name}");
+        }
+    }
+
     #[test]
     fn the_document_states_the_bounds_the_server_checks() {
         let doc = super::openapi();
