@@ -145,15 +145,28 @@ fn complete_bounds(doc: &mut Value) {
             }
         }
     }
-    // A run's event stream carries progress points, then the run (its final state), or an
-    // error: each event's data is one of the three.
+    // A run's event stream: `progress` events, then one `run` (its final state), or an
+    // `error`. The schema is of one event (OpenAPI 3.2's reading of `text/event-stream`):
+    // its name, id and data, the data JSON of the kind the name says.
     let events = doc
         .pointer_mut("/paths/~1api~1v1~1runs~1{run_id}~1events/get/responses/200/content/text~1event-stream/schema")
         .expect("the run events route is documented");
-    *events = json!({"anyOf": [
-        {"$ref": "#/components/schemas/ProgressEvent"},
-        {"$ref": "#/components/schemas/Run"},
-        {"$ref": "#/components/schemas/ErrorBody"},
+    let kind = |event: &str, schema: &str| {
+        json!({
+            "type": "object",
+            "required": ["event", "data"],
+            "properties": {
+                "event": {"const": event},
+                "id": {"type": "string"},
+                "data": {"type": "string", "contentMediaType": "application/json",
+                         "contentSchema": {"$ref": format!("#/components/schemas/{schema}")}},
+            }
+        })
+    };
+    *events = json!({"oneOf": [
+        kind("progress", "ProgressEvent"),
+        kind("run", "Run"),
+        kind("error", "ErrorBody"),
     ]});
     let schemas = doc
         .pointer_mut("/components/schemas")
@@ -422,22 +435,26 @@ mod tests {
         let doc = super::openapi();
         let schema = &doc["paths"]["/api/v1/runs/{run_id}/events"]["get"]["responses"]["200"]["content"]
             ["text/event-stream"]["schema"];
-        let kinds: Vec<&str> = schema["anyOf"]
+        let kinds: Vec<(&str, &str)> = schema["oneOf"]
             .as_array()
             .unwrap()
             .iter()
-            .map(|s| s["$ref"].as_str().unwrap())
+            .map(|s| {
+                let p = &s["properties"];
+                let data = p["data"]["contentSchema"]["$ref"].as_str().unwrap();
+                (p["event"]["const"].as_str().unwrap(), data)
+            })
             .collect();
         assert_eq!(
             kinds,
             [
-                "#/components/schemas/ProgressEvent",
-                "#/components/schemas/Run",
-                "#/components/schemas/ErrorBody"
+                ("progress", "#/components/schemas/ProgressEvent"),
+                ("run", "#/components/schemas/Run"),
+                ("error", "#/components/schemas/ErrorBody")
             ]
         );
-        for kind in kinds {
-            let name = kind.rsplit('/').next().unwrap();
+        for (_, data) in kinds {
+            let name = data.rsplit('/').next().unwrap();
             assert!(doc["components"]["schemas"][name].is_object(), "{name}");
         }
     }
