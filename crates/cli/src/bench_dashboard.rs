@@ -1,9 +1,10 @@
 //! `actuate bench dashboard`: the dashboard's pages timed over loopback against a whole
 //! platform started in this process, its store filled directly: `/runs` with 5,000 runs
-//! (first page, a filtered one, a text search, ranked by the best evaluation), a run page
-//! whose series hold 1,000,000 points each (the page, then the chart's call for ≤ 2,000
-//! points per series), `/compare` of 20 runs × 10 metrics (two seed groups of ten), and the
-//! bundle's gzipped size.
+//! (first page, a filtered one, a text search, ranked by the best evaluation; a tenth of them
+//! evaluated), `/evaluations` of singulation over its evaluated runs, a run page whose series
+//! hold 1,000,000 points each (the page, then the chart's call for ≤ 2,000 points per
+//! series), `/compare` of 20 runs × 10 metrics (two seed groups of ten), and the bundle's
+//! gzipped size.
 
 use std::io::Write as _;
 use std::time::Instant;
@@ -112,14 +113,20 @@ async fn bench(args: DashboardArgs) -> anyhow::Result<()> {
     // /runs over `runs` runs of three tasks.
     progress("recording runs");
     let tasks = TaskKind::ALL;
+    // The singulation runs are of a real config, so `/evaluations` resolves them.
+    let config = std::fs::read_to_string(args.scenarios.join("singulation-s3-sac.toml"))
+        .context("configs/singulation-s3-sac.toml, for the singulation runs")?;
     let all: Vec<NewRun> = (0..args.runs)
         .map(|i| {
-            run_of(
-                format!("run-{i}"),
-                tasks[i % tasks.len()].name(),
-                i as u64,
-                &format!("g{}", i / 10),
-            )
+            let task = tasks[i % tasks.len()];
+            let group = format!("g{}", i / 10);
+            let mut run = run_of(format!("run-{i}"), task.name(), i as u64, &group);
+            if task == TaskKind::Singulation {
+                run.spec_json = json!({"name": run.name, "config_toml": config, "group": group,
+                                       "seed": i})
+                .to_string();
+            }
+            run
         })
         .collect();
     let mut created = Vec::with_capacity(all.len());
@@ -168,6 +175,13 @@ async fn bench(args: DashboardArgs) -> anyhow::Result<()> {
     let runs_text = timed(&http, &url("/runs?text=un-49&order=oldest"), args.calls).await?;
     // Ranking reads every run's best evaluation.
     let runs_best = timed(&http, &url("/runs?order=best"), args.calls).await?;
+    // The papers' tables place every evaluation of the task's runs.
+    let evaluated_singulation = created
+        .iter()
+        .step_by(10)
+        .filter(|r| r.task == TaskKind::Singulation.name())
+        .count();
+    let evaluations = timed(&http, &url("/evaluations?task=singulation"), args.calls).await?;
 
     // A run whose series hold `points` points each.
     progress("recording the long run");
@@ -273,6 +287,7 @@ async fn bench(args: DashboardArgs) -> anyhow::Result<()> {
     let report = json!({
         "machine": machine(),
         "runs": {"count": args.runs, "first_page": summary(runs_page), "filtered_page": summary(runs_filtered), "text_search": summary(runs_text), "by_best": summary(runs_best)},
+        "evaluations_page": {"evaluated_runs": evaluated_singulation, "page": summary(evaluations)},
         "long_run": {
             "points_per_series": args.points, "series": args.series, "record_s": record_s,
             "page": summary(run_page), "chart_call": summary(chart), "page_and_chart": summary(served),

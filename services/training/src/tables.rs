@@ -10,6 +10,7 @@
 //! of its run's scenario, overrides included.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::sync::Arc;
 
 use actuate_proto::common::v1::MetricSummary as PbSummary;
 use actuate_proto::training::v1 as pb;
@@ -41,18 +42,32 @@ pub struct Records {
 
 /// `task`'s tables from `records`, scenarios resolved with `catalog` and runs' specs with
 /// `config` (a run whose spec no longer resolves, say its config file is gone, is left out).
-pub fn tables(
+pub fn tables<'a>(
     task: TaskKind,
     catalog: &ScenarioCatalog,
     config: &JobsConfig,
-    records: &Records,
+    records: &'a Records,
 ) -> Vec<pb::PaperTable> {
-    let runs: HashMap<i64, RunInfo> = records
+    // Runs of one config differ in their seed, name and group: each spec resolved once.
+    let mut specs: HashMap<String, Option<Arc<RunInfo>>> = HashMap::new();
+    let runs: HashMap<i64, Arc<RunInfo>> = records
         .runs
         .iter()
-        .filter_map(|(&id, run)| Some((id, run_info(run, config)?)))
+        .filter_map(|(&id, run)| {
+            let info = specs
+                .entry(spec_key(&run.spec_json))
+                .or_insert_with(|| run_info(run, config).map(Arc::new));
+            Some((id, info.clone()?))
+        })
         .collect();
-    // Each evaluation's scenario, resolved once.
+    // Each scenario named resolved once.
+    let mut named: HashMap<&str, Option<Scenario>> = HashMap::new();
+    let mut resolve = |name: &'a str| {
+        named
+            .entry(name)
+            .or_insert_with(|| catalog.resolve(task, name).ok().map(|(s, _)| s))
+            .clone()
+    };
     let evaluated: Vec<(&RunInfo, i64, &Evaluation, Scenario)> = records
         .evaluations
         .iter()
@@ -61,20 +76,40 @@ pub fn tables(
             let scenario = if e.scenario.is_empty() || e.scenario == info.scenario_path {
                 info.scenario.clone()
             } else {
-                catalog.resolve(task, &e.scenario).ok()?.0
+                resolve(&e.scenario)?
             };
-            Some((info, *run_id, e, scenario))
+            Some((info.as_ref(), *run_id, e, scenario))
         })
         .collect();
     let baselines: Vec<(&Baseline, Scenario)> = records
         .baselines
         .iter()
-        .filter_map(|b| Some((b, catalog.resolve(task, &b.scenario).ok()?.0)))
+        .filter_map(|b| Some((b, resolve(&b.scenario)?)))
         .collect();
     task.tables()
         .iter()
         .map(|table| fill(table, catalog, task, &evaluated, &baselines))
         .collect()
+}
+
+/// What of a run's spec decides its label and scenario: the spec without its seed, total
+/// steps, name, group and time limit, none of which they depend on (the raw text where it
+/// does not parse).
+fn spec_key(spec_json: &str) -> String {
+    match serde_json::from_str::<JobSpec>(spec_json) {
+        // The older records' `env` and `region` (never written) as the overrides they are.
+        Ok(spec) => serde_json::to_string(&JobSpec {
+            name: String::new(),
+            seed: None,
+            total_steps: None,
+            group: String::new(),
+            max_minutes: None,
+            overrides: spec.all_overrides(),
+            ..spec
+        })
+        .unwrap_or_else(|_| spec_json.to_string()),
+        Err(_) => spec_json.to_string(),
+    }
 }
 
 fn run_info(run: &Run, config: &JobsConfig) -> Option<RunInfo> {
@@ -411,5 +446,39 @@ mod tests {
             "box3d at 20 episodes ≠ 10"
         );
         assert!(t.rows[3].cells.iter().all(|c| c.evaluation_id == 0));
+    }
+
+    #[test]
+    fn runs_of_one_config_share_a_spec_key_whatever_their_seed_and_name() {
+        let spec = |name: &str, seed, overrides: &[&str], env: Option<&str>| {
+            serde_json::to_string(&JobSpec {
+                name: name.into(),
+                config_toml: "algorithm = \"ppo\"\n".into(),
+                seed,
+                group: format!("g-{name}"),
+                overrides: overrides.iter().map(|o| o.to_string()).collect(),
+                env: env.map(str::to_string),
+                ..Default::default()
+            })
+            .unwrap()
+        };
+        let key = |json: &str| spec_key(json);
+        assert_eq!(
+            key(&spec("a", Some(1), &[], None)),
+            key(&spec("b", Some(2), &[], None))
+        );
+        assert_ne!(
+            key(&spec("a", None, &["scenario.region=G"], None)),
+            key(&spec("a", None, &[], None))
+        );
+        // The older records' env field is the override it stands for (it is never written, so
+        // spell the record out).
+        let legacy =
+            r#"{"name":"","config_toml":"algorithm = \"ppo\"\n","group":"","env":"box3d"}"#;
+        assert_eq!(
+            key(legacy),
+            key(&spec("", None, &["scenario.env=box3d"], None))
+        );
+        assert_eq!(key("not json"), "not json");
     }
 }
