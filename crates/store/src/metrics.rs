@@ -209,13 +209,22 @@ impl Store {
     ) -> Result<Vec<Bucket>, StoreError> {
         let lo = range.0.map_or(0, to_db);
         let hi = range.1.map_or(i64::MAX, to_db);
+        // The range's ends by the key's order, and whether it holds more than `max_points`
+        // (counting no further): three index lookups, not a scan of the series.
         let span = sqlx::query!(
-            r#"SELECT MIN(step) AS "lo?: i64", MAX(step) AS "hi?: i64", COUNT(*) AS "n!: i64"
-               FROM metric_points WHERE run_id = ? AND key = ? AND step BETWEEN ? AND ?"#,
+            r#"SELECT
+                 (SELECT step FROM metric_points WHERE run_id = ?1 AND key = ?2
+                    AND step BETWEEN ?3 AND ?4 ORDER BY step LIMIT 1) AS "lo?: i64",
+                 (SELECT step FROM metric_points WHERE run_id = ?1 AND key = ?2
+                    AND step BETWEEN ?3 AND ?4 ORDER BY step DESC LIMIT 1) AS "hi?: i64",
+                 (SELECT COUNT(*) FROM (SELECT 1 FROM metric_points WHERE run_id = ?1
+                    AND key = ?2 AND step BETWEEN ?3 AND ?4 LIMIT ?5)) AS "n!: i64""#,
             run_id,
             key,
             lo,
-            hi
+            hi,
+            // One more than fits tells that it does not.
+            max_points.saturating_add(1).min(i64::MAX as usize) as i64
         )
         .fetch_one(&self.pool)
         .await?;
@@ -244,17 +253,24 @@ impl Store {
                 })
                 .collect());
         }
-        // Bucket b holds the steps with ⌊(step − first)·n / (last − first + 1)⌋ = b, in
-        // floating point so that no product overflows; buckets are disjoint step ranges, so
-        // their mean steps increase strictly.
+        // Bucket b holds the steps with ⌊(step − first)·n / (last − first + 1)⌋ = b: the
+        // range [first + ⌈b·w/n⌉, first + ⌈(b + 1)·w/n⌉) for w = last − first + 1, so each is
+        // one range of the primary key, aggregated where it lies (a GROUP BY over the bucket
+        // number would sort every point first: 0.43 s against 0.30 s for 1,000,000 points).
+        // The buckets are disjoint step ranges, so their mean steps increase strictly; empty
+        // ones are left out.
         let buckets = max_points as i64;
         let rows = sqlx::query!(
-            r#"SELECT CAST(AVG(step) AS INTEGER) AS "step!: i64", AVG(value) AS "value!: f64",
-                      MIN(value) AS "min!: f64", MAX(value) AS "max!: f64",
-                      CAST(AVG(wall_ms) AS INTEGER) AS "wall_ms!: i64"
-               FROM metric_points WHERE run_id = ?1 AND key = ?2 AND step BETWEEN ?3 AND ?4
-               GROUP BY CAST((step - ?3) * CAST(?5 AS REAL) / (?4 - ?3 + 1) AS INTEGER)
-               ORDER BY 1"#,
+            r#"WITH RECURSIVE b(i) AS (SELECT 0 UNION ALL SELECT i + 1 FROM b WHERE i + 1 < ?5)
+               SELECT (
+                 SELECT json_array(CAST(AVG(step) AS INTEGER), AVG(value), MIN(value),
+                                   MAX(value), CAST(AVG(wall_ms) AS INTEGER))
+                 FROM metric_points
+                 WHERE run_id = ?1 AND key = ?2
+                   AND step >= ?3 + (b.i * (?4 - ?3 + 1) + ?5 - 1) / ?5
+                   AND step < ?3 + ((b.i + 1) * (?4 - ?3 + 1) + ?5 - 1) / ?5
+               ) AS "bucket!: String"
+               FROM b"#,
             run_id,
             key,
             first,
@@ -263,16 +279,28 @@ impl Store {
         )
         .fetch_all(&self.pool)
         .await?;
-        Ok(rows
-            .into_iter()
-            .map(|r| Bucket {
-                step: from_db(r.step),
-                value: r.value,
-                min: r.min,
-                max: r.max,
-                wall_ms: r.wall_ms,
-            })
-            .collect())
+        type Row = (
+            Option<i64>,
+            Option<f64>,
+            Option<f64>,
+            Option<f64>,
+            Option<i64>,
+        );
+        let mut out = Vec::with_capacity(rows.len());
+        for r in rows {
+            let row: Row = serde_json::from_str(&r.bucket)
+                .map_err(|e| StoreError::invalid("metric_points", e.to_string()))?;
+            if let (Some(step), Some(value), Some(min), Some(max), Some(wall_ms)) = row {
+                out.push(Bucket {
+                    step: from_db(step),
+                    value,
+                    min,
+                    max,
+                    wall_ms,
+                });
+            }
+        }
+        Ok(out)
     }
 }
 

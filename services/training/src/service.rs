@@ -318,17 +318,26 @@ impl Training for TrainingService {
                 .collect();
             return Ok(Response::new(pb::GetMetricsResponse { series }));
         }
-        let mut series = Vec::with_capacity(keys.len());
-        for key in keys {
-            let points = store
-                .metric_envelope(
-                    r.run_id,
-                    &key,
-                    (r.from_step, r.to_step),
-                    r.max_points as usize,
-                )
-                .await
-                .map_err(|e| store_error(e, "keys"))?;
+        // The series at once, each on a connection of the pool (sqlite's readers do not wait
+        // for each other), in the order asked.
+        let mut calls = tokio::task::JoinSet::new();
+        let run_id = r.run_id;
+        for (i, key) in keys.into_iter().enumerate() {
+            let store = store.clone();
+            let (range, max_points) = ((r.from_step, r.to_step), r.max_points as usize);
+            calls.spawn(async move {
+                let points = store.metric_envelope(run_id, &key, range, max_points).await;
+                (i, key, points)
+            });
+        }
+        let mut done = Vec::with_capacity(calls.len());
+        while let Some(call) = calls.join_next().await {
+            done.push(call.map_err(|e| ServiceError::internal_because("reading a series", e))?);
+        }
+        done.sort_by_key(|(i, ..)| *i);
+        let mut series = Vec::with_capacity(done.len());
+        for (_, key, points) in done {
+            let points = points.map_err(|e| store_error(e, "keys"))?;
             series.push(pb::MetricSeries {
                 key,
                 steps: points.iter().map(|p| p.step).collect(),
