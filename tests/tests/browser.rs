@@ -292,6 +292,11 @@ async fn a_user_submits_watches_compares_evaluates_deploys_and_replays_in_the_br
     .await;
     check_page(&d, "submit").await;
     set_field(&d, "f-config_toml", JOB).await;
+    let hint = text(&d, "#config-hint").await;
+    assert!(
+        hint.starts_with("Edited"),
+        "the edited TOML is no longer the file: {hint}"
+    );
     set_field(&d, "f-overrides", "ppo.learning_rat=1e-4").await;
     d.find(By::Id("check-button"))
         .await
@@ -694,6 +699,31 @@ async fn a_user_submits_watches_compares_evaluates_deploys_and_replays_in_the_br
     check_page(&d, "evaluations-dark").await;
     d.goto(url(&format!("/runs?group={group}"))).await.unwrap();
     check_page(&d, "runs-dark").await;
+
+    // A phone-sized window: nothing wider than the page but the tables' own scrolling.
+    d.set_window_rect(0, 0, 390, 844).await.unwrap();
+    for (page, name) in [
+        (format!("/runs?group={group}"), "runs-narrow"),
+        (
+            "/evaluations?task=insertion".to_string(),
+            "evaluations-narrow",
+        ),
+        (format!("/runs/{}", ids[0]), "run-narrow"),
+    ] {
+        d.goto(url(&page)).await.unwrap();
+        let wide = js(
+            &d,
+            "return document.documentElement.scrollWidth <= window.innerWidth + 1;",
+        )
+        .await;
+        check_page(&d, name).await;
+        let culprits = js(&d, "return [...document.querySelectorAll('body *')].filter(e => e.getBoundingClientRect().right > window.innerWidth + 1).slice(0, 8).map(e => e.tagName + '#' + e.id + '.' + e.className + ' ' + Math.round(e.getBoundingClientRect().right));").await;
+        assert_eq!(
+            wide,
+            Value::Bool(true),
+            "{name}: the page scrolls sideways: {culprits}"
+        );
+    }
 
     d.quit().await.unwrap();
 }

@@ -7,7 +7,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use actuate_tasks::stats::{Estimate, wilson};
+use actuate_tasks::stats::Estimate;
 use askama::Template;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
@@ -511,24 +511,16 @@ pub(crate) async fn page(State(api): State<Api>, Query(q): Query<CompareQuery>) 
                         .collect();
                     let text = match found.as_slice() {
                         [] => "–".into(),
-                        [one] if !m.group => match (
-                            rates.contains(name.as_str()),
-                            wilson(one.mean, one.n.into()),
-                        ) {
-                            (true, Some((lo, hi))) => format!(
-                                "{} [{}, {}] (n = {})",
-                                format::value(one.mean),
-                                format::value(lo),
-                                format::value(hi),
-                                one.n
+                        [one] if !m.group => format!(
+                            "{} (n = {})",
+                            format::estimate(
+                                one.mean,
+                                one.ci95,
+                                one.n.into(),
+                                rates.contains(name.as_str())
                             ),
-                            _ => format!(
-                                "{} ± {} (n = {})",
-                                format::value(one.mean),
-                                format::value(one.ci95),
-                                one.n
-                            ),
-                        },
+                            one.n
+                        ),
                         many => {
                             let e = Estimate::of(&many.iter().map(|s| s.mean).collect::<Vec<_>>());
                             format!(

@@ -118,13 +118,7 @@ struct EvaluationsPage {
 /// A value with its interval: Wilson's over the episodes for a rate (unit `1`), else the
 /// recorded 95 % half-width.
 fn interval(m: &Summary, unit: &str) -> String {
-    if unit == "1"
-        && let Some((lo, hi)) = actuate_tasks::stats::wilson(m.mean, m.n.into())
-    {
-        // Three decimals for all three: a rate and its bounds read alike.
-        return format!("{:.3} [{lo:.3}, {hi:.3}]", m.mean);
-    }
-    format!("{} ± {}", format::value(m.mean), format::value(m.ci95))
+    format::estimate(m.mean, m.ci95, m.n.into(), unit == "1")
 }
 
 fn view(table: PaperTable, defs: &[TaskMetric]) -> TableView {

@@ -72,6 +72,16 @@ pub fn value(x: f64) -> String {
     }
 }
 
+/// A mean over `n` samples with its 95 % interval: for a rate, Wilson's interval over the
+/// samples as trials, every number to three decimals (`0.800 [0.490, 0.943]`); otherwise the
+/// half-width `ci95` (`5,234 ± 120.0`).
+pub fn estimate(mean: f64, ci95: f64, n: u64, rate: bool) -> String {
+    if rate && let Some((lo, hi)) = actuate_tasks::stats::wilson(mean, n) {
+        return format!("{mean:.3} [{lo:.3}, {hi:.3}]");
+    }
+    format!("{} ± {}", value(mean), value(ci95))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,5 +104,14 @@ mod tests {
         assert_eq!(value(1234.4), "1,234");
         assert_eq!(value(1.2e-5), "1.200e-5");
         assert_eq!(value(0.0), "0");
+        // 8 of 10: [0.4902, 0.9433] (actuate_tasks::stats::wilson); 20 of 20 is not [1, 1].
+        assert_eq!(estimate(0.8, 0.3, 10, true), "0.800 [0.490, 0.943]");
+        assert_eq!(estimate(1.0, 0.0, 20, true), "1.000 [0.839, 1.000]");
+        assert_eq!(estimate(5234.0, 120.0, 10, false), "5,234 ± 120.0");
+        assert_eq!(
+            estimate(0.5, 0.1, 0, true),
+            "0.5000 ± 0.1000",
+            "no trials, no Wilson"
+        );
     }
 }

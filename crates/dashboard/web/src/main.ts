@@ -109,7 +109,20 @@ function refresh(): void {
   if (table) void htmx.ajax("get", location.pathname + location.search, { target: table, select: "#runs-table", swap: "outerHTML" });
 }
 
+/** A table wider than a narrow window scrolls within itself: it takes the keyboard's focus
+ * then, so its hidden columns can be scrolled to without a mouse. */
+function scrollableTables(): void {
+  for (const t of document.querySelectorAll<HTMLTableElement>("main table")) {
+    if (t.scrollWidth > t.clientWidth + 1) t.tabIndex = 0;
+    else t.removeAttribute("tabindex");
+  }
+}
+
 tokenControl();
+scrollableTables();
+window.addEventListener("resize", scrollableTables);
+document.addEventListener("toggle", scrollableTables, true);
+document.addEventListener("htmx:afterSwap", scrollableTables);
 const main = document.querySelector<HTMLElement>("main[data-page]");
 switch (main?.dataset.page) {
   case "runs":

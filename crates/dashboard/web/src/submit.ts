@@ -63,6 +63,16 @@ export function submitPage(): void {
   select.addEventListener("change", () => {
     if (select.value) location.href = `/submit?config=${encodeURIComponent(select.value)}`;
   });
+  // Once the TOML is edited it is no longer the chosen file: say so beside the choice.
+  const toml = form.querySelector<HTMLTextAreaElement>("#f-config_toml")!;
+  const hint = document.getElementById("config-hint");
+  toml.addEventListener("input", () => {
+    if (!hint || !select.value) return;
+    hint.textContent =
+      toml.value === toml.defaultValue
+        ? "Choosing one loads its TOML below."
+        : `Edited: no longer ${select.value} as the server has it (choose it again to reload).`;
+  });
 
   const body = () => {
     let seeds: number[];
