@@ -138,6 +138,26 @@ pub fn evaluation(e: &Evaluation, task: Option<TaskKind>) -> pb::Evaluation {
     }
 }
 
+/// An evaluation's metrics as recorded: each of the task's with `mean_return`, over
+/// `episodes`.
+pub fn summaries(
+    report: &actuate_rl::eval::EvalReport,
+    episodes: u32,
+) -> BTreeMap<String, MetricSummary> {
+    let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
+        mean: m.mean,
+        ci95: m.ci95,
+        n: episodes,
+    };
+    let mut metrics: BTreeMap<String, MetricSummary> = report
+        .metrics
+        .iter()
+        .map(|(k, m)| (k.clone(), summary(m)))
+        .collect();
+    metrics.insert("mean_return".into(), summary(&report.mean_return));
+    metrics
+}
+
 /// A controller's evaluation on the wire.
 pub fn baseline(b: &Baseline) -> pb::ControllerEvaluation {
     pb::ControllerEvaluation {

@@ -6,7 +6,7 @@
 //! last recorded checkpoint, discarding what the dead process recorded after it — so per
 //! run and key the metric steps stay strictly increasing, and nothing is recorded twice.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -17,8 +17,8 @@ use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::train::{load_scenario_with_overrides, split_overrides};
 use actuate_rl::{Progress, RlError, TrainConfig, Trainer};
 use actuate_store::{
-    MetricSummary, NewCheckpoint, NewRun, PointEvaluation, ProgressPoint, Run, RunStatus, Store,
-    StoreError, checkpoint_digest, now_ms,
+    NewCheckpoint, NewRun, PointEvaluation, ProgressPoint, Run, RunStatus, Store, StoreError,
+    checkpoint_digest, now_ms,
 };
 use actuate_tasks::Scenario;
 use serde::{Deserialize, Serialize};
@@ -299,17 +299,7 @@ fn point_values(p: &Progress) -> Vec<(String, f64)> {
 fn point_evaluation(p: &Progress, cfg: &TrainConfig) -> Option<PointEvaluation> {
     let e = p.eval.as_ref()?;
     let n = e.episodes as u32;
-    let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
-        mean: m.mean,
-        ci95: m.ci95,
-        n,
-    };
-    let mut metrics: BTreeMap<String, MetricSummary> = e
-        .metrics
-        .iter()
-        .map(|(k, m)| (k.clone(), summary(m)))
-        .collect();
-    metrics.insert("mean_return".into(), summary(&e.mean_return));
+    let mut metrics = crate::convert::summaries(e, n);
     metrics.retain(|_, m| m.mean.is_finite() && m.ci95.is_finite());
     Some(PointEvaluation {
         scenario: cfg

@@ -9,7 +9,7 @@ use actuate_proto::training::v1 as pb;
 use actuate_proto::training::v1::training_server::Training;
 use actuate_proto::{ServiceError, ServiceErrorCode};
 use actuate_rl::{Policy, TrainConfig};
-use actuate_store::{MetricSummary, NewBaseline, NewEvaluation, Run, RunFilter, RunOrder};
+use actuate_store::{NewBaseline, NewEvaluation, Run, RunFilter, RunOrder};
 use actuate_tasks::{ScenarioCatalog, TaskKind};
 use tokio::sync::broadcast;
 use tokio_stream::Stream;
@@ -482,7 +482,7 @@ impl Training for TrainingService {
         .await
         .map_err(|e| ServiceError::internal_because("evaluating", e))??;
         let (report, task) = report;
-        let metrics = summaries(&report, episodes);
+        let metrics = convert::summaries(&report, episodes);
         let evaluation = store
             .record_evaluation(&NewEvaluation {
                 checkpoint_id: r.checkpoint_id,
@@ -627,7 +627,7 @@ impl Training for TrainingService {
                 scenario: r.scenario,
                 episodes,
                 seed,
-                metrics: summaries(&report, episodes),
+                metrics: convert::summaries(&report, episodes),
             })
             .await
             .map_err(|e| store_error(e, "controller"))?;
@@ -664,26 +664,6 @@ fn run_order(name: &str) -> Result<RunOrder, ServiceError> {
 /// The task named `name`, or 400 naming `task` with the registry's names.
 fn task_named(name: &str) -> Result<TaskKind, ServiceError> {
     TaskKind::from_name(name).map_err(|e| ServiceError::bad_request("task", e.to_string()))
-}
-
-/// An evaluation's metrics as recorded: each of the task's with `mean_return`, over
-/// `episodes`.
-fn summaries(
-    report: &actuate_rl::eval::EvalReport,
-    episodes: u32,
-) -> BTreeMap<String, MetricSummary> {
-    let summary = |m: &actuate_rl::eval::Estimate| MetricSummary {
-        mean: m.mean,
-        ci95: m.ci95,
-        n: episodes,
-    };
-    let mut metrics: BTreeMap<String, MetricSummary> = report
-        .metrics
-        .iter()
-        .map(|(k, m)| (k.clone(), summary(m)))
-        .collect();
-    metrics.insert("mean_return".into(), summary(&report.mean_return));
-    metrics
 }
 
 /// The training configs among the `.toml` files of `dir` (the others are scenarios), by
