@@ -6,6 +6,28 @@ use std::ops::Deref;
 /// The bearer token of [`Platform`]s.
 pub const TOKEN: &str = "e2e-token";
 
+/// A sorting PPO job that trains in a second or two: 256 steps, one checkpoint and one
+/// one-episode evaluation at its end (seed 2).
+pub const SHORT_JOB: &str = r#"
+algorithm = "ppo"
+total_steps = 256
+seed = 2
+checkpoint_every_steps = 256
+[env]
+task = "sorting"
+scenario = "sorting-table1.toml"
+num_envs = 1
+[ppo]
+n_steps = 128
+batch_size = 64
+n_epochs = 1
+pi_hidden = [16]
+vf_hidden = [16]
+[eval]
+episodes = 1
+every_steps = 256
+"#;
+
 /// A running platform (`url`, `addrs`, `store` through `Deref`); it stops and its data
 /// directory goes when it is dropped.
 pub struct Platform {

@@ -4,7 +4,7 @@
 //! downsampling keeps a spike; errors of the API come back as pages with its status; the
 //! metrics API downsamples to envelopes, zooms to a step range, lists keys and exports CSV.
 
-use actuate_e2e::start;
+use actuate_e2e::{SHORT_JOB, start};
 use actuate_store::{
     MetricSummary, NewCheckpoint, NewRun, PointEvaluation, ProgressPoint, RunStatus, Store,
 };
@@ -361,25 +361,6 @@ async fn metrics_come_as_envelopes_zoom_to_a_range_list_their_keys_and_export_as
     assert_eq!(r.status(), 404);
 }
 
-const JOB: &str = r#"
-algorithm = "ppo"
-total_steps = 256
-checkpoint_every_steps = 256
-[env]
-task = "sorting"
-scenario = "sorting-table1.toml"
-num_envs = 1
-[ppo]
-n_steps = 128
-batch_size = 64
-n_epochs = 1
-pi_hidden = [16]
-vf_hidden = [16]
-[eval]
-episodes = 1
-every_steps = 256
-"#;
-
 /// What the submit form reads and calls: the server's configs, a check that records
 /// nothing, a group of seeds recorded all or none, refusals naming the form's fields.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -439,7 +420,7 @@ async fn the_submit_form_lists_configs_checks_jobs_and_submits_groups_all_or_not
     // Checked: the resolved config, nothing recorded.
     let (status, v) = post(
         "/runs/validate",
-        serde_json::json!({"config_toml": JOB, "overrides": ["ppo.learning_rate=1e-4"], "seed": 4}),
+        serde_json::json!({"config_toml": SHORT_JOB, "overrides": ["ppo.learning_rate=1e-4"], "seed": 4}),
     )
     .await;
     assert_eq!(status, 200, "{v}");
@@ -455,7 +436,7 @@ async fn the_submit_form_lists_configs_checks_jobs_and_submits_groups_all_or_not
     assert!(resolved.contains("learning_rate = 0.0001"), "{resolved}");
     let (status, e) = post(
         "/runs/validate",
-        serde_json::json!({"config_toml": JOB, "overrides": ["ppo.learning_rat=1"]}),
+        serde_json::json!({"config_toml": SHORT_JOB, "overrides": ["ppo.learning_rat=1"]}),
     )
     .await;
     assert_eq!(
@@ -465,7 +446,7 @@ async fn the_submit_form_lists_configs_checks_jobs_and_submits_groups_all_or_not
     );
     let (status, e) = post(
         "/runs/validate",
-        serde_json::json!({"config_toml": JOB, "max_minutes": -1.0}),
+        serde_json::json!({"config_toml": SHORT_JOB, "max_minutes": -1.0}),
     )
     .await;
     assert_eq!(
@@ -482,14 +463,14 @@ async fn the_submit_form_lists_configs_checks_jobs_and_submits_groups_all_or_not
     ] {
         let (status, e) = post(
             "/run-groups",
-            serde_json::json!({"run": {"config_toml": JOB}, "seeds": seeds}),
+            serde_json::json!({"run": {"config_toml": SHORT_JOB}, "seeds": seeds}),
         )
         .await;
         assert_eq!((status, e["field"].as_str()), (400, Some(field)), "{e}");
     }
     let (status, e) = post(
         "/run-groups",
-        serde_json::json!({"run": {"config_toml": JOB, "overrides": ["nope=1"]}, "seeds": [0, 1]}),
+        serde_json::json!({"run": {"config_toml": SHORT_JOB, "overrides": ["nope=1"]}, "seeds": [0, 1]}),
     )
     .await;
     assert_eq!(
@@ -500,7 +481,7 @@ async fn the_submit_form_lists_configs_checks_jobs_and_submits_groups_all_or_not
     assert_eq!(total().await, 0, "nothing half-submitted");
     let (status, g) = post(
         "/run-groups",
-        serde_json::json!({"run": {"config_toml": JOB, "name": "pair", "max_minutes": 5.0}, "seeds": [7, 8]}),
+        serde_json::json!({"run": {"config_toml": SHORT_JOB, "name": "pair", "max_minutes": 5.0}, "seeds": [7, 8]}),
     )
     .await;
     assert_eq!(status, 201, "{g}");

@@ -8,7 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use actuate_e2e::{TOKEN, start};
+use actuate_e2e::{SHORT_JOB, TOKEN, start};
 use actuate_gateway::PeerAddrs;
 use actuate_proto::common::v1::{Action, Observation};
 use actuate_proto::policy::v1::ActRequest;
@@ -20,26 +20,6 @@ use actuate_proto::vision::v1::vision_client::VisionClient;
 use actuate_proto::vision::v1::{DetectRequest, Image};
 use actuate_store::RunFilter;
 use serde_json::{Value, json};
-
-const JOB: &str = r#"
-algorithm = "ppo"
-total_steps = 256
-seed = 2
-checkpoint_every_steps = 256
-[env]
-task = "sorting"
-scenario = "sorting-table1.toml"
-num_envs = 1
-[ppo]
-n_steps = 128
-batch_size = 64
-n_epochs = 1
-pi_hidden = [16]
-vf_hidden = [16]
-[eval]
-episodes = 1
-every_steps = 256
-"#;
 
 fn client() -> reqwest::Client {
     reqwest::Client::new()
@@ -80,7 +60,7 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
     let (status, run) = post(
         &http,
         format!("{}/api/v1/runs", p.url),
-        json!({"config_toml": JOB, "name": "e2e"}),
+        json!({"config_toml": SHORT_JOB, "name": "e2e"}),
     )
     .await;
     assert_eq!(status, 201, "{run}");
@@ -169,7 +149,7 @@ async fn a_job_goes_from_rest_to_records_to_a_served_policy() {
             got["spec"]["config_toml"].as_str(),
             got["spec"]["name"].as_str()
         ),
-        (Some(JOB), Some("e2e")),
+        (Some(SHORT_JOB), Some("e2e")),
         "{got}"
     );
     let (_, listed) = get(&http, format!("{}/api/v1/runs", p.url)).await;
@@ -603,19 +583,19 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
     let submit = |body: Value| post(&http, &runs, body);
 
     refused(
-        submit(json!({"config_toml": JOB, "total_steps": -5})).await,
+        submit(json!({"config_toml": SHORT_JOB, "total_steps": -5})).await,
         400,
         "total_steps",
     );
     refused(
         submit(
-            json!({"config_toml": JOB.replace("\"sorting\"\nscenario", "\"juggling\"\nscenario")}),
+            json!({"config_toml": SHORT_JOB.replace("\"sorting\"\nscenario", "\"juggling\"\nscenario")}),
         )
         .await,
         400,
         "config_toml.env.task",
     );
-    let (status, e) = submit(json!({"config_toml": JOB, "colour": "red"})).await;
+    let (status, e) = submit(json!({"config_toml": SHORT_JOB, "colour": "red"})).await;
     assert_eq!(status, 400, "{e}");
     let (status, e) = submit(json!({"config_toml": "x".repeat(5000)})).await;
     assert_eq!(
@@ -623,7 +603,7 @@ async fn bad_requests_are_refused_with_the_field_and_leave_no_row() {
         (413, Some("payload_too_large")),
         "{e}"
     );
-    let job = json!({"config_toml": JOB});
+    let job = json!({"config_toml": SHORT_JOB});
     let (status, e) = json_of(http.post(&runs).json(&job).send().await.unwrap()).await;
     assert_eq!(
         (status, e["code"].as_str()),
